@@ -1,0 +1,92 @@
+"""Solvers for :class:`~coaxflow.system.DelaySystem`: one entry point, a registry of methods.
+
+``solve(system, inputs=..., terminal=..., method=..., dt=..., t_end=...)`` returns a
+:class:`~coaxflow.solvers.trajectory.Trajectory`.  Methods:
+
+* ``"march"`` — reference: forward RK4, co-states re-marched backward by RK4 at every stage
+  (the dissertation's approach, §3.2.2);
+* ``"convolution"`` — forward RK4, co-states by trapezoid quadrature of the exact convolution
+  kernel (§3.2.3).
+
+A solver knows nothing of rotors: it integrates the matrices it is given.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Callable, Literal
+
+import numpy as np
+
+from coaxflow.solvers._rk4 import integrate_rk4
+from coaxflow.solvers.convolution import TrapezoidConvolution
+from coaxflow.solvers.march import BackwardMarch
+from coaxflow.solvers.trajectory import Trajectory
+from coaxflow.system import DelaySystem
+
+__all__ = ["solve", "SOLVERS", "Trajectory", "grid_steps"]
+
+Method = Literal["march", "convolution"]
+
+
+@dataclass(frozen=True)
+class _RK4Solver:
+    """A reference solver: RK4 states with a pluggable co-state window strategy."""
+
+    name: str
+    strategy: type
+
+    def __call__(self, system, inputs, delta_T, *, dt, n_steps, progress):
+        win = self.strategy(system.window, system.delay, delta_T, inputs, dt)
+        return integrate_rk4(
+            system, inputs, delta_T, dt=dt, n_steps=n_steps, window=win, method=self.name, progress=progress
+        )
+
+
+SOLVERS: dict[str, Callable[..., Trajectory]] = {
+    "march": _RK4Solver("march", BackwardMarch),
+    "convolution": _RK4Solver("convolution", TrapezoidConvolution),
+}
+
+
+def grid_steps(dt: float, t_end: float) -> int:
+    """Number of steps of size ``dt`` that reach ``t_end`` (which must be a multiple of ``dt``)."""
+    n = round(t_end / dt)
+    if n < 1 or not math.isclose(n * dt, t_end, rel_tol=1e-9, abs_tol=1e-12):
+        raise ValueError(f"t_end = {t_end} must be a positive integer multiple of dt = {dt}")
+    return n
+
+
+def solve(
+    system: DelaySystem,
+    *,
+    inputs: Callable,
+    terminal: np.ndarray,
+    method: str = "march",
+    dt: float,
+    t_end: float,
+    progress: bool = False,
+) -> Trajectory:
+    """Integrate ``system`` from rest at ``t = 0`` to ``t_end`` on a grid of step ``dt``.
+
+    Parameters
+    ----------
+    inputs : callable
+        ``u(t)`` for an array of nondimensional times, shape (nt, p), zero for ``t < 0``.
+    terminal : (nc,) array
+        Terminal value ``δ_T`` of the co-states at the current time (zero or steady).
+    method : str
+        A key of :data:`SOLVERS`.
+    dt, t_end : float
+        Step and final time (nondimensional, Ωt).
+    """
+    try:
+        solver = SOLVERS[method]
+    except KeyError:
+        raise ValueError(f"unknown method {method!r}; choose one of {sorted(SOLVERS)}") from None
+    if not (dt > 0 and math.isfinite(dt)):
+        raise ValueError(f"dt must be positive, got {dt}")
+    n_steps = grid_steps(dt, t_end)
+    delta_T = np.asarray(terminal, dtype=float).reshape(system.n_costates)
+    return solver(system, inputs, delta_T, dt=dt, n_steps=n_steps, progress=progress)

@@ -1,0 +1,11 @@
+"""Each study of the dissertation as a function that regenerates its figure set.
+
+``STUDIES[name](out_dir, progress=...)`` writes figures (PNG) and a summary into ``out_dir`` and
+returns the list of paths written.
+"""
+
+from coaxflow.studies.chapter3 import reproduce_chapter3
+
+STUDIES = {"chapter3": reproduce_chapter3}
+
+__all__ = ["STUDIES", "reproduce_chapter3"]

@@ -1,0 +1,163 @@
+"""The ``coaxflow`` command line.
+
+Exit status: 0 on success; 2 with one line naming the offending field for invalid input (no
+traceback, no output file written); 1 for an internal error.
+"""
+
+from __future__ import annotations
+
+import functools
+import json
+import sys
+from pathlib import Path
+from typing import Annotated
+
+import typer
+
+from coaxflow._io import atomic_path, check_writable
+from coaxflow._version import __version__
+from coaxflow.config import ConfigError, load_config
+
+app = typer.Typer(
+    name="coaxflow",
+    help="Coupled inflow and blade-flapping dynamics of coaxial rotors and tandem wind turbines.",
+    no_args_is_help=True,
+    add_completion=False,
+    pretty_exceptions_enable=False,
+)
+
+
+class _InputError(Exception):
+    pass
+
+
+def _guard(fn):
+    """Map bad input to exit 2 (one line) and anything unexpected to exit 1 (one line)."""
+
+    @functools.wraps(fn)
+    def wrapper(*args, **kwargs):
+        try:
+            return fn(*args, **kwargs)
+        except (ConfigError, _InputError) as err:
+            typer.echo(f"coaxflow: error: {err}", err=True)
+            raise typer.Exit(2) from None
+        except typer.Exit:
+            raise
+        except Exception as err:  # noqa: BLE001 - the contract is exit 1 with a message
+            typer.echo(f"coaxflow: internal error: {type(err).__name__}: {err}", err=True)
+            raise typer.Exit(1) from None
+
+    return wrapper
+
+
+def _out(path: Path, option: str = "--out") -> Path:
+    try:
+        return check_writable(path, option)
+    except ValueError as err:
+        raise _InputError(str(err)) from None
+
+
+def _version(value: bool):
+    if value:
+        typer.echo(f"coaxflow {__version__}")
+        raise typer.Exit()
+
+
+@app.callback()
+def main(
+    version: Annotated[bool, typer.Option("--version", callback=_version, is_eager=True, help="Print the version.")] = False,
+):
+    """coaxflow command line."""
+
+
+@app.command()
+@_guard
+def run(
+    config: Annotated[Path, typer.Argument(help="TOML configuration file.")],
+    out: Annotated[Path, typer.Option("--out", "-o", help="Result file (netCDF, .nc).")],
+    progress: Annotated[bool, typer.Option("--progress/--no-progress", help="Show a progress bar.")] = True,
+):
+    """Run one simulation and write the result Dataset as netCDF."""
+    from coaxflow.simulation import run as run_sim
+
+    cfg = load_config(config)
+    out = _out(out)
+    ds = run_sim(cfg, progress=progress and sys.stderr.isatty())
+    with atomic_path(out) as tmp:
+        ds.to_netcdf(tmp, engine="h5netcdf")
+    typer.echo(f"wrote {out} (t = 0 … {float(ds.t[-1]):g}, {ds.sizes['t']} steps, method {ds.attrs['method']})")
+
+
+@app.command()
+@_guard
+def trim(
+    config: Annotated[Path, typer.Argument(help="TOML configuration file.")],
+    as_json: Annotated[bool, typer.Option("--json", help="Print JSON instead of text.")] = False,
+):
+    """Print the trimmed pitch angles (and the steady state)."""
+    from coaxflow.simulation import trim as trim_sim
+    from coaxflow.models import build_model
+
+    cfg = load_config(config)
+    tr = trim_sim(cfg)
+    model = build_model(cfg.model)
+    system = model.system()
+    names = list(model.inputs)
+    steady = {}
+    for name in ("V_UU", "V_UL", "V_LU", "V_LL", "V_U", "V_L", "V_below"):
+        if name in system.outputs:
+            steady[name] = tr.steady.output(system, name).tolist()
+    for name, rows in model.state_groups().items():
+        if name.startswith("alpha"):
+            steady[name] = tr.steady.x[rows].tolist()
+    steady["delta_U"] = tr.steady.terminal.tolist()
+    if as_json:
+        typer.echo(json.dumps({**{n: float(v) for n, v in zip(names, tr.pitch)}, "steady": steady}))
+    else:
+        for n, v in zip(names, tr.pitch):
+            typer.echo(f"{n} = {v:.6f}")
+
+
+@app.command()
+@_guard
+def plot(
+    result: Annotated[Path, typer.Argument(help="Result file written by `coaxflow run`.")],
+    out: Annotated[Path, typer.Option("--out", "-o", help="Figure file (.png, .pdf, .svg).")],
+):
+    """Plot the usual views of a result: states, co-states, velocities, flapping."""
+    import xarray as xr
+
+    from coaxflow.plots import overview
+
+    if not result.is_file():
+        raise _InputError(f"RESULT: file {str(result)!r} does not exist")
+    out = _out(out)
+    if out.suffix.lower() not in (".png", ".pdf", ".svg"):
+        raise _InputError(f"--out: figure format must be .png, .pdf or .svg, got {out.suffix or 'none'!r}")
+    try:
+        ds = xr.load_dataset(result, engine="h5netcdf")
+    except Exception as err:  # noqa: BLE001
+        raise _InputError(f"RESULT: cannot read {str(result)!r} as a coaxflow netCDF result ({err})") from None
+    fig = overview(ds)
+    with atomic_path(out) as tmp:
+        fig.savefig(tmp, dpi=120)
+    typer.echo(f"wrote {out}")
+
+
+@app.command()
+@_guard
+def reproduce(
+    chapter: Annotated[str, typer.Argument(help="Which figure set: chapter3.")],
+    out: Annotated[Path, typer.Option("--out", "-o", help="Directory for the figures (created).")],
+    progress: Annotated[bool, typer.Option("--progress/--no-progress")] = True,
+):
+    """Regenerate a chapter's figure set of the dissertation."""
+    from coaxflow.studies import STUDIES
+
+    if chapter not in STUDIES:
+        raise _InputError(f"CHAPTER: unknown figure set {chapter!r}; choose one of {', '.join(sorted(STUDIES))}")
+    if out.exists() and not out.is_dir():
+        raise _InputError(f"--out: {str(out)!r} exists and is not a directory")
+    out.mkdir(parents=True, exist_ok=True)
+    written = STUDIES[chapter](out, progress=progress and sys.stderr.isatty())
+    typer.echo(f"wrote {len(written)} files to {out}")

@@ -1,0 +1,213 @@
+"""Validated run configuration (TOML): tables ``[model]``, ``[trim]``, ``[solver]``, ``[output]``.
+
+``load_config(path)`` parses and validates a file; invalid input raises :class:`ConfigError`
+whose message is one line naming the offending field and what is allowed.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+import tomllib
+from pathlib import Path
+from typing import Annotated, Any, Literal, Union
+
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+
+from coaxflow.models.poc import LAMBDA_SINGLE_STATE
+
+__all__ = ["Config", "ConfigError", "load_config", "parse_config"]
+
+
+class ConfigError(ValueError):
+    """Invalid configuration; ``str(err)`` is a single line naming the field and the allowed values."""
+
+
+class _Strict(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True, populate_by_name=True)
+
+
+def _finite(v: float, info) -> float:
+    if not math.isfinite(v):
+        raise ValueError("must be a finite number")
+    return v
+
+
+class _FlappingKeys(_Strict):
+    flapping: bool = Field(False, description="Include blade flapping (eqs. 3.27-3.32).")
+    lock_number: float | None = Field(None, gt=0, le=50, description="Lock number γ, in (0, 50].")
+    p_squared: float | None = Field(None, gt=0, le=10, description="Flapping frequency squared p² (per rev²), in (0, 10].")
+
+    @model_validator(mode="after")
+    def _flapping_needs_parameters(self):
+        if self.flapping:
+            missing = [k for k in ("lock_number", "p_squared") if getattr(self, k) is None]
+            if missing:
+                raise ValueError(f"flapping: flapping = true needs {' and '.join(missing)} (both > 0)")
+        else:
+            extra = [k for k in ("lock_number", "p_squared") if getattr(self, k) is not None]
+            if extra:
+                raise ValueError(f"flapping: {' and '.join(extra)} given but flapping = false; set flapping = true or remove them")
+        return self
+
+
+class PocSingleModel(_FlappingKeys):
+    """``kind = "poc-single"``: one rotor, one inflow state (§3.1.1)."""
+
+    kind: Literal["poc-single"]
+    k: float = Field(1.0, ge=0, le=100, description="Inflow feedback k, in [0, 100].")
+    lambda_: float = Field(LAMBDA_SINGLE_STATE, alias="lambda", gt=0, le=100, description="λ = D/M, in (0, 100].")
+    spacing: float = Field(1.0, gt=0, le=100, description="Depth below the disk for V_below and the co-state window (rotor radii), in (0, 100].")
+
+    _check = field_validator("k", "lambda_", "spacing")(_finite)
+
+
+class PocCoaxialModel(_FlappingKeys):
+    """``kind = "poc-coaxial"``: two rotors, one inflow state each (§3.1.2-3.1.3)."""
+
+    kind: Literal["poc-coaxial"]
+    k: float = Field(1.0, ge=0, le=100, description="Inflow feedback k, in [0, 100].")
+    h: float = Field(1.0, ge=0, le=100, description="Cross-feedback h, in [0, 100].")
+    lambda_: float = Field(LAMBDA_SINGLE_STATE, alias="lambda", gt=0, le=100, description="λ = D/M, in (0, 100].")
+    spacing: float = Field(1.0, gt=0, le=100, description="Rotor spacing d (rotor radii), in (0, 100].")
+
+    _check = field_validator("k", "h", "lambda_", "spacing")(_finite)
+
+
+ModelConfig = Annotated[Union[PocSingleModel, PocCoaxialModel], Field(discriminator="kind")]
+
+
+class TrimConfig(_Strict):
+    """``[trim]``: ``mode = "load-sharing"`` (equal steady lift, App. D) or ``"pitch"`` (given)."""
+
+    mode: Literal["load-sharing", "pitch"] = "load-sharing"
+    total_lift: float | None = Field(None, gt=0, le=1e3, description="Total lift F_total (proof of concept), in (0, 1e3].")
+    theta_U: float | None = Field(None, ge=-100, le=100, description="Upper-rotor pitch θ_U.")
+    theta_L: float | None = Field(None, ge=-100, le=100, description="Lower-rotor pitch θ_L.")
+
+    @model_validator(mode="after")
+    def _mode_keys(self):
+        if self.mode == "pitch":
+            if self.theta_U is None:
+                raise ValueError("theta_U: mode = 'pitch' needs theta_U (and theta_L for two rotors)")
+            if self.total_lift is not None:
+                raise ValueError("total_lift: total_lift is only used with mode = 'load-sharing'")
+        else:
+            if self.theta_U is not None or self.theta_L is not None:
+                raise ValueError("theta_U: theta_U/theta_L are only used with mode = 'pitch'")
+        return self
+
+
+class SolverConfig(_Strict):
+    """``[solver]``: method, step ``dt`` and final time ``t_end`` (Ωt), co-state terminal condition."""
+
+    method: Literal["march", "convolution", "closed-form"] = "convolution"
+    dt: float = Field(0.05, gt=0, le=1.0, description="Time step (Ωt), in (0, 1].")
+    t_end: float = Field(10.0, gt=0, le=1e6, description="Final time (Ωt), in (0, 1e6].")
+    terminal: Literal["zero", "steady"] = "steady"
+
+    @model_validator(mode="after")
+    def _grid(self):
+        n = round(self.t_end / self.dt)
+        if n < 1 or not math.isclose(n * self.dt, self.t_end, rel_tol=1e-9, abs_tol=1e-12):
+            raise ValueError(f"t_end: t_end = {self.t_end} must be an integer multiple of dt = {self.dt}")
+        if n > 5_000_000:
+            raise ValueError(f"t_end: t_end/dt = {n} steps exceeds the limit of 5e6")
+        return self
+
+
+class OutputConfig(_Strict):
+    """``[output]``: radial stations ``r`` (in [0, 1]), azimuths ``psi_deg``, co-state profile times."""
+
+    r: tuple[float, ...] = (0.6, 0.7, 0.8)
+    psi_deg: tuple[float, ...] = (0.0,)
+    profile_times: tuple[float, ...] = Field((), description="Times (Ωt) at which to store the full co-state profile.")
+
+    @field_validator("r")
+    @classmethod
+    def _r(cls, v):
+        if not v or any(not (0.0 <= x <= 1.0) for x in v):
+            raise ValueError("radial stations must be in [0, 1]")
+        return v
+
+    @field_validator("profile_times")
+    @classmethod
+    def _pt(cls, v):
+        if any(not (math.isfinite(x) and x >= 0) for x in v):
+            raise ValueError("profile times must be finite and >= 0")
+        return v
+
+
+class Config(_Strict):
+    """A whole run: model, trim, solver and output settings."""
+
+    model: ModelConfig
+    trim: TrimConfig = TrimConfig()
+    solver: SolverConfig = SolverConfig()
+    output: OutputConfig = OutputConfig()
+
+    @model_validator(mode="after")
+    def _cross(self):
+        coaxial = self.model.kind != "poc-single"
+        if self.trim.mode == "pitch" and coaxial and self.trim.theta_L is None:
+            raise ValueError("trim.theta_L: a coaxial rotor in mode = 'pitch' needs theta_L")
+        if self.trim.mode == "pitch" and not coaxial and self.trim.theta_L is not None:
+            raise ValueError("trim.theta_L: a single rotor has no theta_L")
+        if self.solver.method == "closed-form" and (self.model.kind != "poc-single" or self.model.flapping):
+            raise ValueError("solver.method: 'closed-form' exists only for kind = 'poc-single' without flapping")
+        if self.output.profile_times and max(self.output.profile_times) > self.solver.t_end:
+            raise ValueError("output.profile_times: every time must be <= solver.t_end")
+        return self
+
+    def as_flat_dict(self) -> dict[str, Any]:
+        """Every input parameter as ``"table.key" -> value`` (for result attributes)."""
+        out = {}
+        for table, sub in self.model_dump(by_alias=True).items():
+            for key, val in sub.items():
+                out[f"{table}.{key}"] = val
+        return out
+
+
+def _format(err: ValidationError) -> str:
+    e = err.errors(include_url=False)[0]
+    loc = ".".join(str(p) for p in e["loc"] if not (isinstance(p, str) and p in ("poc-single", "poc-coaxial")))
+    loc = loc.replace("lambda_", "lambda")
+    msg = e["msg"]
+    if e["type"] == "extra_forbidden":
+        msg = "unknown key"
+    elif e["type"] == "union_tag_invalid":
+        msg = "kind must be one of 'poc-single', 'poc-coaxial'"
+        loc = loc or "model.kind"
+    elif e["type"] == "union_tag_not_found":
+        msg = "missing kind; one of 'poc-single', 'poc-coaxial'"
+        loc = "model.kind"
+    msg = msg.removeprefix("Value error, ")
+    m = re.match(r"^([A-Za-z_][A-Za-z_.]*): (.*)$", msg)
+    if m:
+        loc = f"{loc}.{m.group(1)}" if loc else m.group(1)
+        msg = m.group(2)
+    got = e.get("input")
+    tail = f" (got {got!r})" if e["type"] not in ("missing", "extra_forbidden") and not isinstance(got, dict) else ""
+    return f"{loc or 'config'}: {msg}{tail}"
+
+
+def parse_config(data: dict) -> Config:
+    """Validate a configuration mapping (as read from TOML)."""
+    try:
+        return Config.model_validate(data)
+    except ValidationError as err:
+        raise ConfigError(_format(err)) from None
+
+
+def load_config(path: str | Path) -> Config:
+    """Read and validate a TOML configuration file."""
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except OSError as err:
+        raise ConfigError(f"{path}: cannot read configuration ({err.strerror})") from None
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as err:
+        raise ConfigError(f"{path}: invalid TOML ({err})") from None
+    return parse_config(data)
