@@ -161,3 +161,7 @@ def reproduce(
     out.mkdir(parents=True, exist_ok=True)
     written = STUDIES[chapter](out, progress=progress and sys.stderr.isatty())
     typer.echo(f"wrote {len(written)} files to {out}")
+
+
+if __name__ == "__main__":  # python -m coaxflow.cli
+    app()

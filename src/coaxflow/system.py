@@ -68,6 +68,8 @@ class LinearForm:
     T: np.ndarray
     u: np.ndarray
 
+    __array_ufunc__ = None  # let ``ndarray @ form`` defer to __rmatmul__
+
     @property
     def rows(self) -> int:
         return self.x.shape[0]

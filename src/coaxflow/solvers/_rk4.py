@@ -49,7 +49,25 @@ def integrate_rk4(
         xd = hist(t - tau)[0]
         return A @ x + Ad @ xd + E @ c + const + B @ u
 
-    for i in tqdm(range(n_steps + 1), disable=not progress, desc=f"{method}", unit="step", leave=False):
+    with np.errstate(over="ignore", invalid="ignore"):  # blow-up is detected and reported below
+        _march(hist, c_hist, t_grid, window, rhs, dt, n_steps, method, progress)
+
+    x_delay = hist(t_grid - tau)
+    return Trajectory(
+        t=t_grid,
+        x=hist.x.copy(),
+        x_delay=x_delay,
+        costate=c_hist,
+        terminal=np.asarray(delta_T, dtype=float).copy(),
+        u=inputs(t_grid),
+        method=method,
+        xdot=hist.xdot.copy(),
+    )
+
+
+def _march(hist, c_hist, t_grid, window, rhs, dt, n_steps, method, progress):
+    """The RK4 time loop; fills ``hist`` and ``c_hist`` in place."""
+    for i in tqdm(range(n_steps + 1), disable=not progress, desc=method, unit="step", leave=False):
         t = t_grid[i]
         x = hist.x[i]
         c1 = window(t, hist)
@@ -65,17 +83,8 @@ def integrate_rk4(
         k4 = rhs(t + dt, x + dt * k3, c4)
         x_next = x + (dt / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
         if not np.all(np.isfinite(x_next)):
-            raise FloatingPointError(f"{method}: non-finite state at t = {t + dt:.6g}; reduce dt")
+            raise FloatingPointError(
+                f"{method}: non-finite state at t = {t + dt:.6g} (the system is unstable or dt too large)"
+            )
         hist.push(x_next)
 
-    x_delay = hist(t_grid - tau)
-    return Trajectory(
-        t=t_grid,
-        x=hist.x.copy(),
-        x_delay=x_delay,
-        costate=c_hist,
-        terminal=np.asarray(delta_T, dtype=float).copy(),
-        u=inputs(t_grid),
-        method=method,
-        xdot=hist.xdot.copy(),
-    )

@@ -53,7 +53,7 @@ class TrapezoidConvolution:
             kern = self._full
         else:
             kern = self._kernel(s)
-        tq = t - s
+        tq = np.maximum(t - s, 0.0)  # loaded part: t' >= 0 (the pitch is on), guard round-off
         f = history(tq) @ self.w.state_map.T + self.inputs(tq) @ self.w.input_map.T
         wts = np.full(n + 1, h)
         wts[0] = wts[-1] = 0.5 * h

@@ -71,7 +71,7 @@ class BackwardMarch:
             n = self._nsub(loaded)
             h = loaded / n
             s = 0.5 * h * np.arange(2 * n + 1)
-            tq = t - s
+            tq = np.maximum(t - s, 0.0)  # loaded part: t' >= 0 (the pitch is on), guard round-off
             f = history(tq) @ self.w.state_map.T + self.inputs(tq) @ self.w.input_map.T
             g = f @ self.w.forcing.T
             P, W0, Wm, W1 = self._steps(round(h, 15))

@@ -1,0 +1,25 @@
+import numpy as np
+import pytest
+
+from coaxflow.inputs import Step
+from coaxflow.models.poc import Flapping, PocCoaxialRotor
+from coaxflow.solvers import solve
+from coaxflow.system import steady_state
+from coaxflow.trim import pitch_for_loads
+
+FLAP = Flapping(lock_number=5.0, p_squared=1.08)
+
+
+def run_poc_coaxial(d, *, flapping=None, terminal="steady", method="convolution", dt=0.05, t_end=6.0, delta_T=None):
+    """Load-shared proof-of-concept coaxial run; returns (system, trajectory, pitch)."""
+    system = PocCoaxialRotor(k=1.0, h=1.0, spacing=d, flapping=flapping).system()
+    pitch = pitch_for_loads(system, {"F_U": (0, 0.5), "F_L": (0, 0.5)}).pitch
+    if delta_T is None:
+        delta_T = steady_state(system, pitch).terminal if terminal == "steady" else np.zeros(1)
+    traj = solve(system, inputs=Step(tuple(pitch)), terminal=delta_T, method=method, dt=dt, t_end=t_end)
+    return system, traj, pitch
+
+
+@pytest.fixture
+def flap():
+    return FLAP

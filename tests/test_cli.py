@@ -1,0 +1,119 @@
+"""The command line: exit codes, one-line errors, no partial output, the result schema."""
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+import xarray as xr
+
+EXAMPLES = Path(__file__).parents[1] / "examples"
+
+
+def _cli(*args, cwd=None):
+    return subprocess.run([sys.executable, "-m", "coaxflow.cli", *map(str, args)], capture_output=True, text=True, cwd=cwd)
+
+
+def _write(tmp_path, text):
+    p = tmp_path / "c.toml"
+    p.write_text(text)
+    return p
+
+
+GOOD = """
+[model]
+kind = "poc-coaxial"
+spacing = 1.0
+[solver]
+method = "convolution"
+dt = 0.05
+t_end = 2.0
+"""
+
+INVALID = {
+    "negative spacing": ("spacing = 1.0", "spacing = -1.0", "model.spacing"),
+    "zero dt": ("dt = 0.05", "dt = 0.0", "solver.dt"),
+    "unknown key": ("spacing = 1.0", "spacing = 1.0\ncolour = 3", "model.colour"),
+    "flapping without parameters": ("spacing = 1.0", "spacing = 1.0\nflapping = true", "model.flapping"),
+    "bad terminal": ("dt = 0.05", "dt = 0.05\nterminal = \"free\"", "solver.terminal"),
+    "t_end not multiple": ("t_end = 2.0", "t_end = 2.01", "solver.t_end"),
+}
+
+
+@pytest.mark.parametrize("case", sorted(INVALID))
+def test_invalid_input_exits_2_with_one_line_and_no_output(tmp_path, case):
+    old, new, field = INVALID[case]
+    cfg = _write(tmp_path, GOOD.replace(old, new))
+    out = tmp_path / "r.nc"
+    res = _cli("run", cfg, "--out", out)
+    assert res.returncode == 2, res.stderr
+    lines = res.stderr.strip().splitlines()
+    assert len(lines) == 1 and field in lines[0], res.stderr
+    assert "Traceback" not in res.stderr
+    assert not out.exists()
+    assert list(tmp_path.iterdir()) == [cfg]  # no temporary left behind either
+
+
+def test_missing_config_and_bad_out_dir(tmp_path):
+    res = _cli("run", tmp_path / "nope.toml", "--out", tmp_path / "r.nc")
+    assert res.returncode == 2 and "cannot read" in res.stderr
+    cfg = _write(tmp_path, GOOD)
+    res = _cli("run", cfg, "--out", tmp_path / "no" / "r.nc")
+    assert res.returncode == 2 and "--out" in res.stderr
+
+
+def test_run_writes_the_result_schema(tmp_path):
+    cfg = _write(tmp_path, GOOD)
+    out = tmp_path / "r.nc"
+    res = _cli("run", cfg, "--out", out)
+    assert res.returncode == 0, res.stderr
+    ds = xr.load_dataset(out, engine="h5netcdf")
+    for name in ("alpha_U", "alpha_L", "delta_U"):
+        assert ds[name].dims == ("t", "state")
+    for name in ("V_U", "V_L", "V_UU", "V_UL", "V_LU", "V_LL"):
+        assert ds[name].dims == ("t",)
+    for key in ("theta_U", "theta_L", "method", "coaxflow_version", "model.spacing", "solver.dt", "trim.mode"):
+        assert key in ds.attrs
+    assert ds.attrs["method"] == "convolution"
+    assert ds.t[-1] == 2.0
+
+
+def test_trim_json(tmp_path):
+    cfg = _write(tmp_path, GOOD)
+    res = _cli("trim", cfg, "--json")
+    assert res.returncode == 0, res.stderr
+    data = json.loads(res.stdout)
+    assert round(data["theta_U"], 2) == 1.06 and round(data["theta_L"], 2) == 1.94
+    assert data["steady"]["alpha_U"] == pytest.approx([0.5])
+    text = _cli("trim", cfg)
+    assert "theta_U = 1.061572" in text.stdout
+
+
+def test_plot(tmp_path):
+    cfg = _write(tmp_path, GOOD.replace('kind = "poc-coaxial"', 'kind = "poc-coaxial"\nflapping = true\nlock_number = 5.0\np_squared = 1.08'))
+    res = _cli("run", cfg, "--out", tmp_path / "r.nc")
+    assert res.returncode == 0, res.stderr
+    res = _cli("plot", tmp_path / "r.nc", "--out", tmp_path / "f.png")
+    assert res.returncode == 0, res.stderr
+    assert (tmp_path / "f.png").read_bytes()[:4] == b"\x89PNG"
+    res = _cli("plot", tmp_path / "missing.nc", "--out", tmp_path / "g.png")
+    assert res.returncode == 2 and not (tmp_path / "g.png").exists()
+    res = _cli("plot", tmp_path / "r.nc", "--out", tmp_path / "g.txt")
+    assert res.returncode == 2 and "--out" in res.stderr
+
+
+def test_reproduce_rejects_unknown_chapter(tmp_path):
+    res = _cli("reproduce", "chapter99", "--out", tmp_path / "figs")
+    assert res.returncode == 2 and "chapter3" in res.stderr
+
+
+def test_examples_run(tmp_path):
+    for path in sorted(EXAMPLES.glob("*.toml")):
+        res = _cli("run", path, "--out", tmp_path / f"{path.stem}.nc")
+        assert res.returncode == 0, (path, res.stderr)
+
+
+def test_version():
+    res = _cli("--version")
+    assert res.returncode == 0 and res.stdout.startswith("coaxflow ")

@@ -1,0 +1,92 @@
+"""Reference solvers on delay problems with closed-form solutions (no rotor physics)."""
+
+import math
+
+import numpy as np
+import pytest
+
+from coaxflow.inputs import Step
+from coaxflow.solvers import SOLVERS, grid_steps, solve
+from coaxflow.system import DelaySystem
+
+REFERENCE = ("march", "convolution")
+
+
+def _system(*, a=0.0, ad=0.0, e=0.0, lam=1.0, delay=1.0, G=0.0, H=1.0):
+    return DelaySystem.build(
+        A=[[a]], A_delay=[[ad]], B=[[1.0]], E_costate=[[e]], delay=delay,
+        generator=[[lam]], forcing=[[lam]], state_map=[[G]], input_map=[[H]],
+        state_labels=("x",), input_labels=("u",), costate_labels=("d",),
+    )
+
+
+def _method_of_steps(t, tau):
+    """x' = x(t − τ) + 1 from rest: x = Σ_k (t − kτ)^{k+1}/(k+1)! over kτ ≤ t."""
+    out = np.zeros_like(t)
+    for k in range(int(t.max() / tau) + 1):
+        s = np.clip(t - k * tau, 0.0, None)
+        out += s ** (k + 1) / math.factorial(k + 1)
+    return out
+
+
+@pytest.mark.parametrize("method", REFERENCE)
+def test_pure_delay_equation_matches_the_method_of_steps(method):
+    tau = 0.75  # a multiple of dt: the solution's kinks at kτ fall on grid nodes
+    traj = solve(_system(ad=1.0, delay=tau), inputs=Step((1.0,)), terminal=[0.0], method=method, dt=0.025, t_end=3.0)
+    exact = _method_of_steps(traj.t, tau)
+    assert np.max(np.abs(traj.x[:, 0] - exact)) < 1e-8
+
+
+def _costate_driven(method, dt, delta_T=0.4, lam=1.7, tau=1.3):
+    # x' = c, f = u = 1: c(t) = e^{−λτ}δ_T + e^{−λτ}(e^{λ min(t, τ)} − 1)
+    traj = solve(_system(e=1.0, lam=lam, delay=tau), inputs=Step((1.0,)), terminal=[delta_T], method=method, dt=dt, t_end=2.6)
+    m = np.minimum(traj.t, tau)
+    c = math.exp(-lam * tau) * (delta_T + np.exp(lam * m) - 1.0)
+    x = np.cumsum(np.r_[0.0, 0.5 * dt * (c[1:] + c[:-1])])
+    return traj, c, x
+
+
+@pytest.mark.parametrize("method, tol", [("march", 1e-9), ("convolution", 3e-5)])
+def test_costate_window_of_a_constant_load(method, tol):
+    # trapezoid error for this kernel: h²/12·λ²·|c| ≈ 2e-5 at h = 0.01; RK4 march: O(h⁴)
+    traj, c, _ = _costate_driven(method, 0.01)
+    assert np.max(np.abs(traj.costate[:, 0] - c)) < tol
+
+
+@pytest.mark.parametrize("method, order", [("march", 4.0), ("convolution", 2.0)])
+def test_convergence_order_on_a_coupled_delay_problem(method, order):
+    # ẋ = −x + 0.5 x(t−τ) + 0.8 c + u with f = x: every coupling path active; reference at dt/8.
+    sys_ = _system(a=-1.0, ad=0.5, e=0.8, lam=2.0, delay=0.6, G=1.0, H=0.3)
+
+    def run(dt):
+        return solve(sys_, inputs=Step((1.0,)), terminal=[0.2], method=method, dt=dt, t_end=3.0)
+
+    ref = solve(sys_, inputs=Step((1.0,)), terminal=[0.2], method="march", dt=0.0125 / 4, t_end=3.0)
+    errs = []
+    for dt in (0.05, 0.025, 0.0125):
+        tr = run(dt)
+        stride = round(dt / (0.0125 / 4))
+        errs.append(np.max(np.abs(tr.x[:, 0] - ref.x[::stride, 0])))
+    orders = np.log2(np.array(errs[:-1]) / np.array(errs[1:]))
+    assert np.all(orders > order - 0.4), (errs, orders)
+    assert np.all(orders < order + 0.8), (errs, orders)
+
+
+def test_solve_rejects_bad_arguments():
+    s = _system()
+    with pytest.raises(ValueError, match="unknown method"):
+        solve(s, inputs=Step((1.0,)), terminal=[0.0], method="euler", dt=0.1, t_end=1.0)
+    with pytest.raises(ValueError, match="dt"):
+        solve(s, inputs=Step((1.0,)), terminal=[0.0], method="march", dt=-0.1, t_end=1.0)
+    with pytest.raises(ValueError, match="multiple"):
+        grid_steps(0.3, 1.0)
+
+
+def test_unstable_system_is_reported_not_returned_as_nan():
+    s = _system(a=400.0)
+    with pytest.raises(FloatingPointError, match="non-finite"):
+        solve(s, inputs=Step((1.0,)), terminal=[0.0], method="convolution", dt=0.5, t_end=500.0)
+
+
+def test_registry_lists_the_reference_methods():
+    assert set(REFERENCE) <= set(SOLVERS)
