@@ -100,13 +100,21 @@ def trim(
 
     cfg = load_config(config)
     tr = trim_sim(cfg)
-    model = build_model(cfg.model)
+    model = build_model(cfg)
     system = model.system()
     names = list(model.inputs)
     steady = {}
+    stations = getattr(model, "stations", None)
+    if stations is not None:
+        steady["r"] = list(stations.r)
+        steady["psi_deg"] = list(stations.psi_deg)
     for name in ("V_UU", "V_UL", "V_LU", "V_LL", "V_U", "V_L", "V_below"):
         if name in system.outputs:
-            steady[name] = tr.steady.output(system, name).tolist()
+            val = tr.steady.output(system, name)
+            if stations is not None:  # over r (and psi when several azimuths are asked for)
+                val = val.reshape(stations.shape)
+                val = val[:, 0] if stations.shape[1] == 1 else val
+            steady[name] = val.tolist()
     for name, rows in model.state_groups().items():
         if name.startswith("alpha"):
             steady[name] = tr.steady.x[rows].tolist()

@@ -74,7 +74,21 @@ class PocCoaxialModel(_FlappingKeys):
     _check = field_validator("k", "h", "lambda_", "spacing")(_finite)
 
 
-ModelConfig = Annotated[Union[PocSingleModel, PocCoaxialModel], Field(discriminator="kind")]
+class InfiniteBladeModel(_FlappingKeys):
+    """``kind = "infinite-blade"``: N axisymmetric inflow states per rotor, infinite blades (Ch. 4)."""
+
+    kind: Literal["infinite-blade"]
+    states: int = Field(10, ge=1, le=40, description="Inflow states per rotor N (n = 1..N), in [1, 40].")
+    sigma: float = Field(0.1, gt=0, le=1, description="Solidity σ, in (0, 1].")
+    lift_slope: float = Field(5.73, gt=0, le=10, description="Lift-curve slope a (per rad), in (0, 10].")
+    freestream: float = Field(0.1, gt=0, le=10, description="Flow parameter v (per ΩR), in (0, 10]; delay d̄ = d/v.")
+    spacing: float = Field(1.0, gt=0, le=100, description="Rotor spacing d (rotor radii), in (0, 100].")
+
+    _check = field_validator("sigma", "lift_slope", "freestream", "spacing")(_finite)
+
+
+ModelConfig = Annotated[Union[PocSingleModel, PocCoaxialModel, InfiniteBladeModel], Field(discriminator="kind")]
+KINDS = ("poc-single", "poc-coaxial", "infinite-blade")
 
 
 class TrimConfig(_Strict):
@@ -82,6 +96,7 @@ class TrimConfig(_Strict):
 
     mode: Literal["load-sharing", "pitch"] = "load-sharing"
     total_lift: float | None = Field(None, gt=0, le=1e3, description="Total lift F_total (proof of concept), in (0, 1e3].")
+    C_T: float | None = Field(None, gt=0, le=0.1, description="Thrust coefficient of each rotor (multi-state models), in (0, 0.1].")
     theta_U: float | None = Field(None, ge=-100, le=100, description="Upper-rotor pitch θ_U.")
     theta_L: float | None = Field(None, ge=-100, le=100, description="Lower-rotor pitch θ_L.")
 
@@ -90,8 +105,9 @@ class TrimConfig(_Strict):
         if self.mode == "pitch":
             if self.theta_U is None:
                 raise ValueError("theta_U: mode = 'pitch' needs theta_U (and theta_L for two rotors)")
-            if self.total_lift is not None:
-                raise ValueError("total_lift: total_lift is only used with mode = 'load-sharing'")
+            for key in ("total_lift", "C_T"):
+                if getattr(self, key) is not None:
+                    raise ValueError(f"{key}: {key} is only used with mode = 'load-sharing'")
         else:
             if self.theta_U is not None or self.theta_L is not None:
                 raise ValueError("theta_U: theta_U/theta_L are only used with mode = 'pitch'")
@@ -101,10 +117,20 @@ class TrimConfig(_Strict):
 class SolverConfig(_Strict):
     """``[solver]``: method, step ``dt`` and final time ``t_end`` (Ωt), co-state terminal condition."""
 
-    method: Literal["march", "convolution", "closed-form"] = "convolution"
+    method: str = Field("convolution", description="A registered solver (coaxflow.solvers.SOLVERS) or 'closed-form'.")
     dt: float = Field(0.05, gt=0, le=1.0, description="Time step (Ωt), in (0, 1].")
     t_end: float = Field(10.0, gt=0, le=1e6, description="Final time (Ωt), in (0, 1e6].")
     terminal: Literal["zero", "steady"] = "steady"
+
+    @field_validator("method")
+    @classmethod
+    def _method(cls, v):
+        from coaxflow.solvers import SOLVERS
+
+        allowed = sorted(SOLVERS) + ["closed-form"]
+        if v not in allowed:
+            raise ValueError(f"method must be one of {', '.join(repr(a) for a in allowed)}")
+        return v
 
     @model_validator(mode="after")
     def _grid(self):
@@ -149,6 +175,14 @@ class Config(_Strict):
     @model_validator(mode="after")
     def _cross(self):
         coaxial = self.model.kind != "poc-single"
+        poc = self.model.kind.startswith("poc")
+        if self.trim.mode == "load-sharing":
+            if poc and self.trim.C_T is not None:
+                raise ValueError("trim.C_T: the proof of concept takes total_lift, not C_T")
+            if not poc and self.trim.total_lift is not None:
+                raise ValueError(f"trim.total_lift: kind = '{self.model.kind}' takes C_T, not total_lift")
+            if not poc and self.trim.C_T is None:
+                raise ValueError(f"trim.C_T: kind = '{self.model.kind}' with mode = 'load-sharing' needs C_T")
         if self.trim.mode == "pitch" and coaxial and self.trim.theta_L is None:
             raise ValueError("trim.theta_L: a coaxial rotor in mode = 'pitch' needs theta_L")
         if self.trim.mode == "pitch" and not coaxial and self.trim.theta_L is not None:
@@ -170,16 +204,16 @@ class Config(_Strict):
 
 def _format(err: ValidationError) -> str:
     e = err.errors(include_url=False)[0]
-    loc = ".".join(str(p) for p in e["loc"] if not (isinstance(p, str) and p in ("poc-single", "poc-coaxial")))
+    loc = ".".join(str(p) for p in e["loc"] if not (isinstance(p, str) and p in KINDS))
     loc = loc.replace("lambda_", "lambda")
     msg = e["msg"]
     if e["type"] == "extra_forbidden":
         msg = "unknown key"
     elif e["type"] == "union_tag_invalid":
-        msg = "kind must be one of 'poc-single', 'poc-coaxial'"
+        msg = "kind must be one of " + ", ".join(repr(k) for k in KINDS)
         loc = loc or "model.kind"
     elif e["type"] == "union_tag_not_found":
-        msg = "missing kind; one of 'poc-single', 'poc-coaxial'"
+        msg = "missing kind; one of " + ", ".join(repr(k) for k in KINDS)
         loc = "model.kind"
     msg = msg.removeprefix("Value error, ")
     m = re.match(r"^([A-Za-z_][A-Za-z_.]*): (.*)$", msg)

@@ -22,7 +22,7 @@ def trim(config: Config) -> Trim:
     ``mode = "load-sharing"`` solves App. D's steady equations (with steady-state co-states, D.23)
     for equal lift; ``mode = "pitch"`` takes ``theta_U`` (and ``theta_L``) as given.
     """
-    model = build_model(config.model)
+    model = build_model(config)
     system = model.system()
     if config.trim.mode == "load-sharing":
         return pitch_for_loads(system, model.load_targets(config.trim), terminal="steady")
@@ -32,7 +32,7 @@ def trim(config: Config) -> Trim:
 
 def run(config: Config, *, progress: bool = False) -> xr.Dataset:
     """Run one simulation from rest with a pitch step at ``t = 0``; return the result Dataset."""
-    model = build_model(config.model)
+    model = build_model(config)
     system = model.system()
     tr = trim(config)
     pitch = tr.pitch
@@ -64,5 +64,5 @@ def run(config: Config, *, progress: bool = False) -> xr.Dataset:
         if not np.all(np.isfinite(arr)):
             raise FloatingPointError(f"solution has non-finite {name}; the run is numerically unstable")
     return to_dataset(
-        model=model, system=system, traj=traj, pitch=pitch, config=config, state_labels=("n1_m0",), profiles=profiles
+        model=model, system=system, traj=traj, pitch=pitch, config=config, state_labels=model.state_labels, profiles=profiles
     )

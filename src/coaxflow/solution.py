@@ -34,6 +34,9 @@ _DESCRIPTIONS = {
     "V_LU": "velocity on the lower disk due to the upper rotor, by the adjoint theorem (per ΩR)",
     "V_LL": "velocity on the lower disk due to the lower rotor (per ΩR)",
     "V_below": "velocity at depth d below the single rotor, by the adjoint theorem (per ΩR)",
+    "alpha_U_delayed": "upper-rotor inflow states delayed, α_U(t − d̄)",
+    "tau_U": "upper-rotor pressure coefficients τ_U (loads)",
+    "tau_L": "lower-rotor pressure coefficients τ_L (loads)",
     "F_U": "upper-rotor lift F_U (model units)",
     "F_L": "lower-rotor lift F_L (model units)",
     "b_U": "upper-rotor flapping state b_U",
@@ -97,10 +100,25 @@ def to_dataset(
             data[name] = (("t",), traj.x[:, rows[0]])
     data["delta_U"] = (("t", "state"), traj.costate)
     data["delta_U_terminal"] = (("state",), traj.terminal)
+    if "alpha_L" in groups:
+        data["alpha_U_delayed"] = (("t", "state"), traj.x_delay[:, groups["alpha_U"]])
+    coords = {"t": ("t", t), "state": ("state", list(state_labels))}
+    stations = getattr(model, "stations", None)
     for name in system.outputs:
         y = traj.output(system, name)
-        data[name] = (("t",), y[:, 0]) if y.shape[1] == 1 else (("t", f"{name}_point"), y)
-    ds = xr.Dataset(data, coords={"t": ("t", t), "state": ("state", list(state_labels))})
+        if y.shape[1] == 1 and stations is None:
+            data[name] = (("t",), y[:, 0])
+        elif system.output_coords[name] == tuple(state_labels):
+            data[name] = (("t", "state"), y)
+        else:
+            data[name] = (("t", "r", "psi"), y.reshape((t.size,) + stations.shape))
+    if stations is not None:
+        coords["r"] = ("r", np.asarray(stations.r, dtype=float))
+        coords["psi"] = ("psi", np.asarray(stations.psi_deg, dtype=float))
+    ds = xr.Dataset(data, coords=coords)
+    if stations is not None:
+        ds["r"].attrs.update(description="radial station r/R", units="1")
+        ds["psi"].attrs.update(description="azimuth of the station in its rotor's frame", units="deg")
     if profiles:
         times = sorted(profiles)
         s = profiles[times[0]][0]

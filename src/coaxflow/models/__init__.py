@@ -5,16 +5,21 @@ each class has ``from_config(model_table)``, ``system()``, ``load_targets(trim_t
 ``state_groups()`` (which state rows form ``alpha_U``, ``b_U``, ...).
 """
 
+from coaxflow.models.infinite import InfiniteBladeCoaxial, Stations
 from coaxflow.models.poc import Flapping, PocCoaxialRotor, PocSingleRotor
 
 MODELS = {
     "poc-single": PocSingleRotor,
     "poc-coaxial": PocCoaxialRotor,
+    "infinite-blade": InfiniteBladeCoaxial,
 }
 
-__all__ = ["MODELS", "Flapping", "PocSingleRotor", "PocCoaxialRotor", "build_model"]
+__all__ = ["MODELS", "Flapping", "PocSingleRotor", "PocCoaxialRotor", "InfiniteBladeCoaxial", "Stations", "build_model"]
 
 
-def build_model(model_config):
-    """The model object for a validated ``[model]`` table."""
-    return MODELS[model_config.kind].from_config(model_config)
+def build_model(config):
+    """The model object for a validated :class:`~coaxflow.config.Config` (its ``[model]`` and ``[output]``)."""
+    cls = MODELS[config.model.kind]
+    if cls is InfiniteBladeCoaxial:
+        return cls.from_config(config.model, config.output)
+    return cls.from_config(config.model)

@@ -77,6 +77,8 @@ class PocSingleRotor:
     def delay(self) -> float:
         return self.depth  # v = 1 (after eq. 3.5)
 
+    state_labels = ("n1_m0",)
+
     def state_groups(self):
         g = {"alpha_U": [0]}
         if self.flapping:
@@ -201,6 +203,8 @@ class PocCoaxialRotor:
     def q(self) -> float:
         """Off-disk feedback ``q = h e^{−λd}`` (after eq. 3.18)."""
         return self.h * math.exp(-self.lam * self.spacing)
+
+    state_labels = ("n1_m0",)
 
     def state_groups(self):
         g = {"alpha_U": [0], "alpha_L": [1]}
