@@ -78,7 +78,7 @@ class InfiniteBladeModel(_FlappingKeys):
     """``kind = "infinite-blade"``: N axisymmetric inflow states per rotor, infinite blades (Ch. 4)."""
 
     kind: Literal["infinite-blade"]
-    states: int = Field(10, ge=1, le=40, description="Inflow states per rotor N (n = 1..N), in [1, 40].")
+    states: int = Field(10, ge=1, le=20, description="Inflow states per rotor N (n = 1..N), in [1, 20] (cond(M) ≈ 3e11 at 20, docs/matrices.md).")
     sigma: float = Field(0.1, gt=0, le=1, description="Solidity σ, in (0, 1].")
     lift_slope: float = Field(5.73, gt=0, le=10, description="Lift-curve slope a (per rad), in (0, 10].")
     freestream: float = Field(0.1, gt=0, le=10, description="Flow parameter v (per ΩR), in (0, 10]; delay d̄ = d/v.")
