@@ -6,7 +6,10 @@
 * ``"march"`` — reference: forward RK4, co-states re-marched backward by RK4 at every stage
   (the dissertation's approach, §3.2.2);
 * ``"convolution"`` — forward RK4, co-states by trapezoid quadrature of the exact convolution
-  kernel (§3.2.3).
+  kernel (§3.2.3);
+* ``"fast"`` — exact exponential stepping with a cubic Hermite hold, co-states as a compiled
+  dot product of the stored load history with the exact window weights (eqs. 3.35-3.36);
+  fourth order, cost per step independent of elapsed time (:mod:`coaxflow.solvers.fast`).
 
 A solver knows nothing of rotors: it integrates the matrices it is given.
 """
@@ -21,13 +24,14 @@ import numpy as np
 
 from coaxflow.solvers._rk4 import integrate_rk4
 from coaxflow.solvers.convolution import TrapezoidConvolution
+from coaxflow.solvers.fast import FastSolver
 from coaxflow.solvers.march import BackwardMarch
 from coaxflow.solvers.trajectory import Trajectory
 from coaxflow.system import DelaySystem
 
 __all__ = ["solve", "SOLVERS", "Trajectory", "grid_steps"]
 
-Method = Literal["march", "convolution"]
+Method = Literal["march", "convolution", "fast"]
 
 
 @dataclass(frozen=True)
@@ -47,6 +51,7 @@ class _RK4Solver:
 SOLVERS: dict[str, Callable[..., Trajectory]] = {
     "march": _RK4Solver("march", BackwardMarch),
     "convolution": _RK4Solver("convolution", TrapezoidConvolution),
+    "fast": FastSolver(),
 }
 
 
