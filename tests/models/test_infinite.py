@@ -149,7 +149,7 @@ def test_time_step_convergence_of_the_histories():
 def test_one_state_far_apart_matches_the_proof_of_concept():
     """§4.1.1: with one state the two models share the upper rotor's equation; with the POC's
     k = h = κB₁₁, θ' = κA₁θ and v = 1 they agree where the off-disk terms vanish (large d).
-    At small d they differ: the off-disk shape is P̄Q̄, not e^{−λd} (C₁₁/B₁₁ = 0.215 vs 0.123 at d = 1)."""
+    At small d they differ: the off-disk shape is P̄Q̄, not e^{−λd} (C₁₁/B₁₁ = 0.244 vs e^{−λ} = 0.123 at d = 1)."""
     d = 30.0
     m = InfiniteBladeCoaxial(states=1, spacing=d, freestream=1.0, sigma=0.1, lift_slope=5.73)
     s = m.system()
