@@ -5,6 +5,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 import xarray as xr
 
@@ -117,3 +118,62 @@ def test_examples_run(tmp_path):
 def test_version():
     res = _cli("--version")
     assert res.returncode == 0 and res.stdout.startswith("coaxflow ")
+
+
+INF = """
+[model]
+kind = "infinite-blade"
+states = 4
+spacing = 0.2
+[trim]
+C_T = 0.01
+[solver]
+method = "convolution"
+dt = 0.05
+t_end = 3.0
+[output]
+r = [0.5, 0.8]
+psi_deg = [0.0, 90.0]
+"""
+
+INF_INVALID = {
+    "zero states": ("states = 4", "states = 0", "model.states"),
+    "too many states": ("states = 4", "states = 64", "model.states"),
+    "fractional states": ("states = 4", "states = 2.5", "model.states"),
+    "negative freestream": ("spacing = 0.2", "spacing = 0.2\nfreestream = -0.1", "model.freestream"),
+    "missing C_T": ("C_T = 0.01", "", "trim.C_T"),
+    "total_lift for multi-state": ("C_T = 0.01", "C_T = 0.01\ntotal_lift = 1.0", "trim.total_lift"),
+    "C_T too large": ("C_T = 0.01", "C_T = 0.5", "trim.C_T"),
+    "POC key k": ("states = 4", "states = 4\nk = 1.0", "model.k"),
+}
+
+
+@pytest.mark.parametrize("case", sorted(INF_INVALID))
+def test_infinite_blade_invalid_input(tmp_path, case):
+    old, new, field = INF_INVALID[case]
+    cfg = _write(tmp_path, INF.replace(old, new))
+    res = _cli("run", cfg, "--out", tmp_path / "r.nc")
+    assert res.returncode == 2, res.stderr
+    assert field in res.stderr and len(res.stderr.strip().splitlines()) == 1, res.stderr
+    assert not (tmp_path / "r.nc").exists()
+
+
+def test_infinite_blade_run_and_trim_json(tmp_path):
+    cfg = _write(tmp_path, INF)
+    res = _cli("run", cfg, "--out", tmp_path / "r.nc")
+    assert res.returncode == 0, res.stderr
+    ds = xr.load_dataset(tmp_path / "r.nc", engine="h5netcdf")
+    assert ds.V_L.dims == ("t", "r", "psi") and ds.V_L.shape[1:] == (2, 2)
+    assert ds.alpha_U.dims == ("t", "state") and list(ds.state.values) == ["c0_1", "c0_2", "c0_3", "c0_4"]
+    # axisymmetric (m = 0): both azimuths see the same velocity
+    assert np.allclose(ds.V_L.isel(psi=0), ds.V_L.isel(psi=1), atol=1e-15)
+    res = _cli("trim", cfg, "--json")
+    data = json.loads(res.stdout)
+    assert set(data) == {"theta_U", "theta_L", "steady"}
+    st = data["steady"]
+    for key in ("r", "alpha_U", "alpha_L", "delta_U", "V_UU", "V_UL", "V_LU", "V_LL", "V_U", "V_L"):
+        assert key in st
+    assert st["r"] == [0.5, 0.8]
+    assert st["alpha_U"][0] == pytest.approx(np.sqrt(3) / 4 * 0.01 / 0.1, rel=1e-10)
+    res = _cli("plot", tmp_path / "r.nc", "--out", tmp_path / "f.png")
+    assert res.returncode == 0, res.stderr

@@ -35,15 +35,23 @@ def overview(ds):
     ax.legend()
     ax = axes[2]
     for name in ("V_U", "V_L", "V_below"):
-        if name in ds and ds[name].ndim == 1:
+        if name not in ds:
+            continue
+        if ds[name].ndim == 1:
             ax.plot(t, ds[name], label=name)
+        else:  # multi-state: one curve per radial station, first azimuth
+            for rv in ds.r.values:
+                ax.plot(t, ds[name].sel(r=rv).isel(psi=0), label=f"{name}, r = {rv:g}", ls="-" if name == "V_U" else "--")
     ax.set(title="disk velocities (per ΩR)", xlabel="Ωt")
-    ax.legend()
+    ax.legend(fontsize=7)
     ax = axes[3]
     for name in ("F_U", "F_L"):
         if name in ds:
             ax.plot(t, ds[name], label=name)
-    ax.set(title="lift", xlabel="Ωt")
+    for name, label in (("tau_U", "C_T,U"), ("tau_L", "C_T,L")):
+        if name in ds:  # thrust from the first pressure state, τ₁⁰ = (√3/4) C_T (eq. D.24)
+            ax.plot(t, 4.0 / np.sqrt(3.0) * ds[name].isel(state=0), label=label)
+    ax.set(title="lift" if "F_U" in ds else "thrust coefficient", xlabel="Ωt")
     ax.legend()
     if flap:
         ax = axes[4]
@@ -53,6 +61,17 @@ def overview(ds):
         ax.set(title="flapping", xlabel="Ωt")
         ax.legend()
         axes[5].axis("off")
+    if "r" in ds.dims:  # a profile across the disks at the final time replaces an empty panel
+        from coaxflow.solution import velocity_profile
+
+        ax = axes[5] if flap else axes[3]
+        ax.clear()
+        ax.axis("on")
+        prof = velocity_profile(ds, np.linspace(0.0, 1.0, 101)).isel(t=-1)
+        for name in ("V_U", "V_L", "V_UU", "V_LU"):
+            ax.plot(prof.r, prof[name], label=name)
+        ax.set(title=f"velocity across the disks at Ωt = {float(ds.t[-1]):g}", xlabel="r/R")
+        ax.legend(fontsize=7)
     pitch = ", ".join(f"{k} = {ds.attrs[k]:.4g}" for k in ("theta_U", "theta_L") if k in ds.attrs)
     fig.suptitle(f"coaxflow {ds.attrs.get('kind', '')}: {pitch}; method {ds.attrs.get('method', '')}")
     return fig

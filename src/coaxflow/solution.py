@@ -20,7 +20,7 @@ from coaxflow.solvers.march import BackwardMarch
 from coaxflow.solvers.trajectory import Trajectory
 from coaxflow.system import DelaySystem
 
-__all__ = ["to_dataset", "costate_profile"]
+__all__ = ["to_dataset", "costate_profile", "velocity_profile"]
 
 _DESCRIPTIONS = {
     "alpha_U": "upper-rotor inflow states α_U",
@@ -142,3 +142,35 @@ def to_dataset(
         ds.attrs[key] = _attr(val)
     ds.attrs["config_json"] = json.dumps(config.model_dump(by_alias=True, mode="json"))
     return ds
+
+
+def velocity_profile(ds: xr.Dataset, r, psi_deg: float = 0.0) -> xr.Dataset:
+    """Velocity components over arbitrary radii ``r`` from a multi-state result (eqs. 4.12-4.17).
+
+    Rebuilds the model from the result's ``config_json`` and applies its shape functions to the
+    stored states: ``V_UU = Σ α_U P̄(ν_on)``, ``V_UL = Σ α_L P̄Q̄(off)``, ``V_LL = Σ α_L P̄(ν_on)``,
+    ``V_LU = Σ α_U(t−d̄) P̄(ν_on) + Σ δ_U(t−d̄|t) P̄(ν_on*) − Σ δ_U(t|t) P̄Q̄(off*)``.
+    Returns a Dataset over (``t``, ``r``) with ``V_UU, V_UL, V_LU, V_LL, V_U, V_L``.
+    """
+    from coaxflow.config import parse_config
+    from coaxflow.models import build_model
+
+    model = build_model(parse_config(json.loads(ds.attrs["config_json"])))
+    if not hasattr(model, "velocity_shapes"):
+        raise ValueError(f"velocity profiles need a multi-state model, not kind = {ds.attrs.get('kind')!r}")
+    r = np.atleast_1d(np.asarray(r, dtype=float))
+    if np.any((r < 0) | (r > 1)):
+        raise ValueError("r: radial stations must be in [0, 1]")
+    on, on_adj, off, off_adj = model.velocity_shapes(r, psi_deg)
+    aU, aL = ds.alpha_U.values, ds.alpha_L.values
+    out = {
+        "V_UU": aU @ on.T,
+        "V_UL": aL @ off.T,
+        "V_LL": aL @ on.T,
+        "V_LU": ds.alpha_U_delayed.values @ on.T + ds.delta_U.values @ on_adj.T - (off_adj @ ds.delta_U_terminal.values)[None, :],
+    }
+    out["V_U"] = out["V_UU"] + out["V_UL"]
+    out["V_L"] = out["V_LL"] + out["V_LU"]
+    res = xr.Dataset({k: (("t", "r"), v) for k, v in out.items()}, coords={"t": ds.t.values, "r": r})
+    res.attrs["psi_deg"] = float(psi_deg)
+    return res

@@ -49,6 +49,13 @@ def test_time_marched_run_settles_onto_the_steady_solution():
     assert np.max(np.abs(traj.output(s, "V_L")[-1] - ss.output(s, "V_L"))) < 1e-4 * np.max(np.abs(ss.output(s, "V_L")))
 
 
+def test_steady_velocity_vanishes_at_the_tip():
+    # §4.2.2: odd P̄ₙ⁰ vanish at ν = 0 (r̄ = 1) and the even (mass-source) states are zero in steady state
+    m, s, tr = _trimmed(states=10, spacing=1.0, stations=Stations(r=(1.0,)))
+    for name in ("V_UU", "V_LL"):  # self-induced; V_UL (the other rotor's field) does not vanish there
+        assert abs(tr.steady.output(s, name)[0]) < 1e-13
+
+
 def test_close_rotors_see_nearly_the_same_velocity():
     # d → 0: [C] → [B] and V_U → V_L (eqs. 4.69-4.73)
     st = Stations(r=(0.3, 0.5, 0.6, 0.7, 0.8))
