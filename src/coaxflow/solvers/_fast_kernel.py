@@ -80,6 +80,7 @@ STENCIL_TYPES = 6  # (offset, degree) = (0,1), (−1,2), (0,2), (−2,3), (−1,
 # status codes returned by the kernels
 OK = 0
 NONFINITE = 1
+BAD_INPUT = 2
 
 
 @njit(cache=True, inline="always")
@@ -138,18 +139,28 @@ def standard_start(j: int, m: int, N: int) -> int:
     return s
 
 
-@njit(cache=True, inline="always")
+# Reassociation lets LLVM vectorize the dot products (a few times faster); it changes round-off
+# only.  No 'nnan'/'ninf' flags: the non-finite checks below must keep working.
+_FM = {"reassoc", "contract"}
+
+
+@njit(cache=True, fastmath=_FM)
 def _mv(F, off, rows, cols, x, xo, y, yo, scale):
-    """``y[yo:yo+rows] += scale · M @ x[xo:xo+cols]`` with ``M`` row-major at ``F[off:]``."""
+    """``y[yo:yo+rows] += scale · M @ x[xo:xo+cols]`` with ``M`` row-major at ``F[off:]``.
+
+    Slices are views (no allocation); indexing them from ``range`` keeps the indices provably
+    non-negative, so LLVM drops the wraparound checks and vectorizes the reduction.
+    """
+    xv = x[xo : xo + cols]
     for i in range(rows):
+        row = F[off + i * cols : off + (i + 1) * cols]
         acc = 0.0
-        base = off + i * cols
         for k in range(cols):
-            acc += F[base + k] * x[xo + k]
+            acc += row[k] * xv[k]
         y[yo + i] += scale * acc
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, fastmath=_FM)
 def _mv_u(F, off, rows, cols, U, row, y, yo):
     """``y[yo:yo+rows] += M @ U[row, :]``."""
     for i in range(rows):
@@ -242,14 +253,7 @@ def _window_known(F, I, S, m, oo):
     for i in range(nc):
         S[oo + i] = F[I[O_PDT] + i]
     fo = I[S_F] + _slot(m - N, R) * nc
-    L = N * nc
-    wk = I[O_WK]
-    for i in range(nc):
-        acc = 0.0
-        base = wk + i * L
-        for k in range(L):
-            acc += F[base + k] * S[fo + k]
-        S[oo + i] += acc
+    _mv(F, I[O_WK], nc, N * nc, S, fo, S, oo, 1.0)
     if m <= 2 * N + 4:
         _corrections(F, I, S, m, oo)
 
@@ -498,6 +502,8 @@ def stepper_step(F, I, S, U, nstep, u, y):
     m = nstep + 1
     row = m % 4
     for k in range(u.shape[0]):
+        if not np.isfinite(u[k]):
+            return BAD_INPUT
         U[row, k] = u[k]
     st = advance(F, I, S, nstep, U, 4, m)
     outputs(F, I, S, m, U, 4, y)

@@ -1,0 +1,245 @@
+"""Real-time stepping: advance a :class:`~coaxflow.system.DelaySystem` one step per call.
+
+A flight simulator owns the clock: each frame it reads the pilot's collective pitch, advances the
+rotor model by one step and reads back the induced velocities and flapping angles.
+:class:`Stepper` is that loop's interface to coaxflow::
+
+    from coaxflow.models.poc import Flapping, PocCoaxialRotor
+    from coaxflow.stepper import Stepper
+
+    system = PocCoaxialRotor(spacing=1.0, flapping=Flapping(5.0, 1.08)).system()
+    st = Stepper(system, dt=0.02, terminal="zero")
+    for frame in range(1000):
+        v_u, v_l, b_u, b_l = st.step(theta_U, theta_L)   # outputs at t = (frame + 1)·dt
+
+The scheme is exactly the ``fast`` solver's (:mod:`coaxflow.solvers.fast`), sharing its compiled
+kernel; ``Stepper(...).run(u)`` reproduces ``solve(..., method="fast")`` to round-off for step
+inputs.  Two differences follow from causality: the stepper only knows the input samples up to
+the current step, so the input hold between samples uses the last four samples (one-sided), and
+``u(0⁺)``, the input just after the start from rest, is the first step's input unless
+:meth:`Stepper.reset` is given ``u0``.
+
+Semantics: the model starts from rest at ``t = 0`` (§3.2.4).  ``step(u)`` takes ``u`` as the
+input *at the new time* ``t_{n+1}`` and returns the outputs at ``t_{n+1}``; between samples the
+input is interpolated (a step change of the pilot's pitch between two frames is seen as a change
+over one step).  Time is nondimensional, ``Ωt``: at Ω = 40 rad/s a real-time frame of 1/50 s is
+``dt = 0.8``; choose ``dt = d̄/N`` with ``N ≥ 4`` and sub-step if the frame is longer.
+
+Allocation: :meth:`Stepper.step` returns a new small array (the outputs); everything else is
+preallocated, and :meth:`Stepper.step_into` writes into a caller's array with no allocation at
+all.  :meth:`Stepper.run` advances many steps in one compiled loop.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from coaxflow.solvers import _fast_kernel as K
+from coaxflow.solvers._fast_plan import build_plan
+from coaxflow.system import DelaySystem, steady_state
+
+__all__ = ["Stepper", "StepperSnapshot", "default_outputs"]
+
+_FLAPPING = ("b_U", "b_L")
+
+
+def default_outputs(system: DelaySystem) -> tuple[str, ...]:
+    """``V_U``, ``V_L`` (whichever exist) and the flapping angles ``b_U``, ``b_L`` if the model flaps."""
+    names = tuple(n for n in ("V_U", "V_L") if n in system.outputs)
+    names += tuple(n for n in _FLAPPING if n in system.state_labels)
+    if not names:
+        names = tuple(system.outputs)
+    return names
+
+
+@dataclass(frozen=True)
+class StepperSnapshot:
+    """A saved stepper state (see :meth:`Stepper.snapshot`).
+
+    It can be restored on the stepper that took it or on any stepper built from the same
+    system, dt, terminal value and outputs (e.g. to branch a simulation).
+    """
+
+    state: np.ndarray
+    inputs: np.ndarray
+    step_index: int
+    started: bool
+    u0: np.ndarray | None
+    fingerprint: int
+
+
+class Stepper:
+    """One-step-per-call integration of ``system`` from rest with the ``fast`` scheme.
+
+    Parameters
+    ----------
+    system : DelaySystem
+        The model's linear delay system (``model.system()``).
+    dt : float
+        Step (nondimensional, Ωt); the delay must be a whole number ``N ≥ 4`` of steps.
+    terminal : "zero", "steady" or array (nc,)
+        Terminal value δ_T of the co-states (§3.2.4): zero, the steady co-state of the constant
+        input ``steady_input`` (eqs. 4.65-4.66), or given values.
+    steady_input : array (p,), optional
+        The trim input for ``terminal="steady"``.
+    outputs : sequence of str, optional
+        Output names of the system (``"V_U"``, ``"V_L"``, ``"F_U"``, ...) and/or state labels
+        (``"b_U"``, ...); default :func:`default_outputs`.  Multi-row outputs (stations) are
+        flattened; :attr:`labels` names every entry of the returned vector.
+    """
+
+    def __init__(self, system: DelaySystem, *, dt: float, terminal="zero", steady_input=None, outputs=None):
+        nc = system.n_costates
+        if isinstance(terminal, str):
+            if terminal == "zero":
+                delta_T = np.zeros(nc)
+            elif terminal == "steady":
+                if steady_input is None:
+                    raise ValueError("terminal='steady' needs steady_input (the trim input, one value per input)")
+                delta_T = steady_state(system, steady_input, terminal="steady").terminal
+            else:
+                raise ValueError(f"terminal must be 'zero', 'steady' or an array of {nc} values, got {terminal!r}")
+        else:
+            delta_T = np.asarray(terminal, dtype=float)
+            if delta_T.shape != (nc,):
+                raise ValueError(f"terminal must have shape ({nc},), got {delta_T.shape}")
+        names = default_outputs(system) if outputs is None else tuple(outputs)
+        if isinstance(outputs, str):
+            names = (outputs,)
+        self.system = system
+        self.plan = build_plan(system, dt, delta_T, names)
+        self.outputs = names
+        from coaxflow.solvers._fast_plan import _output_blocks
+
+        self.labels: tuple[str, ...] = tuple(_output_blocks(system, names, delta_T)[-1])
+        self.delta_T = delta_T
+        p = system.n_inputs
+        self._S = np.zeros(self.plan.state_len)
+        self._U = np.zeros((4, p))
+        self._u = np.zeros(p)
+        self._y = np.zeros(self.plan.ny)
+        self._n = 0
+        self._started = False
+        self._u0: np.ndarray | None = None
+        self._F, self._I = self.plan.F, self.plan.I
+        self._fingerprint = hash((self.plan.F.tobytes(), self.plan.I.tobytes()))
+
+    # ---- properties ---------------------------------------------------------------------------
+    @property
+    def dt(self) -> float:
+        return self.plan.dt
+
+    @property
+    def n(self) -> int:
+        """Number of steps taken since the start from rest."""
+        return self._n
+
+    @property
+    def t(self) -> float:
+        """Current time (nondimensional, Ωt)."""
+        return self._n * self.plan.dt
+
+    @property
+    def x(self) -> np.ndarray:
+        """Current states (copy), labelled by ``system.state_labels``."""
+        n, R = self.plan.n, int(self.plan.I[K.I_R])
+        o = int(self.plan.I[K.S_X]) + (self._n % R) * n
+        return self._S[o : o + n].copy()
+
+    @property
+    def costate(self) -> np.ndarray:
+        """Current delayed co-state ``c = δ(t − d̄ | t)`` (copy)."""
+        o = int(self.plan.I[K.S_C])
+        return self._S[o : o + self.plan.nc].copy()
+
+    # ---- control ------------------------------------------------------------------------------
+    def reset(self, u0=None) -> None:
+        """Back to rest at ``t = 0``; ``u0`` is the input just after the start (default: the first step's)."""
+        self._S[:] = 0.0
+        self._U[:] = 0.0
+        self._n = 0
+        self._started = False
+        self._u0 = None if u0 is None else self._as_input(u0).copy()
+
+    def _as_input(self, u) -> np.ndarray:
+        arr = np.asarray(u, dtype=float).reshape(-1)
+        if arr.shape != self._u.shape:
+            raise ValueError(f"expected {self._u.size} inputs {self.system.input_labels}, got {arr.size}")
+        if not np.all(np.isfinite(arr)):
+            raise ValueError(f"non-finite input {arr} at t = {self.t + self.dt:.6g}")
+        return arr
+
+    def _begin(self, u: np.ndarray) -> None:
+        K.stepper_start(self.plan.F, self.plan.I, self._S, self._U, self._u0 if self._u0 is not None else u)
+        self._started = True
+
+    def step_into(self, u, out: np.ndarray) -> np.ndarray:
+        """Advance one step with input sample ``u`` (at the new time); write the outputs into ``out``."""
+        uu = self._u
+        uu[:] = u
+        if not self._started:
+            if not np.all(np.isfinite(uu)):
+                raise ValueError(f"non-finite input {uu} at t = {self.t + self.dt:.6g}")
+            self._begin(uu)
+        st = K.stepper_step(self._F, self._I, self._S, self._U, self._n, uu, out)
+        if st == K.BAD_INPUT:
+            raise ValueError(f"non-finite input {uu} at t = {self.t + self.dt:.6g}")
+        self._n += 1
+        if st != K.OK:
+            raise FloatingPointError(f"stepper: non-finite state or co-state at t = {self.t:.6g}; reset() to continue")
+        return out
+
+    def step(self, *u) -> np.ndarray:
+        """Advance one step: ``step(theta_U, theta_L)`` (or ``step(u_array)``); return the outputs.
+
+        The returned array is new (entries named by :attr:`labels`); use :meth:`step_into` to
+        avoid even that allocation.
+        """
+        if len(u) == 1:
+            u = u[0]
+        self.step_into(u, self._y)
+        return self._y.copy()
+
+    def run(self, u_seq) -> np.ndarray:
+        """Advance ``len(u_seq)`` steps in one compiled loop; return the outputs, shape (steps, ny)."""
+        useq = np.ascontiguousarray(u_seq, dtype=float)
+        if useq.ndim == 1 and self._u.size == 1:
+            useq = useq[:, None]
+        if useq.ndim != 2 or useq.shape[1] != self._u.size:
+            raise ValueError(f"u_seq must have shape (steps, {self._u.size}), got {useq.shape}")
+        if not np.all(np.isfinite(useq)):
+            raise ValueError("u_seq contains non-finite inputs")
+        Y = np.empty((useq.shape[0], self.plan.ny))
+        if useq.shape[0] == 0:
+            return Y
+        if not self._started:
+            self._begin(useq[0])
+        done = K.stepper_run(self.plan.F, self.plan.I, self._S, self._U, self._n, useq, Y)
+        self._n += done + (1 if done < useq.shape[0] else 0)
+        if done < useq.shape[0]:
+            raise FloatingPointError(f"stepper: non-finite state or co-state at t = {self.t:.6g}; reset() to continue")
+        return Y
+
+    def snapshot(self) -> StepperSnapshot:
+        """Save the complete state (ring buffers included); :meth:`restore` returns to it exactly."""
+        return StepperSnapshot(
+            state=self._S.copy(), inputs=self._U.copy(), step_index=self._n, started=self._started,
+            u0=None if self._u0 is None else self._u0.copy(), fingerprint=self._fingerprint,
+        )  # fmt: skip
+
+    def restore(self, snap: StepperSnapshot) -> None:
+        """Return to a state saved by :meth:`snapshot` of this stepper."""
+        if not isinstance(snap, StepperSnapshot):
+            raise TypeError(f"expected a StepperSnapshot, got {type(snap).__name__}")
+        if snap.fingerprint != self._fingerprint or snap.state.shape != self._S.shape:
+            raise ValueError("snapshot was taken on a stepper with a different system, dt or terminal value")
+        self._S[:] = snap.state
+        self._U[:] = snap.inputs
+        self._n = snap.step_index
+        self._started = snap.started
+        self._u0 = None if snap.u0 is None else snap.u0.copy()
+
+    def __repr__(self) -> str:
+        return f"Stepper(n_states={self.plan.n}, dt={self.dt:g}, N={self.plan.N}, t={self.t:g}, outputs={self.outputs})"
