@@ -72,3 +72,18 @@ def test_unreadable_and_malformed_files(tmp_path):
     bad.write_text("[model\nkind=")
     with pytest.raises(ConfigError, match="invalid TOML"):
         load_config(bad)
+
+
+@pytest.mark.parametrize("table, field", [
+    ({"shape": "ramp"}, "input.ramp_time"),
+    ({"shape": "ramp", "ramp_time": -1.0}, "input.ramp_time"),
+    ({"shape": "sinusoid", "frequency": 1.0}, "input.amplitude"),
+    ({"shape": "sinusoid", "amplitude": [0.1], "frequency": 1.0}, "input.amplitude"),
+    ({"shape": "sinusoid", "amplitude": [0.1, 0.1]}, "input.frequency"),
+    ({"shape": "step", "ramp_time": 1.0}, "input.ramp_time"),
+    ({"shape": "chirp"}, "input.shape"),
+])
+def test_invalid_input_table(table, field):
+    with pytest.raises(ConfigError) as err:
+        parse_config({"model": {"kind": "poc-coaxial"}, "input": table})
+    assert str(err.value).startswith(field), str(err.value)

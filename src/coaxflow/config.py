@@ -114,6 +114,34 @@ class TrimConfig(_Strict):
         return self
 
 
+class InputConfig(_Strict):
+    """``[input]``: the time history of the pitch about the trimmed values (zero before t = 0).
+
+    ``shape = "step"`` (default): the trimmed pitch from t = 0 on (eq. 3.8's step input);
+    ``"ramp"``: a linear ramp to it over ``ramp_time``; ``"sinusoid"``: the trimmed pitch plus
+    ``amplitude·sin(frequency·t + phase)``, one amplitude per rotor.
+    """
+
+    shape: Literal["step", "ramp", "sinusoid"] = "step"
+    ramp_time: float | None = Field(None, gt=0, le=1e4, description="Ramp duration (Ωt), in (0, 1e4].")
+    amplitude: tuple[float, ...] | None = Field(None, description="Sinusoid amplitude per rotor (pitch units).")
+    frequency: float | None = Field(None, gt=0, le=100, description="Sinusoid frequency (per unit Ωt), in (0, 100].")
+    phase_deg: float = Field(0.0, ge=-360, le=360, description="Sinusoid phase (deg), in [-360, 360].")
+
+    @model_validator(mode="after")
+    def _keys(self):
+        need = {"step": (), "ramp": ("ramp_time",), "sinusoid": ("amplitude", "frequency")}[self.shape]
+        for key in need:
+            if getattr(self, key) is None:
+                raise ValueError(f"{key}: shape = '{self.shape}' needs {key}")
+        for key in ("ramp_time", "amplitude", "frequency"):
+            if key not in need and getattr(self, key) is not None:
+                raise ValueError(f"{key}: {key} is not used with shape = '{self.shape}'")
+        if self.amplitude is not None and any(not math.isfinite(a) or abs(a) > 100 for a in self.amplitude):
+            raise ValueError("amplitude: amplitudes must be finite and at most 100 in magnitude")
+        return self
+
+
 class SolverConfig(_Strict):
     """``[solver]``: method, step ``dt`` and final time ``t_end`` (Ωt), co-state terminal condition."""
 
@@ -169,6 +197,7 @@ class Config(_Strict):
 
     model: ModelConfig
     trim: TrimConfig = TrimConfig()
+    input: InputConfig = InputConfig()
     solver: SolverConfig = SolverConfig()
     output: OutputConfig = OutputConfig()
 
@@ -189,6 +218,11 @@ class Config(_Strict):
             raise ValueError("trim.theta_L: a single rotor has no theta_L")
         if self.solver.method == "closed-form" and (self.model.kind != "poc-single" or self.model.flapping):
             raise ValueError("solver.method: 'closed-form' exists only for kind = 'poc-single' without flapping")
+        n_rotors = 2 if coaxial else 1
+        if self.input.amplitude is not None and len(self.input.amplitude) != n_rotors:
+            raise ValueError(f"input.amplitude: give {n_rotors} amplitude(s), one per rotor")
+        if self.input.shape != "step" and self.solver.method == "closed-form":
+            raise ValueError("solver.method: 'closed-form' needs input shape = 'step'")
         if self.output.profile_times and max(self.output.profile_times) > self.solver.t_end:
             raise ValueError("output.profile_times: every time must be <= solver.t_end")
         return self

@@ -2,18 +2,20 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import xarray as xr
 
 from coaxflow.config import Config
-from coaxflow.inputs import Step
+from coaxflow.inputs import Ramp, Sinusoid, Step
 from coaxflow.models import build_model
 from coaxflow.solution import costate_profile, to_dataset
 from coaxflow.solvers import solve
 from coaxflow.system import steady_state
 from coaxflow.trim import Trim, pitch_for_loads
 
-__all__ = ["run", "trim"]
+__all__ = ["run", "trim", "pitch_signal"]
 
 
 def trim(config: Config) -> Trim:
@@ -30,13 +32,24 @@ def trim(config: Config) -> Trim:
     return Trim(pitch=pitch, steady=steady_state(system, pitch, terminal="steady"))
 
 
+def pitch_signal(config: Config, pitch):
+    """The pitch input ``u(t)`` of ``[input]`` about the trimmed ``pitch`` (zero before t = 0)."""
+    inp = config.input
+    values = tuple(float(p) for p in pitch)
+    if inp.shape == "ramp":
+        return Ramp(values, inp.ramp_time)
+    if inp.shape == "sinusoid":
+        return Sinusoid(values, tuple(inp.amplitude), inp.frequency, math.radians(inp.phase_deg))
+    return Step(values)
+
+
 def run(config: Config, *, progress: bool = False) -> xr.Dataset:
     """Run one simulation from rest with a pitch step at ``t = 0``; return the result Dataset."""
     model = build_model(config)
     system = model.system()
     tr = trim(config)
     pitch = tr.pitch
-    inputs = Step(tuple(pitch))
+    inputs = pitch_signal(config, pitch)
     if config.solver.terminal == "steady":
         delta_T = steady_state(system, pitch, terminal="steady").terminal
     else:

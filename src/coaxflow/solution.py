@@ -133,6 +133,9 @@ def to_dataset(
     ds["t"].attrs.update(description="nondimensional time Ωt", units="1")
     for label, val in zip(model.inputs, pitch):
         ds.attrs[label] = float(val)
+    ds["pitch"] = (("t", "rotor"), traj.u)
+    ds = ds.assign_coords(rotor=("rotor", [lab.removeprefix("theta_") for lab in model.inputs]))
+    ds["pitch"].attrs["description"] = "pitch input θ(t) of each rotor (rad; POC: model units)"
     ds.attrs["delay"] = float(system.delay)
     ds.attrs["method"] = traj.method
     ds.attrs["terminal"] = config.solver.terminal
