@@ -37,8 +37,12 @@ def coaxial_case(d: float, *, flapping: Flapping | None, terminal: str, dt: floa
     return model, system, pitch, inputs, traj
 
 
-def reproduce_chapter3(out: Path, *, progress: bool = False, dt: float = 0.02) -> list[Path]:
+def reproduce_chapter3(out: Path, *, progress: bool = False, dt: float = 0.02, quick: bool = False) -> list[Path]:
+    """Write Figs. 3-2 to 3-22 and ``chapter3_summary.json``; ``quick`` (smoke tests) uses
+    dt = 0.05 and shorter flapping runs (t = 10 instead of 40)."""
     out = Path(out)
+    if quick:
+        dt = max(dt, 0.05)
     written: list[Path] = []
     bar = tqdm(total=8, disable=not progress, desc="chapter3", unit="group")
 
@@ -91,7 +95,7 @@ def reproduce_chapter3(out: Path, *, progress: bool = False, dt: float = 0.02) -
     for flap, tag, first in ((None, "", 11), (FLAPPING, "_flapping", 16)):
         runs = {}
         for d in TABLE_3_1_SPACINGS:
-            model, system, pitch, inputs, traj = coaxial_case(d, flapping=flap, terminal="steady", dt=dt, t_end=40.0 if flap else 10.0)
+            model, system, pitch, inputs, traj = coaxial_case(d, flapping=flap, terminal="steady", dt=dt, t_end=40.0 if flap and not quick else 10.0)
             runs[d] = (system, traj)
             row = {"d": d, "theta_U": float(pitch[0]), "theta_L": float(pitch[1])}
             row |= {name: float(traj.output(system, name)[-1, 0]) for name in ("V_U", "V_L", "F_U", "F_L")}

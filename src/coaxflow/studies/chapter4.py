@@ -69,7 +69,7 @@ FULL = _Plan(
     hist_states=(2, 4, 6), hist_spacings=(0.2, 1.0), profile_states=(2, 4, 6, 10, 20),
     convergence_states=(2, 4, 6, 10, 16, 20), spacings=(0.01, 0.2, 1.0, 2.0, 10.0),
     ratio_spacings=tuple(sorted(set(np.round(np.geomspace(0.01, 10.0, 31), 6)) | {0.2, 0.5, 1.0, 2.0, 5.0, 10.0})),
-    flap_b_states_spacing=2.0, t_min=40.0, delays=3.0, t_cap=300.0,
+    flap_b_states_spacing=2.0, t_min=80.0, delays=3.0, t_cap=300.0,
 )
 QUICK = _Plan(
     hist_states=(2,), hist_spacings=(0.2, 1.0), profile_states=(2, 4, 10),
@@ -185,6 +185,22 @@ def _slopes_at(t, y, t0, m=2):
     return {"before": float((y[k] - y[k - m]) / (m * dt)), "after": float((y[k + m] - y[k]) / (m * dt))}
 
 
+def _excess_variation(y):
+    """Total variation beyond the net change, ∑|Δy| − |y_end − y_0|: zero for a monotone history."""
+    return float(np.sum(np.abs(np.diff(y))) - abs(y[-1] - y[0]))
+
+
+def _around(t, y, t0, width):
+    """y at t0 and at t0 + width (None where outside the run)."""
+    at = lambda tt: float(np.interp(tt, t, y)) if tt <= t[-1] + 1e-12 else None  # noqa: E731
+    return {"at": at(t0), "after": at(t0 + width), "width": width}
+
+
+def _rms(y, r):
+    """Disk-area RMS over r̄: (∫ y² 2r dr̄)^½."""
+    return float(np.sqrt(2 * np.trapezoid(y * y * r, r)))
+
+
 def ratio_sweep(spacings, r=R_RATIO, states=10):
     """Fig. 4-35: steady V_LU/V_UU at radii ``r`` for each spacing (10 states, load sharing)."""
     out = []
@@ -251,7 +267,11 @@ def _group_steady(st: _Study, out, written, summary):
                                   "delta1_U": float(tr.steady.terminal[i]),
                                   "max_abs_even": float(max(np.abs(x[:N][even]).max(initial=0), np.abs(x[N:2 * N][even]).max(initial=0),
                                                             np.abs(tr.steady.terminal[even]).max(initial=0)))})
-    summary["pitch"] = rows
+    summary["pitch"] = [r for r in rows if not r["flapping"]]
+    noflap = {(r["N"], r["d"]): r for r in rows if not r["flapping"]}
+    summary["pitch_flapping_max_abs_difference"] = max(
+        max(abs(r["theta_U"] - noflap[r["N"], r["d"]]["theta_U"]), abs(r["theta_L"] - noflap[r["N"], r["d"]]["theta_L"]))
+        for r in rows if r["flapping"])
     summary["alpha1"] = {"expected": ALPHA1, "cases": alpha,
                          "max_rel_error": max(abs(a[k] / ALPHA1 - 1) for a in alpha for k in ("alpha1_U", "alpha1_L", "delta1_U")),
                          "max_abs_even": max(a["max_abs_even"] for a in alpha)}
@@ -265,6 +285,10 @@ def _group_steady(st: _Study, out, written, summary):
             a = steady_state(s, tr.pitch, terminal="steady").output(s, "V_L")
             b = steady_state(s, tr.pitch, terminal="zero").output(s, "V_L")
             dep[f"{d:g}"][str(N)] = float(np.max(np.abs(a - b)) / np.max(np.abs(a)))
+    slow = {}
+    for d in p.hist_spacings:
+        slow[f"{d:g}"] = {str(N): float(np.linalg.eigvals(st.case(N, d, False)[1].A).real.max()) for N in p.profile_states}
+    summary["slowest_instantaneous_mode"] = {"definition": "max Re eig(A), the undelayed part of the state matrix", "by_spacing_then_N": slow}
     summary["terminal_dependence_steady"] = {"definition": "max_r |V_L(steady δ_T) − V_L(zero δ_T)| / max_r |V_L|, r̄ ∈ [0, 0.95]",
                                              "by_spacing_then_N": dep}
 
@@ -304,6 +328,8 @@ def _group_histories(st: _Study, out, written, summary, flap: bool = False):
         vL = traj.output(s, "V_L")[:, 0]
         row = {"N": N, "d": d, "dbar": dbar, "t_end": t_end,
                "peak_alpha1_U": float(traj.x[:, i].max()), "peak_alpha1_L": float(traj.x[:, N + i].max()),
+               "peak_abs_alpha_U_any_n": float(np.abs(traj.x[:, :N]).max()), "peak_abs_alpha_L_any_n": float(np.abs(traj.x[:, N:2 * N]).max()),
+               "peak_abs_delta_delayed_any_n": float(np.abs(traj.costate).max()),
                "settle_alpha1_U_1pct": _settle_time(t, traj.x[:, i], ALPHA1),
                "settle_alpha1_L_1pct": _settle_time(t, traj.x[:, N + i], ALPHA1),
                "final_rel_error_x": float(np.max(np.abs(traj.x[-1] - tr.steady.x)) / np.max(np.abs(tr.steady.x))),
@@ -356,6 +382,9 @@ def _group_profiles_N(st: _Study, out, written, summary):
                 "mean_V_L": float(2 * np.trapezoid(prof[N]["V_L"] * r, r)),
                 "V_U_at_0.8": float(prof[N]["V_U"][i08]), "V_L_at_0.8": float(prof[N]["V_L"][i08]),
                 "V_U_at_tip": float(prof[N]["V_U"][-1]), "V_L_at_tip": float(prof[N]["V_L"][-1]),
+                "rms_diff_V_U_vs_N%d_over_rms" % ref_N: _rms(prof[N]["V_U"] - prof[ref_N]["V_U"], r) / _rms(prof[ref_N]["V_U"], r),
+                "rms_diff_V_L_vs_N%d_over_rms" % ref_N: _rms(prof[N]["V_L"] - prof[ref_N]["V_L"], r) / _rms(prof[ref_N]["V_L"], r),
+                "max_diff_V_L_vs_N%d_r<=0.8" % ref_N: float(np.max(np.abs(prof[N]["V_L"] - prof[ref_N]["V_L"])[r <= 0.8 + 1e-12])),
             } for N in p.convergence_states}
     summary["profiles_vs_N"] = conv
 
@@ -377,7 +406,14 @@ def _group_spacing(st: _Study, out, written, summary):
         fig.axes[0].legend(fontsize=7)
         written.append(save(fig, out / f"fig4_{30 + j:02d}_components_d{d:g}.png"))
         vu = y["V_U"][inner]
+        mid = r <= R_HISTORY + 1e-12
+        gap = np.abs(y["V_U"] - y["V_L"])
         per_d[f"{d:g}"] = {
+            "max_abs_V_U_minus_V_L_r<=0.8": float(gap[mid].max()),
+            "rel_max_abs_V_U_minus_V_L_r<=0.8": float(gap[mid].max() / np.max(np.abs(y["V_U"][mid]))),
+            "r_of_max_gap_r<=0.95": float(r[inner][np.argmax(gap[inner])]),
+            "rms_V_U_minus_V_L_over_rms_V_U": _rms(y["V_U"] - y["V_L"], r) / _rms(y["V_U"], r),
+            "tip": {k: float(y[k][-1]) for k in comps + ("V_U", "V_L")},
             "max_abs_V_U_minus_V_L": float(np.max(np.abs(y["V_U"] - y["V_L"])[inner])),
             "rel_max_abs_V_U_minus_V_L": float(np.max(np.abs(y["V_U"] - y["V_L"])[inner]) / np.max(np.abs(vu))),
             "rel_max_abs_V_UU_minus_V_LU": float(np.max(np.abs(y["V_UU"] - y["V_LU"])[inner]) / np.max(np.abs(y["V_UU"][inner]))),
@@ -423,7 +459,8 @@ def _velocity_histories(st: _Study, out, written, summary, flap: bool):
             ss = float(tr.steady.output(s, name)[0])
             stats["vs_N_d0.2"].setdefault(str(N), {})[name] = {
                 "steady": ss, "final": float(y[-1]), "max": float(y.max()), "min_after_peak": float(y[int(np.argmax(y)):].min()),
-                "overshoot_rel": float((y.max() - ss) / ss)}
+                "overshoot_rel": float((y.max() - ss) / ss), "excess_variation_rel": _excess_variation(y) / ss,
+                "t_end": float(traj.t[-1])}
         fig = _mark(time_histories(curves, title=f"Fig. 4-{num}: {name} at r̄ = 0.8, varied N, d = 0.2{extra}", ylabel=name), 0.2 / FREESTREAM)
         written.append(save(fig, out / f"fig4_{num}_{name}_history_vs_N_d0.2{tag}.png"))
     for name, num in (("V_U", nums[2]), ("V_L", nums[3])):
@@ -435,7 +472,10 @@ def _velocity_histories(st: _Study, out, written, summary, flap: bool):
             ss = float(tr.steady.output(s, name)[0])
             stats["vs_d_N10"].setdefault(f"{d:g}", {})[name] = {
                 "steady": ss, "final": float(y[-1]), "max": float(y.max()), "dbar": s.delay,
-                "settle_1pct": _settle_time(traj.t, y, ss), "slope_at_dbar": _slopes_at(traj.t, y, s.delay)}
+                "settle_1pct": _settle_time(traj.t, y, ss), "slope_at_dbar": _slopes_at(traj.t, y, s.delay),
+                "rel_to_steady_at_dbar_and_after": {k: (v / ss if isinstance(v, float) and k != "width" else v)
+                                                     for k, v in _around(traj.t, y, s.delay, min(5.0, s.delay)).items()},
+                "excess_variation_rel": _excess_variation(y) / ss, "t_end": float(traj.t[-1])}
         fig = time_histories(curves, title=f"Fig. 4-{num}: {name} at r̄ = 0.8, 10 states, varied spacing{extra}", ylabel=name)
         fig.axes[0].set_xscale("symlog", linthresh=10.0)
         for d in p.spacings:
@@ -459,7 +499,9 @@ def _group_flapping_b(st: _Study, out, written, summary):
             m, s, tr, inputs, traj = st.run(10, d, True)
             y = traj.x[:, m.state_groups()[name][0]]
             curves[f"d = {d:g}"] = (traj.t, y)
-            stats.setdefault("vs_d_N10", {}).setdefault(f"{d:g}", {})[name] = {"peak": float(y.max()), "final": float(y[-1])}
+            stats.setdefault("vs_d_N10", {}).setdefault(f"{d:g}", {})[name] = {
+                "peak": float(y.max()), "t_peak": float(traj.t[np.argmax(y)]), "final": float(y[-1]), "dbar": s.delay,
+                "rel_change_after_dbar": _around(traj.t, y, s.delay, min(5.0, s.delay))}
         fig = time_histories(curves, title=f"Fig. 4-{num}: {name}, 10 states, varied spacing", ylabel=name)
         fig.axes[0].set_xscale("symlog", linthresh=10.0)
         written.append(save(fig, out / f"fig4_{num}_{name}_vs_d.png"))
