@@ -1,0 +1,246 @@
+"""Benchmarks of the solvers: µs per step, real-time factor, speed-up of ``fast`` (issue 5).
+
+``run_benchmarks()`` times, in one process on one machine, the proof of concept (coaxial,
+flapping, d = 1) and the infinite-blade model at N = 2, 10, 20 states (flapping, d = 1, so
+d̄ = d/v = 10), with ``fast``, ``march`` and ``convolution`` on the same configuration and step.
+The reference solvers are run over a shorter span and compared per step: their cost per step
+grows with the loaded part of the window, so their figure is the difference of a run to ``d̄``
+and a run to ``t_reference > d̄`` (steps with a full window only; ``quick`` takes the plain
+average from ``t = 0``, which flatters them).  Real-time factor = simulated seconds per wall-clock second,
+with Ω = 40 rad/s, i.e. one second of flight is 40 units of Ωt:
+
+    RTF = (dt / Ω) / (seconds per step).
+
+Performance is measured here, never asserted by timed unit tests.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import platform
+import time
+import warnings
+from dataclasses import dataclass
+from typing import Callable
+
+import numpy as np
+
+from coaxflow.inputs import Step
+from coaxflow.solvers import SOLVERS, grid_steps
+from coaxflow.system import DelaySystem, steady_state
+
+__all__ = ["OMEGA", "BenchCase", "default_cases", "run_benchmarks", "format_benchmarks", "print_benchmarks", "machine"]
+
+#: Rotor speed used for the real-time factor (rad/s): one second is 40 units of Ωt.
+OMEGA = 40.0
+
+
+@dataclass(frozen=True)
+class BenchCase:
+    """One benchmark configuration: a system factory, its step and the spans per method."""
+
+    name: str
+    build: Callable[[], DelaySystem]
+    dt: float
+    t_fast: float  # span of the fast run (Ωt)
+    t_reference: float  # span of the march / convolution runs (Ωt), > delay
+    pitch: tuple[float, ...]
+    extra_fast_dts: tuple[float, ...] = ()  # further steps timed with fast only
+
+
+def machine() -> str:
+    """One line describing this machine (for the printed and documented figures)."""
+    cpu = platform.processor() or platform.machine()
+    try:
+        with open("/proc/cpuinfo") as fh:
+            for line in fh:
+                if line.startswith("model name"):
+                    cpu = line.split(":", 1)[1].strip()
+                    break
+    except OSError:
+        pass
+    return f"{cpu}, {os.cpu_count()} cores, Python {platform.python_version()}, {platform.system()}"
+
+
+def default_cases(*, quick: bool = False) -> tuple[list[BenchCase], list[str]]:
+    """The issue's cases; infinite-blade ones only if :mod:`coaxflow.models.infinite` imports.
+
+    Returns ``(cases, notes)``.  ``quick`` shortens every span (for smoke tests).
+    """
+    from coaxflow.models.poc import Flapping, PocCoaxialRotor
+
+    notes: list[str] = []
+    scale = 0.1 if quick else 1.0
+    cases = [
+        BenchCase(
+            "poc-coaxial flapping d=1",
+            lambda: PocCoaxialRotor(spacing=1.0, flapping=Flapping(5.0, 1.08)).system(),
+            dt=0.02,
+            t_fast=max(20.0, 4000.0 * scale),
+            t_reference=1.4 if quick else 3.0,  # d̄ = 1
+            pitch=(1.0, 1.5),
+        )
+    ]
+    try:
+        from coaxflow.models.infinite import InfiniteBladeCoaxial
+    except ImportError as exc:  # the infinite-blade model is optional for the bench
+        notes.append(f"infinite-blade cases skipped: cannot import coaxflow.models.infinite ({exc})")
+        return cases, notes
+    for N in (2, 10, 20):
+
+        def build(N=N):
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")  # conditioning warnings of large bases
+                return InfiniteBladeCoaxial(
+                    states=N, sigma=0.1, lift_slope=5.73, freestream=0.1, spacing=1.0, flapping=Flapping(5.0, 1.08)
+                ).system()
+
+        # RK4 (march, convolution) is unstable at dt = 0.05 for N = 20 (|eig A|·dt ≈ 3.7 > 2.8):
+        # that case is compared at dt = 0.025 and fast alone is timed at 0.05 as well.
+        dt = 0.025 if N == 20 else 0.05
+        cases.append(
+            BenchCase(
+                f"infinite-blade N={N} flapping d=1",
+                build,
+                dt=dt,
+                t_fast=max(40.0, 4000.0 * scale),
+                t_reference=10.0 + (20 * dt if quick else 5.0),  # d̄ = 10
+                pitch=(0.05, 0.05),
+                extra_fast_dts=(0.05,) if N == 20 else (),
+            )
+        )
+    return cases, notes
+
+
+def _time_solver(method: str, system: DelaySystem, inputs, delta_T, dt: float, t_end: float) -> tuple[float, int]:
+    n = grid_steps(dt, t_end)
+    t0 = time.perf_counter()
+    SOLVERS[method](system, inputs, delta_T, dt=dt, n_steps=n, progress=False)
+    return time.perf_counter() - t0, n
+
+
+def _time_window_steps(
+    method: str, system: DelaySystem, inputs, delta_T, dt: float, t_ref: float, quick: bool = False
+) -> tuple[float, int]:
+    """Per-step cost of a reference solver with the window fully loaded (``quick``: plain average).
+
+    Two runs (to ``d̄`` and to ``t_ref > d̄``); the difference covers only steps whose window is
+    full, where the reference solvers' cost per step is steady (the first delay, with a partly
+    loaded window, is cheaper for them and would flatter them).
+    """
+    if quick:
+        return _time_solver(method, system, inputs, delta_T, dt, dt * round(t_ref / dt))
+    d = system.delay
+    t_a = dt * math.floor(d / dt + 1e-9)
+    t_b = dt * round(t_ref / dt)
+    sa, na = _time_solver(method, system, inputs, delta_T, dt, t_a)
+    sb, nb = _time_solver(method, system, inputs, delta_T, dt, t_b)
+    return max(sb - sa, 1e-9), nb - na
+
+
+def _time_fast(system, inputs, delta_T, dt, t_end, repeat) -> tuple[float, int, float]:
+    """Best-of-``repeat`` wall time of the compiled loop (plan and compilation excluded)."""
+    from coaxflow.solvers.fast import build_plan, fast_trajectory
+
+    t0 = time.perf_counter()
+    plan = build_plan(system, dt, delta_T)
+    plan_s = time.perf_counter() - t0
+    n = grid_steps(dt, t_end)
+    u = inputs(dt * np.arange(n + 1))
+    fast_trajectory(plan, u[: min(n + 1, 64)])  # compile, or load numba's cache
+    best = math.inf
+    for _ in range(max(1, repeat)):
+        t0 = time.perf_counter()
+        fast_trajectory(plan, u)
+        best = min(best, time.perf_counter() - t0)
+    return best, n, plan_s
+
+
+def run_benchmarks(
+    cases: list[BenchCase] | None = None,
+    *,
+    methods: tuple[str, ...] = ("fast", "march", "convolution"),
+    quick: bool = False,
+    repeat: int = 3,
+    log: Callable[[str], None] | None = None,
+) -> list[dict]:
+    """Time every case with every method; return one record per (case, method).
+
+    Records: ``case``, ``method``, ``n_states``, ``n_costates``, ``window_steps`` (d̄/dt),
+    ``dt``, ``steps`` timed, ``seconds``, ``us_per_step``, ``realtime_factor`` (Ω = 40 rad/s),
+    ``speedup`` (for ``fast``: dict of µs-per-step ratios over the other methods), ``note``.
+    The ``fast`` timing excludes the one-off precomputation (``plan_seconds``, also reported)
+    and the numba compilation (warmed up first); it is the best of ``repeat`` runs.  A reference
+    solver that fails (RK4 unstable at that step) gets a record with ``note`` and NaN figures.
+    """
+    say = log or (lambda s: None)
+    if cases is None:
+        cases, notes = default_cases(quick=quick)
+        for note in notes:
+            say(note)
+    records: list[dict] = []
+    for case in cases:
+        system = case.build()
+        pitch = np.asarray(case.pitch, dtype=float)
+        inputs = Step(tuple(pitch))
+        delta_T = steady_state(system, pitch, terminal="steady").terminal
+        base = dict(
+            case=case.name,
+            n_states=system.n_states,
+            n_costates=system.n_costates,
+            delay=system.delay,
+            dt=case.dt,
+            window_steps=int(round(system.delay / case.dt)),
+        )
+        per_step: dict[str, float] = {}
+        runs = [(m, case.dt) for m in methods] + [("fast", dt) for dt in case.extra_fast_dts if "fast" in methods]
+        for method, dt in runs:
+            rec = dict(base, method=method, dt=dt, window_steps=int(round(system.delay / dt)))
+            try:
+                if method == "fast":
+                    secs, steps, plan_s = _time_fast(system, inputs, delta_T, dt, case.t_fast, repeat)
+                    rec["plan_seconds"] = plan_s
+                else:
+                    secs, steps = _time_window_steps(method, system, inputs, delta_T, dt, case.t_reference, quick)
+            except FloatingPointError as exc:
+                rec.update(steps=0, seconds=math.nan, us_per_step=math.nan, realtime_factor=math.nan, note=str(exc))
+                records.append(rec)
+                say(f"{case.name:34s} {method:12s} dt={dt:g}: failed ({exc})")
+                continue
+            us = 1e6 * secs / steps
+            if dt == case.dt:
+                per_step[method] = us
+            rec.update(steps=steps, seconds=secs, us_per_step=us, realtime_factor=(dt / OMEGA) / (us * 1e-6))
+            records.append(rec)
+            say(f"{case.name:34s} {method:12s} dt={dt:<6g} {us:12.2f} µs/step  RTF {rec['realtime_factor']:10.3g}")
+        if "fast" in per_step:
+            for rec in records:
+                if rec["case"] == case.name and rec["method"] == "fast" and rec["dt"] == case.dt:
+                    rec["speedup"] = {m: per_step[m] / per_step["fast"] for m in per_step if m != "fast"}
+    return records
+
+
+def format_benchmarks(records: list[dict]) -> str:
+    """A plain-text table of :func:`run_benchmarks` records (with the machine line)."""
+    lines = [
+        f"machine: {machine()}",
+        f"real-time factor at Ω = {OMEGA:g} rad/s (1 s of flight = {OMEGA:g} Ωt)",
+        "",
+        f"{'case':34s} {'n':>4s} {'nc':>4s} {'dt':>6s} {'d̄/dt':>6s} {'method':12s} {'µs/step':>12s} "
+        f"{'RTF':>10s}  fast speed-up",
+    ]
+    for r in records:
+        sp = r.get("note", "")[:40]
+        if "speedup" in r:
+            sp = ", ".join(f"{v:,.0f}× {k}" for k, v in r["speedup"].items())
+        lines.append(
+            f"{r['case']:34s} {r['n_states']:4d} {r['n_costates']:4d} {r['dt']:6g} {r['window_steps']:6d} "
+            f"{r['method']:12s} {r['us_per_step']:12.2f} {r['realtime_factor']:10.3g}  {sp}"
+        )
+    return "\n".join(lines)
+
+
+def print_benchmarks(records: list[dict]) -> None:
+    """Print :func:`format_benchmarks`."""
+    print(format_benchmarks(records))
