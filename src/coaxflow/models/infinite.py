@@ -92,7 +92,7 @@ class InfiniteBladeCoaxial:
 
     @classmethod
     def from_config(cls, m, output=None) -> "InfiniteBladeCoaxial":
-        fl = Flapping(m.lock_number, m.p_squared) if m.flapping else None
+        fl = Flapping.from_config(m)
         st = Stations(tuple(output.r), tuple(output.psi_deg)) if output is not None else Stations()
         return cls(states=m.states, sigma=m.sigma, lift_slope=m.lift_slope, freestream=m.freestream,
                    spacing=m.spacing, flapping=fl, stations=st)

@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from types import MappingProxyType
 
 import numpy as np
 
@@ -36,6 +35,11 @@ class Flapping:
 
     lock_number: float
     p_squared: float
+
+    @classmethod
+    def from_config(cls, m) -> "Flapping | None":
+        """The flapping of a validated ``[model]`` table, or None when ``flapping = false``."""
+        return cls(m.lock_number, m.p_squared) if m.flapping else None
 
 
 @dataclass(frozen=True)
@@ -65,8 +69,7 @@ class PocSingleRotor:
 
     @classmethod
     def from_config(cls, m) -> "PocSingleRotor":
-        fl = Flapping(m.lock_number, m.p_squared) if m.flapping else None
-        return cls(k=m.k, lam=m.lambda_, depth=m.spacing, flapping=fl)
+        return cls(k=m.k, lam=m.lambda_, depth=m.spacing, flapping=Flapping.from_config(m))
 
     def load_targets(self, trim) -> dict[str, tuple[int, float]]:
         """Load-sharing target: the rotor carries ``total_lift`` (default 1, as in §3.3)."""
@@ -102,18 +105,7 @@ class PocSingleRotor:
         V_below = sp.xd(0) + sp.c() - phi_d * sp.T()
         outputs = {"V_U": a, "V_UU": a, "V_below": V_below, "F_U": F}
         labels = ["alpha_U"] + (["b_U", "bdot_U"] if self.flapping else [])
-        return DelaySystem.from_forms(
-            derivatives=LinearForm.stack(rows),
-            load=F,
-            generator=[[lam]],  # Eq. (3.14): −δ* + λδ = λF  (v = 1)
-            forcing=[[lam]],
-            delay=self.delay,
-            state_labels=labels,
-            input_labels=self.inputs,
-            costate_labels=("delta_U",),
-            outputs=outputs,
-            output_coords={name: (name,) for name in outputs},
-        )
+        return _single_state_system(rows, F, lam, self.delay, labels, self.inputs, outputs)  # Eq. (3.14)
 
     def closed_form(self, t, theta: float) -> dict[str, np.ndarray]:
         """Closed-form step response, eqs. 3.33-3.34 (no flapping).
@@ -187,8 +179,7 @@ class PocCoaxialRotor:
 
     @classmethod
     def from_config(cls, m) -> "PocCoaxialRotor":
-        fl = Flapping(m.lock_number, m.p_squared) if m.flapping else None
-        return cls(k=m.k, h=m.h, spacing=m.spacing, lam=m.lambda_, flapping=fl)
+        return cls(k=m.k, h=m.h, spacing=m.spacing, lam=m.lambda_, flapping=Flapping.from_config(m))
 
     def load_targets(self, trim) -> dict[str, tuple[int, float]]:
         """Equal steady lift ``F_U = F_L = F_total/2`` (eqs. D.13-D.14; default F_total = 1)."""
@@ -248,18 +239,21 @@ class PocCoaxialRotor:
             "F_L": F_L,
         }
         labels = ["alpha_U", "alpha_L"] + (["b_U", "bdot_U", "b_L", "bdot_L"] if self.flapping else [])
-        return DelaySystem.from_forms(
-            derivatives=LinearForm.stack(rows),
-            load=F_U,
-            generator=[[lam]],  # Eq. (3.20): −δ* + λδ = λF_U
-            forcing=[[lam]],
-            delay=self.delay,
-            state_labels=labels,
-            input_labels=self.inputs,
-            costate_labels=("delta_U",),
-            outputs=outputs,
-            output_coords={name: (name,) for name in outputs},
-        )
+        return _single_state_system(rows, F_U, lam, self.delay, labels, self.inputs, outputs)  # Eq. (3.20)
 
 
-POC_MODELS = MappingProxyType({"poc-single": PocSingleRotor, "poc-coaxial": PocCoaxialRotor})
+
+def _single_state_system(rows, load, lam, delay, labels, inputs, outputs) -> DelaySystem:
+    """Assemble a proof-of-concept system: one co-state with ``−δ* + λδ = λF_U`` (v = 1)."""
+    return DelaySystem.from_forms(
+        derivatives=LinearForm.stack(rows),
+        load=load,
+        generator=[[lam]],
+        forcing=[[lam]],
+        delay=delay,
+        state_labels=labels,
+        input_labels=inputs,
+        costate_labels=("delta_U",),
+        outputs=outputs,
+        output_coords={name: (name,) for name in outputs},
+    )
