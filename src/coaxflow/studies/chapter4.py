@@ -475,6 +475,9 @@ def _velocity_histories(st: _Study, out, written, summary, flap: bool):
                 "settle_1pct": _settle_time(traj.t, y, ss), "slope_at_dbar": _slopes_at(traj.t, y, s.delay),
                 "rel_to_steady_at_dbar_and_after": {k: (v / ss if isinstance(v, float) and k != "width" else v)
                                                      for k, v in _around(traj.t, y, s.delay, min(5.0, s.delay)).items()},
+                "rel_to_steady_around_dbar": {f"{off:+g}": float(np.interp(s.delay + off, traj.t, y) / ss)
+                                              for off in (-20.0, -10.0, -5.0, -2.0, 0.0, 2.0, 5.0, 10.0)
+                                              if 0.0 <= s.delay + off <= traj.t[-1]},
                 "excess_variation_rel": _excess_variation(y) / ss, "t_end": float(traj.t[-1])}
         fig = time_histories(curves, title=f"Fig. 4-{num}: {name} at r̄ = 0.8, 10 states, varied spacing{extra}", ylabel=name)
         fig.axes[0].set_xscale("symlog", linthresh=10.0)
