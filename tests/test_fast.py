@@ -1,0 +1,194 @@
+"""The ``fast`` solver: agreement with ``march``, convergence order, exactness checks, long runs."""
+
+import math
+import warnings
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from coaxflow.inputs import Sinusoid, Step
+from coaxflow.models.poc import Flapping, PocCoaxialRotor
+from coaxflow.solvers import SOLVERS, solve
+from coaxflow.solvers import _fast_kernel as K
+from coaxflow.solvers.fast import build_plan, fast_trajectory, window_steps
+from coaxflow.system import DelaySystem, steady_state
+from coaxflow.trim import pitch_for_loads
+
+FLAP = Flapping(lock_number=5.0, p_squared=1.08)
+
+
+def _poc(d=1.0, flapping=None):
+    s = PocCoaxialRotor(k=1.0, h=1.0, spacing=d, flapping=flapping).system()
+    pitch = pitch_for_loads(s, {"F_U": (0, 0.5), "F_L": (0, 0.5)}).pitch
+    return s, pitch
+
+
+def _rel(a, b):
+    return np.max(np.abs(a - b)) / np.max(np.abs(b))
+
+
+def test_registered():
+    assert "fast" in SOLVERS
+
+
+@pytest.mark.parametrize("flapping", [None, FLAP], ids=["rigid", "flapping"])
+@pytest.mark.parametrize("d", [1.0, 0.2])
+def test_fast_agrees_with_march_poc(d, flapping):
+    # Errors against a fine fast reference, d = 1, dt = 0.025: march 2.3e-7, fast 1.4e-7.  For
+    # d = 0.2 fast's largest error is at t = dt (the first step weighs most in a short window;
+    # flapping): 1.1e-6 at dt = 0.025, 4.5e-7 at 0.02, 6.9e-8 at 0.0125 (march 4.4e-8).
+    s, pitch = _poc(d, flapping)
+    dT = steady_state(s, pitch).terminal
+    kw = dict(inputs=Step(tuple(pitch)), terminal=dT, dt=0.025 if d == 1.0 else 0.0125, t_end=6.0)
+    fast = solve(s, method="fast", **kw)
+    march = solve(s, method="march", **kw)
+    assert _rel(fast.output(s, "V_L"), march.output(s, "V_L")) <= 1e-6
+    assert _rel(fast.output(s, "V_U"), march.output(s, "V_U")) <= 1e-6
+    assert _rel(fast.x, march.x) <= 1e-6
+
+
+def test_fast_agrees_with_march_infinite_blade():
+    infinite = pytest.importorskip("coaxflow.models.infinite")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        m = infinite.InfiniteBladeCoaxial(states=2, sigma=0.1, lift_slope=5.73, freestream=0.1, spacing=1.0, flapping=FLAP)
+        s = m.system()
+    pitch = np.array([0.05, 0.05])
+    dT = steady_state(s, pitch).terminal
+    kw = dict(inputs=Step(tuple(pitch)), terminal=dT, dt=0.025, t_end=11.0)  # crosses d̄ = 10
+    fast = solve(s, method="fast", **kw)
+    march = solve(s, method="march", **kw)
+    assert _rel(fast.output(s, "V_L"), march.output(s, "V_L")) <= 1e-6
+
+
+def test_convergence_order_is_four():
+    # measured orders (error vs a dt = 1/640 run, max over the grid, V_L): 3.46, 3.03, 3.62, 3.83
+    # for dt = 1/10 → 1/160 (a negative h⁵ term makes the approach to 4 from below)
+    s, pitch = _poc(1.0, FLAP)
+    dT = steady_state(s, pitch).terminal
+    run = lambda dt: solve(s, inputs=Step(tuple(pitch)), terminal=dT, method="fast", dt=dt, t_end=6.0).output(s, "V_L")  # noqa: E731
+    ref = run(1 / 640)
+    errs = []
+    for n in (40, 80, 160):
+        errs.append(_rel(run(1 / n), ref[:: 640 // n]))
+    orders = np.log2(np.array(errs[:-1]) / np.array(errs[1:]))
+    assert np.all(orders > 3.3)
+    assert orders[-1] >= 3.5  # claimed order 4, margin 0.5
+    assert errs[0] < 3e-7  # dt = 1/40
+
+
+def test_convergence_with_sinusoidal_pitch():
+    # smooth inputs are held by cubics: still fourth order (measured 3.6 for 1/40 → 1/80)
+    s, _ = _poc(1.0, None)
+    inp = Sinusoid((1.0, 1.5), (0.3, 0.2), 1.3, 0.4)
+    run = lambda dt: solve(s, inputs=inp, terminal=np.zeros(1), method="fast", dt=dt, t_end=4.0).output(s, "V_L")  # noqa: E731
+    ref = run(1 / 640)
+    e1, e2 = _rel(run(1 / 40), ref[::16]), _rel(run(1 / 80), ref[::8])
+    assert math.log2(e1 / e2) > 3.3
+
+
+def test_terminal_condition_does_not_reach_the_velocities():
+    # Adjoint theorem, exact in the POC (v = 1, §3.2.4): the terminal term e^{−Λd̄}δ_T of the
+    # window cancels −Φ(d)δ_T in V_LU; with fast the two runs differ at round-off (measured 4.4e-16).
+    s, pitch = _poc(1.0, FLAP)
+    kw = dict(inputs=Step(tuple(pitch)), method="fast", dt=0.02, t_end=8.0)
+    zero = solve(s, terminal=np.zeros(1), **kw)
+    steady = solve(s, terminal=steady_state(s, pitch).terminal, **kw)
+    for name in ("V_L", "V_U", "F_L"):
+        assert np.max(np.abs(zero.output(s, name) - steady.output(s, name))) < 1e-14
+    assert np.max(np.abs(zero.costate - steady.costate)) > 1e-3  # the co-states themselves differ
+
+
+def test_million_steps_bounded_and_identical_to_a_short_run():
+    s, pitch = _poc(1.0, None)
+    dT = steady_state(s, pitch).terminal
+    plan = build_plan(s, 0.01, dT)
+    n = 1_000_000
+    u = np.tile(pitch, (n + 1, 1))
+    long = fast_trajectory(plan, u)
+    short = fast_trajectory(plan, u[:2001])
+    # no drift: the same operations, bit for bit (the last few nodes of the short run use a
+    # one-sided input hold, which changes round-off only)
+    np.testing.assert_array_equal(long.x[:1997], short.x[:1997])
+    np.testing.assert_allclose(long.x[:2001], short.x, rtol=1e-14, atol=1e-15)
+    ss = steady_state(s, pitch)
+    assert np.all(np.isfinite(long.x))
+    assert np.max(np.abs(long.x)) < 2.0 * np.max(np.abs(ss.x))  # measured overshoot 1.66×
+    np.testing.assert_allclose(long.x[-1], ss.x, rtol=1e-12)  # settled at t = 10⁴ without drift
+    np.testing.assert_allclose(long.costate[-1], ss.costate, rtol=1e-12)
+
+
+def test_window_weights_integrate_constants_exactly():
+    s, _ = _poc(1.0, FLAP)
+    plan = build_plan(s, 0.05, np.zeros(1))
+    np.testing.assert_allclose(plan.weights.sum(axis=0), s.window.window_gain(s.delay), rtol=1e-13)
+
+
+def test_kernel_costate_is_the_direct_quadrature_of_its_load_history():
+    # the ring buffer + corrections + implicit newest node reproduce the per-interval sum
+    s, _ = _poc(1.0, FLAP)
+    dT = np.array([0.3])
+    plan = build_plan(s, 0.1, dT)  # N = 10
+    N = plan.N
+    u = Sinusoid((1.0, 1.5), (0.3, 0.2), 1.3)(0.1 * np.arange(4 * N))
+    tr = fast_trajectory(plan, u)
+    f = tr.x @ s.window.state_map.T + tr.u @ s.window.input_map.T
+    for m in range(2, 4 * N):
+        if m == N + 1:
+            continue  # segment-start upgrade also uses f'
+        W = plan.window_weights(m)
+        nodes = np.arange(m - N - 2, m + 1)
+        fv = np.where((nodes >= 0)[:, None], f[np.clip(nodes, 0, None)], 0.0)
+        c = plan.phi_d @ dT + np.einsum("kij,kj->i", W, fv)
+        np.testing.assert_allclose(tr.costate[m], c, rtol=1e-12, atol=1e-14)
+
+
+def test_stencils_never_cross_breakpoints():
+    N = 8
+    for m in range(1, 4 * N):
+        for j in range(m - N, m):
+            start, deg = K.load_stencil(j, m, N)
+            if j < 0:
+                assert deg == -1
+                continue
+            assert start <= j and j + 1 <= start + deg
+            assert start >= max(0, m - N - 2) and start + deg <= m
+            assert (start + deg <= N) if j < N else (start >= N)
+            assert deg == 3 or (m - N <= N + 1 and m <= 2 * N) or m <= N + 3
+
+
+@settings(max_examples=20, deadline=None)
+@given(
+    a=st.floats(-2, 2),
+    b=st.floats(-2, 2),
+    u1=st.tuples(st.floats(-1, 1), st.floats(-1, 1)),
+    u2=st.tuples(st.floats(-1, 1), st.floats(-1, 1)),
+)
+def test_outputs_are_linear_in_the_pitch(a, b, u1, u2):
+    s, _ = _poc(1.0, FLAP)
+    run = lambda u: solve(s, inputs=Step(u), terminal=np.zeros(1), method="fast", dt=0.05, t_end=3.0).output(s, "V_L")  # noqa: E731
+    combo = tuple(a * x + b * y for x, y in zip(u1, u2))
+    lhs = run(combo)
+    rhs = a * run(u1) + b * run(u2)
+    assert np.max(np.abs(lhs - rhs)) <= 1e-12 * (1 + np.max(np.abs(rhs)))
+
+
+def test_dt_must_divide_the_delay():
+    s, pitch = _poc(1.0, None)
+    with pytest.raises(ValueError, match="whole number of steps"):
+        solve(s, inputs=Step(tuple(pitch)), terminal=np.zeros(1), method="fast", dt=0.03, t_end=3.0)
+    with pytest.raises(ValueError, match="at least 4 steps"):
+        solve(s, inputs=Step(tuple(pitch)), terminal=np.zeros(1), method="fast", dt=0.5, t_end=3.0)
+    assert window_steps(1.0, 0.025) == 40
+    assert window_steps(10.0, 0.05) == 200
+
+
+def test_non_finite_results_raise_with_the_time():
+    unstable = DelaySystem.build(
+        A=[[60.0]], B=[[1.0]], delay=1.0, generator=[[1.0]], forcing=[[1.0]], state_map=[[1.0]], input_map=[[0.0]],
+        E_costate=[[1.0]], state_labels=("x",), input_labels=("u",), costate_labels=("d",),
+    )  # fmt: skip
+    with pytest.raises(FloatingPointError, match=r"t = \d"):
+        solve(unstable, inputs=Step((1.0,)), terminal=np.zeros(1), method="fast", dt=0.25, t_end=40.0)
