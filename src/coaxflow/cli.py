@@ -155,7 +155,7 @@ def plot(
 @app.command()
 @_guard
 def reproduce(
-    chapter: Annotated[str, typer.Argument(help="Which figure set: chapter3.")],
+    chapter: Annotated[str, typer.Argument(help="Which figure set: chapter3 or chapter4.")],
     out: Annotated[Path, typer.Option("--out", "-o", help="Directory for the figures (created).")],
     progress: Annotated[bool, typer.Option("--progress/--no-progress")] = True,
 ):

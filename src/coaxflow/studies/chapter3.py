@@ -41,6 +41,7 @@ def reproduce_chapter3(out: Path, *, progress: bool = False, dt: float = 0.02, q
     """Write Figs. 3-2 to 3-22 and ``chapter3_summary.json``; ``quick`` (smoke tests) uses
     dt = 0.05 and shorter flapping runs (t = 10 instead of 40)."""
     out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
     if quick:
         dt = max(dt, 0.05)
     written: list[Path] = []
