@@ -177,3 +177,26 @@ def test_infinite_blade_run_and_trim_json(tmp_path):
     assert st["alpha_U"][0] == pytest.approx(np.sqrt(3) / 4 * 0.01 / 0.1, rel=1e-10)
     res = _cli("plot", tmp_path / "r.nc", "--out", tmp_path / "f.png")
     assert res.returncode == 0, res.stderr
+
+
+def test_fast_needs_a_whole_number_of_steps_per_delay(tmp_path):
+    cfg = _write(tmp_path, GOOD.replace('method = "convolution"', 'method = "fast"').replace("dt = 0.05", "dt = 0.03").replace("t_end = 2.0", "t_end = 2.04"))
+    res = _cli("run", cfg, "--out", tmp_path / "r.nc")
+    assert res.returncode == 2 and "solver.dt" in res.stderr and "whole number of steps" in res.stderr, res.stderr
+    assert not (tmp_path / "r.nc").exists()
+
+
+def test_default_method_is_fast(tmp_path):
+    cfg = _write(tmp_path, GOOD.replace('method = "convolution"\n', ""))
+    res = _cli("run", cfg, "--out", tmp_path / "r.nc")
+    assert res.returncode == 0, res.stderr
+    assert xr.load_dataset(tmp_path / "r.nc", engine="h5netcdf").attrs["method"] == "fast"
+
+
+def test_bench_quick_prints_ratios(tmp_path):
+    res = _cli("bench", "--quick", "--json", tmp_path / "b.json")
+    assert res.returncode == 0, res.stderr
+    assert "µs/step" in res.stdout and "× march" in res.stdout
+    records = json.loads((tmp_path / "b.json").read_text())
+    fast = [r for r in records if r["method"] == "fast" and "speedup" in r]
+    assert fast and all(r["speedup"]["march"] > 0 for r in fast)

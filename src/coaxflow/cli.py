@@ -171,5 +171,25 @@ def reproduce(
     typer.echo(f"wrote {len(written)} files to {out}")
 
 
+@app.command()
+@_guard
+def bench(
+    quick: Annotated[bool, typer.Option("--quick", help="Short smoke run (fewer steps; figures less stable).")] = False,
+    json_out: Annotated[Path | None, typer.Option("--json", help="Also write the records as JSON to this file.")] = None,
+):
+    """Benchmark the solvers: µs per step, real-time factor (Ω = 40 rad/s), speed-up of fast."""
+    from coaxflow.bench import format_benchmarks, run_benchmarks
+
+    if json_out is not None:
+        json_out = _out(json_out, "--json")
+    records = run_benchmarks(quick=quick, log=typer.echo)
+    typer.echo("")
+    typer.echo(format_benchmarks(records))
+    if json_out is not None:
+        with atomic_path(json_out) as tmp:
+            tmp.write_text(json.dumps(records, indent=2, default=float))
+        typer.echo(f"wrote {json_out}")
+
+
 if __name__ == "__main__":  # python -m coaxflow.cli
     app()

@@ -61,6 +61,11 @@ class PocSingleModel(_FlappingKeys):
 
     _check = field_validator("k", "lambda_", "spacing")(_finite)
 
+    @property
+    def delay(self) -> float:
+        """Co-state window length d̄ = depth (v = 1)."""
+        return self.spacing
+
 
 class PocCoaxialModel(_FlappingKeys):
     """``kind = "poc-coaxial"``: two rotors, one inflow state each (§3.1.2-3.1.3)."""
@@ -72,6 +77,11 @@ class PocCoaxialModel(_FlappingKeys):
     spacing: float = Field(1.0, gt=0, le=100, description="Rotor spacing d (rotor radii), in (0, 100].")
 
     _check = field_validator("k", "h", "lambda_", "spacing")(_finite)
+
+    @property
+    def delay(self) -> float:
+        """d̄ = d (v = 1 in the proof of concept)."""
+        return self.spacing
 
 
 class InfiniteBladeModel(_FlappingKeys):
@@ -85,6 +95,11 @@ class InfiniteBladeModel(_FlappingKeys):
     spacing: float = Field(1.0, gt=0, le=100, description="Rotor spacing d (rotor radii), in (0, 100].")
 
     _check = field_validator("sigma", "lift_slope", "freestream", "spacing")(_finite)
+
+    @property
+    def delay(self) -> float:
+        """d̄ = d / v."""
+        return self.spacing / self.freestream
 
 
 ModelConfig = Annotated[Union[PocSingleModel, PocCoaxialModel, InfiniteBladeModel], Field(discriminator="kind")]
@@ -145,7 +160,7 @@ class InputConfig(_Strict):
 class SolverConfig(_Strict):
     """``[solver]``: method, step ``dt`` and final time ``t_end`` (Ωt), co-state terminal condition."""
 
-    method: str = Field("convolution", description="A registered solver (coaxflow.solvers.SOLVERS) or 'closed-form'.")
+    method: str = Field("fast", description="A registered solver (coaxflow.solvers.SOLVERS) or 'closed-form'.")
     dt: float = Field(0.05, gt=0, le=1.0, description="Time step (Ωt), in (0, 1].")
     t_end: float = Field(10.0, gt=0, le=1e6, description="Final time (Ωt), in (0, 1e6].")
     terminal: Literal["zero", "steady"] = "steady"
@@ -223,6 +238,13 @@ class Config(_Strict):
             raise ValueError(f"input.amplitude: give {n_rotors} amplitude(s), one per rotor")
         if self.input.shape != "step" and self.solver.method == "closed-form":
             raise ValueError("solver.method: 'closed-form' needs input shape = 'step'")
+        if self.solver.method == "fast":
+            from coaxflow.solvers.fast import window_steps
+
+            try:
+                window_steps(self.model.delay, self.solver.dt)
+            except ValueError as err:
+                raise ValueError(f"solver.dt: {err}") from None
         if self.output.profile_times and max(self.output.profile_times) > self.solver.t_end:
             raise ValueError("output.profile_times: every time must be <= solver.t_end")
         return self

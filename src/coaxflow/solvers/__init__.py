@@ -68,7 +68,7 @@ def solve(
     *,
     inputs: Callable,
     terminal: np.ndarray,
-    method: str = "march",
+    method: str = "fast",
     dt: float,
     t_end: float,
     progress: bool = False,
