@@ -1,6 +1,8 @@
 """The command line: exit codes, one-line errors, no partial output, the result schema."""
 
 import json
+import os
+import stat
 import subprocess
 import sys
 from pathlib import Path
@@ -200,3 +202,56 @@ def test_bench_quick_prints_ratios(tmp_path):
     records = json.loads((tmp_path / "b.json").read_text())
     fast = [r for r in records if r["method"] == "fast" and "speedup" in r]
     assert fast and all(r["speedup"]["march"] > 0 for r in fast)
+
+
+def test_unwritable_out_is_bad_input_and_checked_before_running(tmp_path):
+    cfg = _write(tmp_path, GOOD)
+    locked = tmp_path / "locked"
+    locked.mkdir()
+    locked.chmod(0o500)
+    try:
+        res = _cli("run", cfg, "--out", locked / "r.nc")
+        if os.geteuid() != 0:  # root may write anyway
+            assert res.returncode == 2 and "--out" in res.stderr, res.stderr
+    finally:
+        locked.chmod(0o700)
+    res = _cli("run", cfg, "--out", "/proc/r.nc")
+    assert res.returncode == 2 and "--out" in res.stderr, res.stderr
+    res = _cli("run", cfg, "--out", tmp_path / "r.txt")
+    assert res.returncode == 2 and ".nc" in res.stderr
+
+
+def test_output_files_get_ordinary_permissions(tmp_path):
+    cfg = _write(tmp_path, GOOD)
+    out = tmp_path / "r.nc"
+    assert _cli("run", cfg, "--out", out).returncode == 0
+    umask = os.umask(0)
+    os.umask(umask)
+    assert stat.S_IMODE(out.stat().st_mode) == 0o666 & ~umask
+
+
+@pytest.mark.parametrize("text, field", [
+    ("states = 4", "model.states"),
+    ("spacing = 0.2", "model.spacing"),
+])
+def test_wrong_types_are_not_coerced(tmp_path, text, field):
+    bad = {"states = 4": "states = true", "spacing = 0.2": 'spacing = "0.2"'}[text]
+    cfg = _write(tmp_path, INF.replace(text, bad))
+    res = _cli("run", cfg, "--out", tmp_path / "r.nc")
+    assert res.returncode == 2 and field in res.stderr, res.stderr
+
+
+def test_plot_rejects_a_foreign_netcdf(tmp_path):
+    xr.Dataset({"x": ("t", np.arange(3.0))}).to_netcdf(tmp_path / "other.nc", engine="h5netcdf")
+    res = _cli("plot", tmp_path / "other.nc", "--out", tmp_path / "f.png")
+    assert res.returncode == 2 and "not a coaxflow result" in res.stderr
+    assert not (tmp_path / "f.png").exists()
+
+
+def test_warnings_are_one_line(tmp_path):
+    cfg = _write(tmp_path, INF.replace("states = 4", "states = 20").replace('method = "convolution"', 'method = "fast"'))
+    res = _cli("run", cfg, "--out", tmp_path / "r.nc")
+    assert res.returncode == 0, res.stderr
+    warn = [ln for ln in res.stderr.splitlines() if "warning" in ln]
+    assert warn and all(ln.startswith("coaxflow: warning: IllConditionedBasisWarning") for ln in warn)
+    assert "models/infinite.py" not in res.stderr

@@ -9,6 +9,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from coaxflow.inputs import Sinusoid, Step
+from coaxflow.models.infinite import InfiniteBladeCoaxial
 from coaxflow.models.poc import Flapping, PocCoaxialRotor
 from coaxflow.solvers import SOLVERS, solve
 from coaxflow.solvers import _fast_kernel as K
@@ -50,10 +51,9 @@ def test_fast_agrees_with_march_poc(d, flapping):
 
 
 def test_fast_agrees_with_march_infinite_blade():
-    infinite = pytest.importorskip("coaxflow.models.infinite")
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        m = infinite.InfiniteBladeCoaxial(states=2, sigma=0.1, lift_slope=5.73, freestream=0.1, spacing=1.0, flapping=FLAP)
+        m = InfiniteBladeCoaxial(states=2, sigma=0.1, lift_slope=5.73, freestream=0.1, spacing=1.0, flapping=FLAP)
         s = m.system()
     pitch = np.array([0.05, 0.05])
     dT = steady_state(s, pitch).terminal
@@ -192,3 +192,24 @@ def test_non_finite_results_raise_with_the_time():
     )  # fmt: skip
     with pytest.raises(FloatingPointError, match=r"t = \d"):
         solve(unstable, inputs=Step((1.0,)), terminal=np.zeros(1), method="fast", dt=0.25, t_end=40.0)
+
+
+def test_ramp_corner_costs_second_order_as_documented():
+    """A ramp's corner is a kink in the input that both holds cross: second order near it.
+
+    Measured (flapping POC, d = 1, ramp_time = 2, vs march at dt = 1/400, relative in V_L):
+    fast 1.6e-4, 4.4e-5, 1.1e-5 and march 8.5e-6, 2.1e-6, 5.1e-7 for dt = 0.04, 0.02, 0.01.
+    """
+    from coaxflow.inputs import Ramp
+
+    s, pitch = _poc(1.0, FLAP)
+    dT = steady_state(s, pitch).terminal
+    u = Ramp(tuple(pitch), 2.0)
+    ref = solve(s, inputs=u, terminal=dT, method="march", dt=1 / 400, t_end=6.0).output(s, "V_L")[:, 0]
+    errs = []
+    for dt in (0.04, 0.02, 0.01):
+        f = solve(s, inputs=u, terminal=dT, method="fast", dt=dt, t_end=6.0).output(s, "V_L")[:, 0]
+        errs.append(np.max(np.abs(f - ref[:: round(dt * 400)])) / np.max(np.abs(ref)))
+    orders = np.log2(np.array(errs[:-1]) / np.array(errs[1:]))
+    assert np.all((orders > 1.7) & (orders < 2.5)), orders
+    assert errs[-1] < 2e-5

@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from coaxflow.inputs import Sinusoid, Step
+from coaxflow.models.infinite import InfiniteBladeCoaxial
 from coaxflow.models.poc import Flapping, PocCoaxialRotor
 from coaxflow.solvers import solve
 from coaxflow.stepper import Stepper, default_outputs
@@ -112,10 +113,9 @@ def test_bad_inputs_raise(system):
 
 
 def test_infinite_blade_stepper_matches_solve():
-    infinite = pytest.importorskip("coaxflow.models.infinite")
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        s = infinite.InfiniteBladeCoaxial(states=2, flapping=FLAP).system()
+        s = InfiniteBladeCoaxial(states=2, flapping=FLAP).system()
     pitch = (0.05, 0.05)
     st = Stepper(s, dt=0.1)
     ys = st.run(np.tile(pitch, (250, 1)))  # t = 25 > 2 d̄
@@ -124,3 +124,15 @@ def test_infinite_blade_stepper_matches_solve():
     nv = ref.shape[1]
     np.testing.assert_allclose(ys[:, :nv], ref[1:], rtol=0, atol=1e-13 * np.max(np.abs(ref)))
     assert len(st.labels) == ys.shape[1]
+
+
+def test_step_needs_one_value_per_input():
+    s = PocCoaxialRotor(spacing=1.0).system()
+    st = Stepper(s, dt=0.05)
+    with pytest.raises(ValueError, match="expected 2 inputs"):
+        st.step(1.0)
+    with pytest.raises(ValueError, match="expected 2 inputs"):
+        st.step(1.0, 2.0, 3.0)
+    assert st.n == 0  # nothing advanced
+    st.step(1.0, 2.0)
+    assert st.n == 1

@@ -9,6 +9,7 @@ from __future__ import annotations
 import functools
 import json
 import sys
+import warnings
 from pathlib import Path
 from typing import Annotated
 
@@ -36,6 +37,7 @@ def _guard(fn):
 
     @functools.wraps(fn)
     def wrapper(*args, **kwargs):
+        _one_line_warnings()
         try:
             return fn(*args, **kwargs)
         except (ConfigError, _InputError) as err:
@@ -50,11 +52,20 @@ def _guard(fn):
     return wrapper
 
 
-def _out(path: Path, option: str = "--out") -> Path:
+def _out(path: Path, option: str = "--out", suffixes: tuple[str, ...] | None = None) -> Path:
     try:
-        return check_writable(path, option)
+        return check_writable(path, option, suffixes=suffixes)
     except ValueError as err:
         raise _InputError(str(err)) from None
+
+
+def _one_line_warnings() -> None:
+    """Show warnings as one line each on stderr (no source line, no file path)."""
+
+    def show(message, category, filename, lineno, file=None, line=None):
+        typer.echo(f"coaxflow: warning: {category.__name__}: {message}", err=True)
+
+    warnings.showwarning = show
 
 
 def _version(value: bool):
@@ -81,7 +92,7 @@ def run(
     from coaxflow.simulation import run as run_sim
 
     cfg = load_config(config)
-    out = _out(out)
+    out = _out(out, suffixes=(".nc",))
     ds = run_sim(cfg, progress=progress and sys.stderr.isatty())
     with atomic_path(out) as tmp:
         ds.to_netcdf(tmp, engine="h5netcdf")
@@ -139,13 +150,14 @@ def plot(
 
     if not result.is_file():
         raise _InputError(f"RESULT: file {str(result)!r} does not exist")
-    out = _out(out)
-    if out.suffix.lower() not in (".png", ".pdf", ".svg"):
-        raise _InputError(f"--out: figure format must be .png, .pdf or .svg, got {out.suffix or 'none'!r}")
+    out = _out(out, suffixes=(".png", ".pdf", ".svg"))
     try:
         ds = xr.load_dataset(result, engine="h5netcdf")
     except Exception as err:  # noqa: BLE001
         raise _InputError(f"RESULT: cannot read {str(result)!r} as a coaxflow netCDF result ({err})") from None
+    missing = [v for v in ("delta_U", "alpha_U") if v not in ds] + [a for a in ("coaxflow_version", "kind") if a not in ds.attrs]
+    if missing:
+        raise _InputError(f"RESULT: {str(result)!r} is not a coaxflow result (missing {', '.join(missing)})")
     fig = overview(ds)
     with atomic_path(out) as tmp:
         fig.savefig(tmp, dpi=120)

@@ -12,7 +12,7 @@ import tomllib
 from pathlib import Path
 from typing import Annotated, Any, Literal, Union
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+from pydantic import BaseModel, BeforeValidator, StrictBool, ConfigDict, Field, ValidationError, field_validator, model_validator
 
 from coaxflow.models.poc import LAMBDA_SINGLE_STATE
 
@@ -27,16 +27,32 @@ class _Strict(BaseModel):
     model_config = ConfigDict(extra="forbid", frozen=True, populate_by_name=True)
 
 
-def _finite(v: float, info) -> float:
+def _real(v):
+    """Numbers only: TOML booleans and strings are not silently coerced; NaN/inf are refused."""
+    if isinstance(v, bool) or not isinstance(v, (int, float)):
+        raise ValueError("must be a number")
     if not math.isfinite(v):
         raise ValueError("must be a finite number")
     return v
 
 
+def _count(v):
+    """Whole numbers only (no booleans, strings or fractions)."""
+    if isinstance(v, bool) or not isinstance(v, (int, float)) or (isinstance(v, float) and not v.is_integer()):
+        raise ValueError("must be a whole number")
+    return int(v)
+
+
+#: A finite real number from TOML (int or float, not bool or str).
+Real = Annotated[float, BeforeValidator(_real)]
+#: A whole number from TOML.
+Count = Annotated[int, BeforeValidator(_count)]
+
+
 class _FlappingKeys(_Strict):
-    flapping: bool = Field(False, description="Include blade flapping (eqs. 3.27-3.32).")
-    lock_number: float | None = Field(None, gt=0, le=50, description="Lock number γ, in (0, 50].")
-    p_squared: float | None = Field(None, gt=0, le=10, description="Flapping frequency squared p² (per rev²), in (0, 10].")
+    flapping: StrictBool = Field(False, description="Include blade flapping (eqs. 3.27-3.32).")
+    lock_number: Real | None = Field(None, gt=0, le=50, description="Lock number γ, in (0, 50].")
+    p_squared: Real | None = Field(None, gt=0, le=10, description="Flapping frequency squared p² (per rev²), in (0, 10].")
 
     @model_validator(mode="after")
     def _flapping_needs_parameters(self):
@@ -55,11 +71,9 @@ class PocSingleModel(_FlappingKeys):
     """``kind = "poc-single"``: one rotor, one inflow state (§3.1.1)."""
 
     kind: Literal["poc-single"]
-    k: float = Field(1.0, ge=0, le=100, description="Inflow feedback k, in [0, 100].")
-    lambda_: float = Field(LAMBDA_SINGLE_STATE, alias="lambda", gt=0, le=100, description="λ = D/M, in (0, 100].")
-    spacing: float = Field(1.0, gt=0, le=100, description="Depth below the disk for V_below and the co-state window (rotor radii), in (0, 100].")
-
-    _check = field_validator("k", "lambda_", "spacing")(_finite)
+    k: Real = Field(1.0, ge=0, le=100, description="Inflow feedback k, in [0, 100].")
+    lambda_: Real = Field(LAMBDA_SINGLE_STATE, alias="lambda", gt=0, le=100, description="λ = D/M, in (0, 100].")
+    spacing: Real = Field(1.0, gt=0, le=100, description="Depth below the disk for V_below and the co-state window (rotor radii), in (0, 100].")
 
     @property
     def delay(self) -> float:
@@ -71,12 +85,10 @@ class PocCoaxialModel(_FlappingKeys):
     """``kind = "poc-coaxial"``: two rotors, one inflow state each (§3.1.2-3.1.3)."""
 
     kind: Literal["poc-coaxial"]
-    k: float = Field(1.0, ge=0, le=100, description="Inflow feedback k, in [0, 100].")
-    h: float = Field(1.0, ge=0, le=100, description="Cross-feedback h, in [0, 100].")
-    lambda_: float = Field(LAMBDA_SINGLE_STATE, alias="lambda", gt=0, le=100, description="λ = D/M, in (0, 100].")
-    spacing: float = Field(1.0, gt=0, le=100, description="Rotor spacing d (rotor radii), in (0, 100].")
-
-    _check = field_validator("k", "h", "lambda_", "spacing")(_finite)
+    k: Real = Field(1.0, ge=0, le=100, description="Inflow feedback k, in [0, 100].")
+    h: Real = Field(1.0, ge=0, le=100, description="Cross-feedback h, in [0, 100].")
+    lambda_: Real = Field(LAMBDA_SINGLE_STATE, alias="lambda", gt=0, le=100, description="λ = D/M, in (0, 100].")
+    spacing: Real = Field(1.0, gt=0, le=100, description="Rotor spacing d (rotor radii), in (0, 100].")
 
     @property
     def delay(self) -> float:
@@ -88,13 +100,11 @@ class InfiniteBladeModel(_FlappingKeys):
     """``kind = "infinite-blade"``: N axisymmetric inflow states per rotor, infinite blades (Ch. 4)."""
 
     kind: Literal["infinite-blade"]
-    states: int = Field(10, ge=1, le=20, description="Inflow states per rotor N (n = 1..N), in [1, 20] (cond(M) ≈ 3e11 at 20, docs/matrices.md).")
-    sigma: float = Field(0.1, gt=0, le=1, description="Solidity σ, in (0, 1].")
-    lift_slope: float = Field(5.73, gt=0, le=10, description="Lift-curve slope a (per rad), in (0, 10].")
-    freestream: float = Field(0.1, gt=0, le=10, description="Flow parameter v (per ΩR), in (0, 10]; delay d̄ = d/v.")
-    spacing: float = Field(1.0, gt=0, le=100, description="Rotor spacing d (rotor radii), in (0, 100].")
-
-    _check = field_validator("sigma", "lift_slope", "freestream", "spacing")(_finite)
+    states: Count = Field(10, ge=1, le=20, description="Inflow states per rotor N (n = 1..N), in [1, 20] (cond(M) ≈ 3e11 at 20, docs/matrices.md).")
+    sigma: Real = Field(0.1, gt=0, le=1, description="Solidity σ, in (0, 1].")
+    lift_slope: Real = Field(5.73, gt=0, le=10, description="Lift-curve slope a (per rad), in (0, 10].")
+    freestream: Real = Field(0.1, gt=0, le=10, description="Flow parameter v (per ΩR), in (0, 10]; delay d̄ = d/v.")
+    spacing: Real = Field(1.0, gt=0, le=100, description="Rotor spacing d (rotor radii), in (0, 100].")
 
     @property
     def delay(self) -> float:
@@ -105,15 +115,18 @@ class InfiniteBladeModel(_FlappingKeys):
 ModelConfig = Annotated[Union[PocSingleModel, PocCoaxialModel, InfiniteBladeModel], Field(discriminator="kind")]
 KINDS = ("poc-single", "poc-coaxial", "infinite-blade")
 
+#: Longest co-state window, in steps, that a run may hold (memory and cost grow with it).
+MAX_WINDOW_STEPS = 100_000
+
 
 class TrimConfig(_Strict):
     """``[trim]``: ``mode = "load-sharing"`` (equal steady lift, App. D) or ``"pitch"`` (given)."""
 
     mode: Literal["load-sharing", "pitch"] = "load-sharing"
-    total_lift: float | None = Field(None, gt=0, le=1e3, description="Total lift F_total (proof of concept), in (0, 1e3].")
-    C_T: float | None = Field(None, gt=0, le=0.1, description="Thrust coefficient of each rotor (multi-state models), in (0, 0.1].")
-    theta_U: float | None = Field(None, ge=-100, le=100, description="Upper-rotor pitch θ_U.")
-    theta_L: float | None = Field(None, ge=-100, le=100, description="Lower-rotor pitch θ_L.")
+    total_lift: Real | None = Field(None, gt=0, le=1e3, description="Total lift F_total (proof of concept), in (0, 1e3].")
+    C_T: Real | None = Field(None, gt=0, le=0.1, description="Thrust coefficient of each rotor (multi-state models), in (0, 0.1].")
+    theta_U: Real | None = Field(None, ge=-100, le=100, description="Upper-rotor pitch θ_U.")
+    theta_L: Real | None = Field(None, ge=-100, le=100, description="Lower-rotor pitch θ_L.")
 
     @model_validator(mode="after")
     def _mode_keys(self):
@@ -138,10 +151,10 @@ class InputConfig(_Strict):
     """
 
     shape: Literal["step", "ramp", "sinusoid"] = "step"
-    ramp_time: float | None = Field(None, gt=0, le=1e4, description="Ramp duration (Ωt), in (0, 1e4].")
-    amplitude: tuple[float, ...] | None = Field(None, description="Sinusoid amplitude per rotor (pitch units).")
-    frequency: float | None = Field(None, gt=0, le=100, description="Sinusoid frequency (per unit Ωt), in (0, 100].")
-    phase_deg: float = Field(0.0, ge=-360, le=360, description="Sinusoid phase (deg), in [-360, 360].")
+    ramp_time: Real | None = Field(None, gt=0, le=1e4, description="Ramp duration (Ωt), in (0, 1e4].")
+    amplitude: tuple[Real, ...] | None = Field(None, description="Sinusoid amplitude per rotor (pitch units).")
+    frequency: Real | None = Field(None, gt=0, le=100, description="Sinusoid frequency (per unit Ωt), in (0, 100].")
+    phase_deg: Real = Field(0.0, ge=-360, le=360, description="Sinusoid phase (deg), in [-360, 360].")
 
     @model_validator(mode="after")
     def _keys(self):
@@ -161,8 +174,8 @@ class SolverConfig(_Strict):
     """``[solver]``: method, step ``dt`` and final time ``t_end`` (Ωt), co-state terminal condition."""
 
     method: str = Field("fast", description="A registered solver (coaxflow.solvers.SOLVERS) or 'closed-form'.")
-    dt: float = Field(0.05, gt=0, le=1.0, description="Time step (Ωt), in (0, 1].")
-    t_end: float = Field(10.0, gt=0, le=1e6, description="Final time (Ωt), in (0, 1e6].")
+    dt: Real = Field(0.05, gt=0, le=1.0, description="Time step (Ωt), in (0, 1].")
+    t_end: Real = Field(10.0, gt=0, le=1e6, description="Final time (Ωt), in (0, 1e6].")
     terminal: Literal["zero", "steady"] = "steady"
 
     @field_validator("method")
@@ -188,15 +201,22 @@ class SolverConfig(_Strict):
 class OutputConfig(_Strict):
     """``[output]``: radial stations ``r`` (in [0, 1]), azimuths ``psi_deg``, co-state profile times."""
 
-    r: tuple[float, ...] = (0.6, 0.7, 0.8)
-    psi_deg: tuple[float, ...] = (0.0,)
-    profile_times: tuple[float, ...] = Field((), description="Times (Ωt) at which to store the full co-state profile.")
+    r: tuple[Real, ...] = (0.6, 0.7, 0.8)
+    psi_deg: tuple[Real, ...] = (0.0,)
+    profile_times: tuple[Real, ...] = Field((), description="Times (Ωt) at which to store the full co-state profile.")
 
     @field_validator("r")
     @classmethod
     def _r(cls, v):
         if not v or any(not (0.0 <= x <= 1.0) for x in v):
             raise ValueError("radial stations must be in [0, 1]")
+        return v
+
+    @field_validator("psi_deg")
+    @classmethod
+    def _psi(cls, v):
+        if not v or any(not (-360.0 <= x <= 360.0) for x in v):
+            raise ValueError("azimuths must be in [-360, 360] degrees")
         return v
 
     @field_validator("profile_times")
@@ -238,6 +258,12 @@ class Config(_Strict):
             raise ValueError(f"input.amplitude: give {n_rotors} amplitude(s), one per rotor")
         if self.input.shape != "step" and self.solver.method == "closed-form":
             raise ValueError("solver.method: 'closed-form' needs input shape = 'step'")
+        window = self.model.delay / self.solver.dt
+        if window > MAX_WINDOW_STEPS:
+            raise ValueError(
+                f"solver.dt: the delay d̄ = {self.model.delay:.4g} spans {window:.3g} steps of dt = {self.solver.dt:g} "
+                f"(at most {MAX_WINDOW_STEPS:,}); increase dt, or the spacing/flow parameter that sets d̄"
+            )
         if self.solver.method == "fast":
             from coaxflow.solvers.fast import window_steps
 

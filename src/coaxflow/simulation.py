@@ -7,11 +7,11 @@ import math
 import numpy as np
 import xarray as xr
 
-from coaxflow.config import Config
+from coaxflow.config import Config, ConfigError
 from coaxflow.inputs import Ramp, Sinusoid, Step
 from coaxflow.models import build_model
 from coaxflow.solution import costate_profile, to_dataset
-from coaxflow.solvers import solve
+from coaxflow.solvers import StepSizeError, solve
 from coaxflow.system import steady_state
 from coaxflow.trim import Trim, pitch_for_loads
 
@@ -59,8 +59,18 @@ def run(config: Config, *, progress: bool = False) -> xr.Dataset:
         n = round(s.t_end / s.dt)
         traj = model.closed_form_trajectory(s.dt * np.arange(n + 1), float(pitch[0]), delta_T)
         profiles = None
+        if config.output.profile_times:
+            span = max(max(config.output.profile_times), system.delay)
+            lag = s.dt * np.arange(round(span / s.dt) + 1)
+            profiles = {
+                tp: (lag, model.closed_form_profile(tp, float(pitch[0]), float(delta_T[0]), lag)[:, None])
+                for tp in config.output.profile_times
+            }
     else:
-        traj = solve(system, inputs=inputs, terminal=delta_T, method=s.method, dt=s.dt, t_end=s.t_end, progress=progress)
+        try:
+            traj = solve(system, inputs=inputs, terminal=delta_T, method=s.method, dt=s.dt, t_end=s.t_end, progress=progress)
+        except StepSizeError as err:
+            raise ConfigError(f"solver.dt: {err}") from None
         profiles = None
         if config.output.profile_times:
             span = max(max(config.output.profile_times), system.delay)

@@ -178,7 +178,9 @@ class Stepper:
     def step_into(self, u, out: np.ndarray) -> np.ndarray:
         """Advance one step with input sample ``u`` (at the new time); write the outputs into ``out``."""
         uu = self._u
-        uu[:] = u
+        if np.size(u) != uu.size:  # no broadcasting: one value per input (θ_U, θ_L)
+            raise ValueError(f"expected {uu.size} inputs {self.system.input_labels}, got {np.size(u)}")
+        uu[:] = np.reshape(u, uu.shape) if np.ndim(u) != 1 else u
         if not self._started:
             if not np.all(np.isfinite(uu)):
                 raise ValueError(f"non-finite input {uu} at t = {self.t + self.dt:.6g}")

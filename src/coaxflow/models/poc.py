@@ -128,6 +128,17 @@ class PocSingleRotor:
         )
         return {"alpha": alpha, "delta": delta}
 
+    def closed_form_profile(self, t: float, theta: float, delta_T: float, lag) -> np.ndarray:
+        """Windowed co-state profile ``δ(t − s | t)`` at lags ``s`` in closed form (eq. 3.34).
+
+        ``δ(t − s | t) = δ(t − s) + e^{−λ s}(δ_T − δ(t))`` with δ of eq. 3.34: the same co-state
+        equation, so the two differ by its homogeneous solution only.
+        """
+        lag = np.asarray(lag, dtype=float)
+        past = self.closed_form(t - lag, theta)["delta"]
+        now = float(self.closed_form(np.array([t]), theta)["delta"][0])
+        return past + np.exp(-self.lam * lag) * (float(delta_T) - now)
+
     def closed_form_trajectory(self, t, theta: float, delta_T) -> "Trajectory":
         """The signals of :meth:`system` from the closed form (for ``method = "closed-form"``).
 

@@ -29,7 +29,36 @@ from coaxflow.solvers.march import BackwardMarch
 from coaxflow.solvers.trajectory import Trajectory
 from coaxflow.system import DelaySystem
 
-__all__ = ["solve", "SOLVERS", "Trajectory", "grid_steps"]
+__all__ = ["solve", "SOLVERS", "Trajectory", "grid_steps", "StepSizeError", "rk4_stable_step"]
+
+
+class StepSizeError(ValueError):
+    """The step ``dt`` is unusable for the chosen method (stability or grid)."""
+
+
+def _rk4_amplification(z: np.ndarray) -> np.ndarray:
+    """|R(z)| of classical RK4, R(z) = 1 + z + z²/2 + z³/6 + z⁴/24."""
+    return np.abs(1 + z + z**2 / 2 + z**3 / 6 + z**4 / 24)
+
+
+def rk4_stable_step(eigenvalues: np.ndarray) -> float:
+    """Largest step for which RK4 is stable on every decaying mode ``e^{λt}`` (Re λ < 0).
+
+    Growing modes (Re λ ≥ 0) are the system's own behaviour, not a step-size matter, and are
+    left out.  Found by bisection on ``max |R(λ h)| ≤ 1``; ``inf`` if no mode decays.
+    """
+    lam = np.asarray(eigenvalues, dtype=complex)
+    lam = lam[lam.real < -1e-14]
+    if lam.size == 0:
+        return math.inf
+    ok = lambda h: np.all(_rk4_amplification(lam * h) <= 1.0 + 1e-12)  # noqa: E731
+    lo, hi = 0.0, 2.8 / np.max(np.abs(lam))
+    while ok(hi):
+        lo, hi = hi, 2.0 * hi
+    for _ in range(60):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if ok(mid) else (lo, mid)
+    return lo
 
 Method = Literal["march", "convolution", "fast"]
 
@@ -42,6 +71,16 @@ class _RK4Solver:
     strategy: type
 
     def __call__(self, system, inputs, delta_T, *, dt, n_steps, progress):
+        # RK4 marches the states forward, and (march) the co-states backward with −Λ_v.
+        eig = np.linalg.eigvals(system.A)
+        if self.strategy is BackwardMarch:
+            eig = np.concatenate([eig, -np.linalg.eigvals(system.window.generator)])
+        h_max = rk4_stable_step(eig)
+        if dt > h_max:
+            raise StepSizeError(
+                f"{self.name}: RK4 is unstable at dt = {dt:g} for this system (stable for dt ≤ {h_max:.4g}); "
+                "reduce dt or use method = 'fast'"
+            )
         win = self.strategy(system.window, system.delay, delta_T, inputs, dt)
         return integrate_rk4(
             system, inputs, delta_T, dt=dt, n_steps=n_steps, window=win, method=self.name, progress=progress

@@ -47,9 +47,10 @@ def window_steps(delay: float, dt: float) -> int:
     if N < 1 or abs(ratio - N) > 1e-9 * max(1.0, ratio):
         lo = max(MIN_WINDOW_STEPS, math.floor(ratio))
         hi = max(MIN_WINDOW_STEPS, math.ceil(ratio))
+        options = f"dt = {delay / hi:.6g} (N = {hi})" + (f" or dt = {delay / lo:.6g} (N = {lo})" if lo != hi else "")
         raise ValueError(
             f"method 'fast' needs the delay to be a whole number of steps: d̄/dt = {delay:g}/{dt:g} = {ratio:.6g}; "
-            f"use dt = d̄/N, e.g. dt = {delay / hi:.6g} (N = {hi}) or dt = {delay / lo:.6g} (N = {lo})"
+            f"use dt = d̄/N, e.g. {options}"
         )
     if N < MIN_WINDOW_STEPS:
         raise ValueError(
