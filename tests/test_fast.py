@@ -213,3 +213,17 @@ def test_ramp_corner_costs_second_order_as_documented():
     orders = np.log2(np.array(errs[:-1]) / np.array(errs[1:]))
     assert np.all((orders > 1.7) & (orders < 2.5)), orders
     assert errs[-1] < 2e-5
+
+
+def test_fast_agrees_with_march_on_the_ten_state_flapping_model():
+    # issue 5's acceptance: ≤ 1e-6 relative in V_L; measured 1.1e-7 (N = 10, d = 0.2, dt = 0.0125)
+    class _Trim:
+        C_T = 0.01
+
+    m = InfiniteBladeCoaxial(states=10, spacing=0.2, flapping=FLAP)
+    s = m.system()
+    tr = pitch_for_loads(s, m.load_targets(_Trim))
+    kw = dict(inputs=Step(tuple(tr.pitch)), terminal=tr.steady.terminal, dt=0.0125, t_end=4.0)  # crosses d̄ = 2
+    fast, march = solve(s, method="fast", **kw), solve(s, method="march", **kw)
+    assert _rel(fast.output(s, "V_L"), march.output(s, "V_L")) <= 1e-6
+    assert _rel(fast.output(s, "V_U"), march.output(s, "V_U")) <= 1e-6
