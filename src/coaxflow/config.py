@@ -67,33 +67,30 @@ class _FlappingKeys(_Strict):
         return self
 
 
-class PocSingleModel(_FlappingKeys):
+class _PocModel(_FlappingKeys):
+    """Keys shared by the proof-of-concept kinds (§3.1): feedback k, λ, spacing; v = 1 so d̄ = d."""
+
+    k: Real = Field(1.0, ge=0, le=100, description="Inflow feedback k, in [0, 100].")
+    lambda_: Real = Field(LAMBDA_SINGLE_STATE, alias="lambda", gt=0, le=100, description="λ = D/M, in (0, 100].")
+    spacing: Real = Field(1.0, gt=0, le=100, description="Rotor spacing d, or the single rotor's depth for V_below (rotor radii), in (0, 100].")
+
+    @property
+    def delay(self) -> float:
+        """Co-state window length d̄ = d (v = 1 in the proof of concept)."""
+        return self.spacing
+
+
+class PocSingleModel(_PocModel):
     """``kind = "poc-single"``: one rotor, one inflow state (§3.1.1)."""
 
     kind: Literal["poc-single"]
-    k: Real = Field(1.0, ge=0, le=100, description="Inflow feedback k, in [0, 100].")
-    lambda_: Real = Field(LAMBDA_SINGLE_STATE, alias="lambda", gt=0, le=100, description="λ = D/M, in (0, 100].")
-    spacing: Real = Field(1.0, gt=0, le=100, description="Depth below the disk for V_below and the co-state window (rotor radii), in (0, 100].")
-
-    @property
-    def delay(self) -> float:
-        """Co-state window length d̄ = depth (v = 1)."""
-        return self.spacing
 
 
-class PocCoaxialModel(_FlappingKeys):
+class PocCoaxialModel(_PocModel):
     """``kind = "poc-coaxial"``: two rotors, one inflow state each (§3.1.2-3.1.3)."""
 
     kind: Literal["poc-coaxial"]
-    k: Real = Field(1.0, ge=0, le=100, description="Inflow feedback k, in [0, 100].")
     h: Real = Field(1.0, ge=0, le=100, description="Cross-feedback h, in [0, 100].")
-    lambda_: Real = Field(LAMBDA_SINGLE_STATE, alias="lambda", gt=0, le=100, description="λ = D/M, in (0, 100].")
-    spacing: Real = Field(1.0, gt=0, le=100, description="Rotor spacing d (rotor radii), in (0, 100].")
-
-    @property
-    def delay(self) -> float:
-        """d̄ = d (v = 1 in the proof of concept)."""
-        return self.spacing
 
 
 class InfiniteBladeModel(_FlappingKeys):

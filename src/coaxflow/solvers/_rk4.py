@@ -12,12 +12,12 @@ import numpy as np
 from tqdm.auto import tqdm
 
 from coaxflow.solvers._history import History
+from coaxflow.solvers._window import WindowStrategy
 from coaxflow.solvers.trajectory import Trajectory
 from coaxflow.system import DelaySystem
 
 __all__ = ["integrate_rk4"]
 
-WindowStrategy = Callable[[float, History], np.ndarray]
 
 
 def integrate_rk4(

@@ -18,20 +18,17 @@ import numpy as np
 
 from coaxflow.solvers._history import History
 from coaxflow.solvers._kernel import Propagator
+from coaxflow.solvers._window import WindowStrategy
 from coaxflow.system import CostateWindow
 
 __all__ = ["TrapezoidConvolution"]
 
 
-class TrapezoidConvolution:
+class TrapezoidConvolution(WindowStrategy):
     """Window strategy: composite-trapezoid quadrature of the exact co-state kernel."""
 
     def __init__(self, window: CostateWindow, delay: float, delta_T: np.ndarray, inputs, dt: float):
-        self.w = window
-        self.delay = float(delay)
-        self.delta_T = np.asarray(delta_T, dtype=float)
-        self.inputs = inputs
-        self.dt = float(dt)
+        super().__init__(window, delay, delta_T, inputs, dt)
         self.prop = Propagator(window.generator)
         self.homogeneous = self.prop(self.delay)[0] @ self.delta_T
         self._full = None
@@ -54,7 +51,7 @@ class TrapezoidConvolution:
         else:
             kern = self._kernel(s)
         tq = np.maximum(t - s, 0.0)  # loaded part: t' >= 0 (the pitch is on), guard round-off
-        f = history(tq) @ self.w.state_map.T + self.inputs(tq) @ self.w.input_map.T
+        f = self.loads(history, tq)
         wts = np.full(n + 1, h)
         wts[0] = wts[-1] = 0.5 * h
         return self.homogeneous + np.einsum("s,sij,sj->i", wts, kern, f)

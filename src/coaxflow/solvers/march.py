@@ -15,6 +15,7 @@ from functools import lru_cache
 import numpy as np
 
 from coaxflow.solvers._history import History
+from coaxflow.solvers._window import WindowStrategy
 from coaxflow.system import CostateWindow
 
 __all__ = ["BackwardMarch", "rk4_linear_step"]
@@ -40,7 +41,7 @@ def rk4_linear_step(Z: np.ndarray, h: float) -> tuple[np.ndarray, np.ndarray, np
     return P, W0, Wm, W1
 
 
-class BackwardMarch:
+class BackwardMarch(WindowStrategy):
     """Window strategy: co-states marched backward from ``δ_T`` over ``[t − d̄, t]`` by RK4.
 
     In reverse time ``s = t − t'`` the co-state equation ``−δ* + Λ_v δ = K f`` reads
@@ -49,11 +50,7 @@ class BackwardMarch:
     """
 
     def __init__(self, window: CostateWindow, delay: float, delta_T: np.ndarray, inputs, dt: float):
-        self.w = window
-        self.delay = float(delay)
-        self.delta_T = np.asarray(delta_T, dtype=float)
-        self.inputs = inputs
-        self.dt = float(dt)
+        super().__init__(window, delay, delta_T, inputs, dt)
         self._Z = -np.asarray(window.generator)
         self._steps = lru_cache(maxsize=64)(lambda h: rk4_linear_step(self._Z, h))
 
@@ -72,8 +69,7 @@ class BackwardMarch:
             h = loaded / n
             s = 0.5 * h * np.arange(2 * n + 1)
             tq = np.maximum(t - s, 0.0)  # loaded part: t' >= 0 (the pitch is on), guard round-off
-            f = history(tq) @ self.w.state_map.T + self.inputs(tq) @ self.w.input_map.T
-            g = f @ self.w.forcing.T
+            g = self.loads(history, tq) @ self.w.forcing.T
             P, W0, Wm, W1 = self._steps(round(h, 15))
             out = np.empty((n, delta.size))
             for k in range(n):
