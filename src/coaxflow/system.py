@@ -172,10 +172,6 @@ class CostateWindow:
     def size(self) -> int:
         return self.generator.shape[0]
 
-    def steady(self, f: np.ndarray) -> np.ndarray:
-        """Steady co-state for a constant load ``f``: ``δ = Λ_v⁻¹ K f``."""
-        return np.linalg.solve(self.generator, self.forcing @ f)
-
     def decay(self, s: float) -> np.ndarray:
         """``e^{−Λ_v s}``, the homogeneous co-state propagator over a reverse-time span ``s``."""
         return scipy.linalg.expm(-self.generator * s)
@@ -375,7 +371,6 @@ def steady_state(system: DelaySystem, u, *, terminal: str = "steady") -> SteadyS
         raise ValueError(f"terminal must be 'steady' or 'zero', got {terminal!r}")
     u = np.asarray(u, dtype=float).reshape(system.n_inputs)
     w = system.window
-    n = system.n_states
     Phi = w.decay(system.delay)
     W = w.window_gain(system.delay)
     # terminal T = Tf f with Tf = Λ⁻¹K (steady) or 0 (zero); c = Phi T + W f

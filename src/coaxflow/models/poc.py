@@ -10,10 +10,14 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from coaxflow.system import DelaySystem, LinearForm, SignalSpace
+
+if TYPE_CHECKING:
+    from coaxflow.solvers.trajectory import Trajectory
 
 __all__ = ["LAMBDA_SINGLE_STATE", "Flapping", "PocSingleRotor", "PocCoaxialRotor"]
 
@@ -215,7 +219,7 @@ class PocCoaxialRotor:
         return g
 
     def system(self) -> DelaySystem:
-        lam, k, h, q = self.lam, self.k, self.h, self.q
+        lam, k, h = self.lam, self.k, self.h
         phi_d = math.exp(-lam * self.spacing)
         n = 6 if self.flapping else 2
         sp = SignalSpace(n=n, p=2, nc=1)

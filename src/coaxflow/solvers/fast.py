@@ -90,7 +90,6 @@ def fast_trajectory(plan: FastPlan, u: np.ndarray) -> Trajectory:
 
     Raises :class:`FloatingPointError` with the time at which a non-finite value appeared.
     """
-    system = plan.system
     u = np.ascontiguousarray(u, dtype=float)
     if u.ndim != 2 or u.shape[1] != plan.p or u.shape[0] < 2:
         raise ValueError(f"inputs must have shape (n_steps + 1, {plan.p}), got {u.shape}")
