@@ -44,10 +44,9 @@ INVALID = {
 }
 
 
-@pytest.mark.parametrize("case", sorted(INVALID))
-def test_invalid_input_exits_2_with_one_line_and_no_output(tmp_path, case):
-    old, new, field = INVALID[case]
-    cfg = _write(tmp_path, GOOD.replace(old, new))
+def _assert_rejected(tmp_path, text, field):
+    """``coaxflow run`` on ``text``: exit 2, one line naming ``field``, nothing written."""
+    cfg = _write(tmp_path, text)
     out = tmp_path / "r.nc"
     res = _cli("run", cfg, "--out", out)
     assert res.returncode == 2, res.stderr
@@ -56,6 +55,12 @@ def test_invalid_input_exits_2_with_one_line_and_no_output(tmp_path, case):
     assert "Traceback" not in res.stderr
     assert not out.exists()
     assert list(tmp_path.iterdir()) == [cfg]  # no temporary left behind either
+
+
+@pytest.mark.parametrize("case", sorted(INVALID))
+def test_invalid_input_exits_2_with_one_line_and_no_output(tmp_path, case):
+    old, new, field = INVALID[case]
+    _assert_rejected(tmp_path, GOOD.replace(old, new), field)
 
 
 def test_missing_config_and_bad_out_dir(tmp_path):
@@ -153,11 +158,7 @@ INF_INVALID = {
 @pytest.mark.parametrize("case", sorted(INF_INVALID))
 def test_infinite_blade_invalid_input(tmp_path, case):
     old, new, field = INF_INVALID[case]
-    cfg = _write(tmp_path, INF.replace(old, new))
-    res = _cli("run", cfg, "--out", tmp_path / "r.nc")
-    assert res.returncode == 2, res.stderr
-    assert field in res.stderr and len(res.stderr.strip().splitlines()) == 1, res.stderr
-    assert not (tmp_path / "r.nc").exists()
+    _assert_rejected(tmp_path, INF.replace(old, new), field)
 
 
 def test_infinite_blade_run_and_trim_json(tmp_path):
@@ -236,9 +237,7 @@ def test_output_files_get_ordinary_permissions(tmp_path):
 ])
 def test_wrong_types_are_not_coerced(tmp_path, text, field):
     bad = {"states = 4": "states = true", "spacing = 0.2": 'spacing = "0.2"'}[text]
-    cfg = _write(tmp_path, INF.replace(text, bad))
-    res = _cli("run", cfg, "--out", tmp_path / "r.nc")
-    assert res.returncode == 2 and field in res.stderr, res.stderr
+    _assert_rejected(tmp_path, INF.replace(text, bad), field)
 
 
 def test_plot_rejects_a_foreign_netcdf(tmp_path):

@@ -85,17 +85,23 @@ def test_single_state_lambda():
     assert g.D[0, 0] / g.M[0, 0] == pytest.approx(2 * math.pi / 3, rel=1e-15)  # §3.3
 
 
-@pytest.mark.parametrize("M,N", [(0, 8), (3, 6)])
-def test_mass_matrix_against_plane_integral(M, N):
-    b = InflowBasis(M, N)
-    g = galerkin(b)
+def _cosine_pairs(b, matrix):
+    """Same-harmonic (row, col, state, state) pairs of the cosine block; asserts the other entries vanish."""
     for a in b.cos_index:
         for c in b.cos_index:
             s, t = b.states[a], b.states[c]
             if s.m != t.m:
-                assert g.M[a, c] == 0.0
+                assert matrix[a, c] == 0.0
                 continue
-            assert g.M[a, c] == pytest.approx(mass_by_quadrature(s.m, s.n, t.n), abs=1e-12)
+            yield a, c, s, t
+
+
+@pytest.mark.parametrize("M,N", [(0, 8), (3, 6)])
+def test_mass_matrix_against_plane_integral(M, N):
+    b = InflowBasis(M, N)
+    g = galerkin(b)
+    for a, c, s, t in _cosine_pairs(b, g.M):
+        assert g.M[a, c] == pytest.approx(mass_by_quadrature(s.m, s.n, t.n), abs=1e-12)
     # the sine block equals the cosine block of the same harmonics in axial flow
     ci = [b.index(s.m, s.n, "c") for s in b.states if s.part == "s"]
     np.testing.assert_array_equal(g.M[np.ix_(b.sin_index, b.sin_index)], g.M[np.ix_(ci, ci)])
@@ -105,16 +111,11 @@ def test_mass_matrix_against_plane_integral(M, N):
 def test_damping_matrix_against_volume_and_plane_integrals(M, N):
     b = InflowBasis(M, N)
     g = galerkin(b)
-    for a in b.cos_index:
-        for c in b.cos_index:
-            s, t = b.states[a], b.states[c]
-            if s.m != t.m:
-                assert g.D[a, c] == 0.0
-                continue
-            ref = damping_by_volume_quadrature(s.m, s.n, t.n)
-            assert g.D[a, c] == pytest.approx(ref, abs=1e-10)
-            for form in ("first", "second"):
-                assert g.D[a, c] == pytest.approx(damping_by_plane_quadrature(s.m, s.n, t.n, form), abs=1e-11)
+    for a, c, s, t in _cosine_pairs(b, g.D):
+        ref = damping_by_volume_quadrature(s.m, s.n, t.n)
+        assert g.D[a, c] == pytest.approx(ref, abs=1e-10)
+        for form in ("first", "second"):
+            assert g.D[a, c] == pytest.approx(damping_by_plane_quadrature(s.m, s.n, t.n, form), abs=1e-11)
 
 
 def test_erratum_C6_delta_rm_not_delta_nm():
