@@ -1,0 +1,11 @@
+"""The ``coaxflow`` command line.
+
+Exit status: 0 on success; 2 with one line naming the offending field for invalid input (no
+traceback, no output file written); 1 for an internal error.  Each command group lives in its
+own module and registers itself on :data:`app`.
+"""
+
+from coaxflow.cli._app import app
+from coaxflow.cli import core  # noqa: F401  (registers run, trim, plot, reproduce, bench)
+
+__all__ = ["app"]

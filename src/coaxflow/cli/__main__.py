@@ -1,0 +1,5 @@
+"""``python -m coaxflow.cli``."""
+
+from coaxflow.cli import app
+
+app()
