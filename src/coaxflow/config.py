@@ -12,9 +12,10 @@ import tomllib
 from pathlib import Path
 from typing import Annotated, Any, Literal, Union
 
-from pydantic import BaseModel, BeforeValidator, StrictBool, ConfigDict, Field, ValidationError, field_validator, model_validator
+from pydantic import Field, ValidationError, field_validator, model_validator
 
-from coaxflow.models.poc import LAMBDA_SINGLE_STATE
+from coaxflow._schema import Real, Strict as _Strict
+from coaxflow.models import MODELS
 
 __all__ = ["Config", "ConfigError", "load_config", "parse_config"]
 
@@ -23,103 +24,18 @@ class ConfigError(ValueError):
     """Invalid configuration; ``str(err)`` is a single line naming the field and the allowed values."""
 
 
-class _Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True, populate_by_name=True)
-
-
-def _real(v):
-    """Numbers only: TOML booleans and strings are not silently coerced; NaN/inf are refused."""
-    if isinstance(v, bool) or not isinstance(v, (int, float)):
-        raise ValueError("must be a number")
-    if not math.isfinite(v):
-        raise ValueError("must be a finite number")
-    return v
-
-
-def _count(v):
-    """Whole numbers only (no booleans, strings or fractions)."""
-    if isinstance(v, bool) or not isinstance(v, (int, float)) or (isinstance(v, float) and not v.is_integer()):
-        raise ValueError("must be a whole number")
-    return int(v)
-
-
-#: A finite real number from TOML (int or float, not bool or str).
-Real = Annotated[float, BeforeValidator(_real)]
-#: A whole number from TOML.
-Count = Annotated[int, BeforeValidator(_count)]
-
-
-class _FlappingKeys(_Strict):
-    flapping: StrictBool = Field(False, description="Include blade flapping (eqs. 3.27-3.32).")
-    lock_number: Real | None = Field(None, gt=0, le=50, description="Lock number γ, in (0, 50].")
-    p_squared: Real | None = Field(None, gt=0, le=10, description="Flapping frequency squared p² (per rev²), in (0, 10].")
-
-    @model_validator(mode="after")
-    def _flapping_needs_parameters(self):
-        if self.flapping:
-            missing = [k for k in ("lock_number", "p_squared") if getattr(self, k) is None]
-            if missing:
-                raise ValueError(f"flapping: flapping = true needs {' and '.join(missing)} (both > 0)")
-        else:
-            extra = [k for k in ("lock_number", "p_squared") if getattr(self, k) is not None]
-            if extra:
-                raise ValueError(f"flapping: {' and '.join(extra)} given but flapping = false; set flapping = true or remove them")
-        return self
-
-
-class _PocModel(_FlappingKeys):
-    """Keys shared by the proof-of-concept kinds (§3.1): feedback k, λ, spacing; v = 1 so d̄ = d."""
-
-    k: Real = Field(1.0, ge=0, le=100, description="Inflow feedback k, in [0, 100].")
-    lambda_: Real = Field(LAMBDA_SINGLE_STATE, alias="lambda", gt=0, le=100, description="λ = D/M, in (0, 100].")
-    spacing: Real = Field(1.0, gt=0, le=100, description="Rotor spacing d, or the single rotor's depth for V_below (rotor radii), in (0, 100].")
-
-    @property
-    def delay(self) -> float:
-        """Co-state window length d̄ = d (v = 1 in the proof of concept)."""
-        return self.spacing
-
-
-class PocSingleModel(_PocModel):
-    """``kind = "poc-single"``: one rotor, one inflow state (§3.1.1)."""
-
-    kind: Literal["poc-single"]
-
-
-class PocCoaxialModel(_PocModel):
-    """``kind = "poc-coaxial"``: two rotors, one inflow state each (§3.1.2-3.1.3)."""
-
-    kind: Literal["poc-coaxial"]
-    h: Real = Field(1.0, ge=0, le=100, description="Cross-feedback h, in [0, 100].")
-
-
-class InfiniteBladeModel(_FlappingKeys):
-    """``kind = "infinite-blade"``: N axisymmetric inflow states per rotor, infinite blades (Ch. 4)."""
-
-    kind: Literal["infinite-blade"]
-    states: Count = Field(10, ge=1, le=20, description="Inflow states per rotor N (n = 1..N), in [1, 20] (cond(M) ≈ 3e11 at 20, docs/matrices.md).")
-    sigma: Real = Field(0.1, gt=0, le=1, description="Solidity σ, in (0, 1].")
-    lift_slope: Real = Field(5.73, gt=0, le=10, description="Lift-curve slope a (per rad), in (0, 10].")
-    freestream: Real = Field(0.1, gt=0, le=10, description="Flow parameter v (per ΩR), in (0, 10]; delay d̄ = d/v.")
-    spacing: Real = Field(1.0, gt=0, le=100, description="Rotor spacing d (rotor radii), in (0, 100].")
-
-    @property
-    def delay(self) -> float:
-        """d̄ = d / v."""
-        return self.spacing / self.freestream
-
-
-ModelConfig = Annotated[Union[PocSingleModel, PocCoaxialModel, InfiniteBladeModel], Field(discriminator="kind")]
-KINDS = ("poc-single", "poc-coaxial", "infinite-blade")
+ModelConfig = Annotated[Union[tuple(cls.config_table for cls in MODELS.values())], Field(discriminator="kind")]
+KINDS = tuple(MODELS)
 
 #: Longest co-state window, in steps, that a run may hold (memory and cost grow with it).
 MAX_WINDOW_STEPS = 100_000
 
 
 class TrimConfig(_Strict):
-    """``[trim]``: ``mode = "load-sharing"`` (equal steady lift, App. D) or ``"pitch"`` (given)."""
+    """``[trim]``: ``mode = "load-sharing"`` (equal steady lift, App. D), ``"pitch"`` (given) or
+    ``"wind-turbine"`` (both turbines at the optimum induced flow, eqs. 6.1-6.3)."""
 
-    mode: Literal["load-sharing", "pitch"] = "load-sharing"
+    mode: Literal["load-sharing", "pitch", "wind-turbine"] = "load-sharing"
     total_lift: Real | None = Field(None, gt=0, le=1e3, description="Total lift F_total (proof of concept), in (0, 1e3].")
     C_T: Real | None = Field(None, gt=0, le=0.1, description="Thrust coefficient of each rotor (multi-state models), in (0, 0.1].")
     theta_U: Real | None = Field(None, ge=-100, le=100, description="Upper-rotor pitch θ_U.")
@@ -127,12 +43,13 @@ class TrimConfig(_Strict):
 
     @model_validator(mode="after")
     def _mode_keys(self):
-        if self.mode == "pitch":
-            if self.theta_U is None:
-                raise ValueError("theta_U: mode = 'pitch' needs theta_U (and theta_L for two rotors)")
+        if self.mode != "load-sharing":
             for key in ("total_lift", "C_T"):
                 if getattr(self, key) is not None:
                     raise ValueError(f"{key}: {key} is only used with mode = 'load-sharing'")
+        if self.mode == "pitch":
+            if self.theta_U is None:
+                raise ValueError("theta_U: mode = 'pitch' needs theta_U (and theta_L for two rotors)")
         else:
             if self.theta_U is not None or self.theta_L is not None:
                 raise ValueError("theta_U: theta_U/theta_L are only used with mode = 'pitch'")
@@ -170,7 +87,7 @@ class InputConfig(_Strict):
 class SolverConfig(_Strict):
     """``[solver]``: method, step ``dt`` and final time ``t_end`` (Ωt), co-state terminal condition."""
 
-    method: str = Field("fast", description="A registered solver (coaxflow.solvers.SOLVERS) or 'closed-form'.")
+    method: str = Field("fast", description="A registered solver (coaxflow.solvers.SOLVERS).")
     dt: Real = Field(0.05, gt=0, le=1.0, description="Time step (Ωt), in (0, 1].")
     t_end: Real = Field(10.0, gt=0, le=1e6, description="Final time (Ωt), in (0, 1e6].")
     terminal: Literal["zero", "steady"] = "steady"
@@ -180,7 +97,7 @@ class SolverConfig(_Strict):
     def _method(cls, v):
         from coaxflow.solvers import SOLVERS
 
-        allowed = sorted(SOLVERS) + ["closed-form"]
+        allowed = sorted(SOLVERS)
         if v not in allowed:
             raise ValueError(f"method must be one of {', '.join(repr(a) for a in allowed)}")
         return v
@@ -233,41 +150,47 @@ class Config(_Strict):
     solver: SolverConfig = SolverConfig()
     output: OutputConfig = OutputConfig()
 
+    @property
+    def delay(self) -> float:
+        """The co-state window d̄ (Ωt) of this configuration."""
+        return self.model.delay_for(self.trim.mode)
+
     @model_validator(mode="after")
     def _cross(self):
-        coaxial = self.model.kind != "poc-single"
-        poc = self.model.kind.startswith("poc")
+        m, kind = self.model, self.model.kind
+        if self.trim.mode not in m.trim_modes:
+            raise ValueError(f"trim.mode: kind = '{kind}' takes mode = {' | '.join(repr(x) for x in m.trim_modes)}, not '{self.trim.mode}'")
         if self.trim.mode == "load-sharing":
-            if poc and self.trim.C_T is not None:
-                raise ValueError("trim.C_T: the proof of concept takes total_lift, not C_T")
-            if not poc and self.trim.total_lift is not None:
-                raise ValueError(f"trim.total_lift: kind = '{self.model.kind}' takes C_T, not total_lift")
-            if not poc and self.trim.C_T is None:
-                raise ValueError(f"trim.C_T: kind = '{self.model.kind}' with mode = 'load-sharing' needs C_T")
-        if self.trim.mode == "pitch" and coaxial and self.trim.theta_L is None:
+            need = m.load_sharing_key
+            other = "total_lift" if need == "C_T" else "C_T"
+            if getattr(self.trim, other) is not None:
+                raise ValueError(f"trim.{other}: kind = '{kind}' takes {need}, not {other}")
+            if need == "C_T" and self.trim.C_T is None:
+                raise ValueError(f"trim.C_T: kind = '{kind}' with mode = 'load-sharing' needs C_T")
+        if self.trim.mode == "pitch" and m.rotors == 2 and self.trim.theta_L is None:
             raise ValueError("trim.theta_L: a coaxial rotor in mode = 'pitch' needs theta_L")
-        if self.trim.mode == "pitch" and not coaxial and self.trim.theta_L is not None:
+        if self.trim.mode == "pitch" and m.rotors == 1 and self.trim.theta_L is not None:
             raise ValueError("trim.theta_L: a single rotor has no theta_L")
-        if self.solver.method == "closed-form" and (self.model.kind != "poc-single" or self.model.flapping):
-            raise ValueError("solver.method: 'closed-form' exists only for kind = 'poc-single' without flapping")
-        n_rotors = 2 if coaxial else 1
-        if self.input.amplitude is not None and len(self.input.amplitude) != n_rotors:
-            raise ValueError(f"input.amplitude: give {n_rotors} amplitude(s), one per rotor")
-        if self.input.shape != "step" and self.solver.method == "closed-form":
-            raise ValueError("solver.method: 'closed-form' needs input shape = 'step'")
-        window = self.model.delay / self.solver.dt
+        from coaxflow.solvers import SOLVERS, StepSizeError
+
+        solver = SOLVERS[self.solver.method]
+        if solver.needs_closed_form and not m.closed_form:
+            raise ValueError(f"solver.method: '{self.solver.method}' exists only for kind = 'poc-single' without flapping")
+        if solver.needs_closed_form and self.input.shape != "step":
+            raise ValueError(f"solver.method: '{self.solver.method}' needs input shape = 'step'")
+        if self.input.amplitude is not None and len(self.input.amplitude) != m.rotors:
+            raise ValueError(f"input.amplitude: give {m.rotors} amplitude(s), one per rotor")
+        m.check(self)
+        window = self.delay / self.solver.dt
         if window > MAX_WINDOW_STEPS:
             raise ValueError(
-                f"solver.dt: the delay d̄ = {self.model.delay:.4g} spans {window:.3g} steps of dt = {self.solver.dt:g} "
+                f"solver.dt: the delay d̄ = {self.delay:.4g} spans {window:.3g} steps of dt = {self.solver.dt:g} "
                 f"(at most {MAX_WINDOW_STEPS:,}); increase dt, or the spacing/flow parameter that sets d̄"
             )
-        if self.solver.method == "fast":
-            from coaxflow.solvers.fast import window_steps
-
-            try:
-                window_steps(self.model.delay, self.solver.dt)
-            except ValueError as err:
-                raise ValueError(f"solver.dt: {err}") from None
+        try:
+            solver.check_step(dt=self.solver.dt, delay=self.delay, period=m.period)
+        except StepSizeError as err:
+            raise ValueError(f"solver.dt: {err}") from None
         if self.output.profile_times and max(self.output.profile_times) > self.solver.t_end:
             raise ValueError("output.profile_times: every time must be <= solver.t_end")
         return self

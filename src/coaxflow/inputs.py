@@ -10,7 +10,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["Step", "Ramp", "Sinusoid"]
+__all__ = ["Step", "Ramp", "Sinusoid", "WithFixed"]
 
 
 @dataclass(frozen=True)
@@ -66,3 +66,20 @@ class Sinusoid:
     def final(self) -> np.ndarray:
         """The mean input: steady terminal conditions use the mean load."""
         return np.asarray(self.mean, dtype=float)
+
+
+@dataclass(frozen=True)
+class WithFixed:
+    """A pitch signal followed by fixed inputs (e.g. the climb η) that step on at ``t = 0``."""
+
+    signal: object
+    fixed: tuple[float, ...]
+
+    def __call__(self, t) -> np.ndarray:
+        t = np.atleast_1d(np.asarray(t, dtype=float))
+        on = (t[:, None] >= 0.0) * np.asarray(self.fixed, dtype=float)[None, :]
+        return np.hstack([self.signal(t), on])
+
+    @property
+    def final(self) -> np.ndarray:
+        return np.concatenate([self.signal.final, np.asarray(self.fixed, dtype=float)])

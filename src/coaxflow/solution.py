@@ -22,28 +22,43 @@ from coaxflow.system import DelaySystem
 
 __all__ = ["to_dataset", "costate_profile", "velocity_profile"]
 
-_DESCRIPTIONS = {
-    "alpha_U": "upper-rotor inflow states α_U",
-    "alpha_L": "lower-rotor inflow states α_L",
-    "delta_U": "time-delayed upper-rotor co-states δ_U(t − d̄ | t) felt by the lower rotor",
-    "delta_U_terminal": "co-state terminal value δ_U(t | t) (zero or steady)",
-    "V_U": "total induced velocity on the upper disk, V_UU + V_UL (per ΩR)",
-    "V_L": "total induced velocity on the lower disk, V_LL + V_LU (per ΩR)",
-    "V_UU": "velocity on the upper disk due to the upper rotor (per ΩR)",
-    "V_UL": "velocity on the upper disk due to the lower rotor (per ΩR)",
-    "V_LU": "velocity on the lower disk due to the upper rotor, by the adjoint theorem (per ΩR)",
-    "V_LL": "velocity on the lower disk due to the lower rotor (per ΩR)",
-    "V_below": "velocity at depth d below the single rotor, by the adjoint theorem (per ΩR)",
-    "alpha_U_delayed": "upper-rotor inflow states delayed, α_U(t − d̄)",
-    "tau_U": "upper-rotor pressure coefficients τ_U (loads)",
-    "tau_L": "lower-rotor pressure coefficients τ_L (loads)",
-    "F_U": "upper-rotor lift F_U (model units)",
-    "F_L": "lower-rotor lift F_L (model units)",
-    "b_U": "upper-rotor flapping state b_U",
-    "b_L": "lower-rotor flapping state b_L",
-    "bdot_U": "upper-rotor flapping rate db_U/dΩt",
-    "bdot_L": "lower-rotor flapping rate db_L/dΩt",
-}
+def _describe(name: str, roles) -> tuple[str, str]:
+    """(long_name, units) of a result variable named with the model's role letters."""
+    from coaxflow.models.base import ROLE_NAMES
+
+    up = roles[0]
+    low = roles[1] if len(roles) > 1 else None
+    rn = lambda r: ROLE_NAMES.get(r, r)  # noqa: E731
+    base, _, suffix = name.partition("_")
+    if name == f"alpha_{up}_delayed":
+        return f"{rn(up)} inflow states delayed, alpha(t - d)", "1"
+    if name == f"delta_{up}":
+        return f"{rn(up)} co-states delta(t - d | t) felt by the {rn(low) if low else 'flow below'}", "1"
+    if name == f"delta_{up}_terminal":
+        return f"{rn(up)} co-state terminal value delta(t | t)", "1"
+    if base == "alpha":
+        return f"{rn(suffix)} inflow states", "1"
+    if base == "V" and len(suffix) == 1:
+        return f"induced velocity on the {rn(suffix)} disk", "1 (per OmegaR)"
+    if base == "V" and len(suffix) == 2:
+        return f"velocity on the {rn(suffix[0])} disk due to the {rn(suffix[1])}", "1 (per OmegaR)"
+    if name == "V_below":
+        return "velocity at depth d below the rotor, by the adjoint theorem", "1 (per OmegaR)"
+    if base == "tau":
+        return f"{rn(suffix)} pressure coefficients (loads)", "1"
+    if name.startswith("C_T_"):
+        return f"{rn(name[4:])} thrust coefficient", "1"
+    if base == "F":
+        return f"{rn(suffix)} lift (model units)", "1"
+    if base == "b":
+        return f"{rn(suffix)} blade flapping angle", "rad"
+    if base == "bdot":
+        return f"{rn(suffix)} blade flapping rate db/dOmegat", "rad"
+    if base == "flap":
+        return f"{rn(suffix)} flapping in multiblade coordinates", "rad"
+    if base == "flaprate":
+        return f"{rn(suffix)} flapping rate in multiblade coordinates", "rad"
+    return name, "1"
 
 
 def _history_from(traj: Trajectory) -> History:
@@ -65,7 +80,7 @@ def costate_profile(system: DelaySystem, traj: Trajectory, inputs, t: float, spa
     """
     dt = traj.t[1] - traj.t[0]
     span = max(t, system.delay) if span is None else span
-    bm = BackwardMarch(system.window, system.delay, traj.terminal, inputs, dt)
+    bm = BackwardMarch(system, traj.terminal, inputs, dt)
     return bm.profile(t, _history_from(traj), span)
 
 
@@ -86,60 +101,80 @@ def to_dataset(
     traj: Trajectory,
     pitch: np.ndarray,
     config,
-    state_labels: tuple[str, ...],
     profiles: dict[float, tuple[np.ndarray, np.ndarray]] | None = None,
 ) -> xr.Dataset:
-    """Label a trajectory as the result Dataset."""
+    """Label a trajectory as the result Dataset (schema in docs/results.md).
+
+    Every per-kind choice comes from the model: its role letters name the variables, its
+    ``state_groups()`` and ``output_dims()`` say which dimensions each one has.
+    """
     t = traj.t
+    roles = tuple(model.roles)
+    up = roles[0]
+    state_labels = tuple(model.state_labels)
     data = {}
+    group_coords = getattr(model, "state_group_coords", dict)()
     groups = model.state_groups()
     for name, rows in groups.items():
         if name.startswith("alpha"):
             data[name] = (("t", "state"), traj.x[:, rows])
+        elif name in group_coords:
+            data[name] = (("t", group_coords[name][0]), traj.x[:, rows])
         else:
             data[name] = (("t",), traj.x[:, rows[0]])
-    data["delta_U"] = (("t", "state"), traj.costate)
-    data["delta_U_terminal"] = (("state",), traj.terminal)
-    if "alpha_L" in groups:
-        data["alpha_U_delayed"] = (("t", "state"), traj.x_delay[:, groups["alpha_U"]])
+    data[f"delta_{up}"] = (("t", "state"), traj.costate)
+    data[f"delta_{up}_terminal"] = (("state",), traj.terminal)
+    if len(roles) > 1:
+        data[f"alpha_{up}_delayed"] = (("t", "state"), traj.x_delay[:, groups[f"alpha_{up}"]])
     coords = {"t": ("t", t), "state": ("state", list(state_labels))}
-    stations = getattr(model, "stations", None)
+    for dim, labels in group_coords.values():
+        coords[dim] = (dim, list(labels))
+    stations = model.stations
+    dims = model.output_dims()
     for name in system.outputs:
         y = traj.output(system, name)
-        if y.shape[1] == 1 and stations is None:
-            data[name] = (("t",), y[:, 0])
-        elif system.output_coords[name] == tuple(state_labels):
-            data[name] = (("t", "state"), y)
-        else:
+        od = dims.get(name, ())
+        if od == ("r", "psi"):
             data[name] = (("t", "r", "psi"), y.reshape((t.size,) + stations.shape))
+        elif od:
+            data[name] = (("t",) + od, y)
+            for dim, labels in zip(od, (system.output_coords[name],)):
+                if dim != "state" and dim not in coords:
+                    coords[dim] = (dim, list(labels))
+        else:
+            data[name] = (("t",), y[:, 0])
     if stations is not None:
         coords["r"] = ("r", np.asarray(stations.r, dtype=float))
         coords["psi"] = ("psi", np.asarray(stations.psi_deg, dtype=float))
     ds = xr.Dataset(data, coords=coords)
     if stations is not None:
-        ds["r"].attrs.update(description="radial station r/R", units="1")
-        ds["psi"].attrs.update(description="azimuth of the station in its rotor's frame", units="deg")
+        ds["r"].attrs.update(long_name="radial station r/R", units="1")
+        ds["psi"].attrs.update(long_name="azimuth of the station in the fixed frame", units="degree")
     if profiles:
         times = sorted(profiles)
         s = profiles[times[0]][0]
         prof = np.stack([profiles[tp][1] for tp in times])
         ds["delta_profile"] = (("profile_time", "lag", "state"), prof)
         ds = ds.assign_coords(profile_time=("profile_time", np.asarray(times)), lag=("lag", s))
-        ds["delta_profile"].attrs["description"] = "co-state profile δ_U(t − lag | t) at each profile time"
-        ds["lag"].attrs["description"] = "reverse time s = t − t' behind the profile time (Ωt)"
-    for name, desc in _DESCRIPTIONS.items():
-        if name in ds:
-            ds[name].attrs["description"] = desc
-    ds["t"].attrs.update(description="nondimensional time Ωt", units="1")
+        ds["delta_profile"].attrs.update(long_name=f"co-state profile delta_{up}(t - lag | t) at each profile time", units="1")
+        ds["lag"].attrs.update(long_name="reverse time s = t - t' behind the profile time", units="1 (Omegat)")
+    for name in ds.data_vars:
+        long_name, units = _describe(name, roles)
+        ds[name].attrs.update(long_name=long_name, units=units)
+    ds["t"].attrs.update(long_name="nondimensional time Omega t", units="1 (rad of rotor azimuth)")
     for label, val in zip(model.inputs, pitch):
         ds.attrs[label] = float(val)
-    ds["pitch"] = (("t", "rotor"), traj.u)
-    ds = ds.assign_coords(rotor=("rotor", [lab.removeprefix("theta_") for lab in model.inputs]))
-    ds["pitch"].attrs["description"] = "pitch input θ(t) of each rotor (rad; POC: model units)"
+        if roles != ("U", "L")[: len(roles)]:  # e.g. wind turbines: theta_F, theta_T as well
+            ds.attrs[f"theta_{roles[model.inputs.index(label)]}"] = float(val)
+    n_c = len(model.inputs)
+    ds["pitch"] = (("t", "rotor"), traj.u[:, :n_c])
+    ds = ds.assign_coords(rotor=("rotor", list(roles[:n_c])))
+    ds["pitch"].attrs.update(long_name="collective pitch input theta(t) of each rotor", units="rad")
     ds.attrs["delay"] = float(system.delay)
     ds.attrs["method"] = traj.method
     ds.attrs["terminal"] = config.solver.terminal
     ds.attrs["kind"] = config.model.kind
+    ds.attrs["roles"] = "".join(roles)
     ds.attrs["coaxflow_version"] = __version__
     for key, val in config.as_flat_dict().items():
         ds.attrs[key] = _attr(val)
@@ -164,16 +199,18 @@ def velocity_profile(ds: xr.Dataset, r, psi_deg: float = 0.0) -> xr.Dataset:
     r = np.atleast_1d(np.asarray(r, dtype=float))
     if np.any((r < 0) | (r > 1)):
         raise ValueError("r: radial stations must be in [0, 1]")
+    U, L = model.roles
     on, on_adj, off, off_adj = model.velocity_shapes(r, psi_deg)
-    aU, aL = ds.alpha_U.values, ds.alpha_L.values
-    out = {
-        "V_UU": aU @ on.T,
-        "V_UL": aL @ off.T,
-        "V_LL": aL @ on.T,
-        "V_LU": ds.alpha_U_delayed.values @ on.T + ds.delta_U.values @ on_adj.T - (off_adj @ ds.delta_U_terminal.values)[None, :],
+    aU, aL = ds[f"alpha_{U}"].values, ds[f"alpha_{L}"].values
+    out = {  # Eqs. (4.12)-(4.17), (5.27)-(5.30)
+        f"V_{U}{U}": aU @ on.T,
+        f"V_{U}{L}": aL @ off.T,
+        f"V_{L}{L}": aL @ on.T,
+        f"V_{L}{U}": ds[f"alpha_{U}_delayed"].values @ on.T + ds[f"delta_{U}"].values @ on_adj.T
+        - (off_adj @ ds[f"delta_{U}_terminal"].values)[None, :],
     }
-    out["V_U"] = out["V_UU"] + out["V_UL"]
-    out["V_L"] = out["V_LL"] + out["V_LU"]
+    out[f"V_{U}"] = out[f"V_{U}{U}"] + out[f"V_{U}{L}"]
+    out[f"V_{L}"] = out[f"V_{L}{L}"] + out[f"V_{L}{U}"]
     res = xr.Dataset({k: (("t", "r"), v) for k, v in out.items()}, coords={"t": ds.t.values, "r": r})
     res.attrs["psi_deg"] = float(psi_deg)
     return res

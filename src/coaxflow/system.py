@@ -27,10 +27,23 @@ feels, and ``δ_T`` the terminal value of the co-states at the current time (zer
 
 A model assembles a :class:`DelaySystem`; a solver integrates any :class:`DelaySystem` and never
 knows rotor physics.  Outputs (velocities, loads) are linear maps of the same signals.
+
+Periodic coefficients (finite blades, Chapter 5).  Every block except the co-state operator may
+depend on time through azimuth harmonics, ``X(t) = X̄ + Σ_k [C_k cos(kωt) + S_k sin(kωt)]`` with
+``ω = 2π/period`` (:class:`~coaxflow.periodic.Harmonics`).  The block fields (``A``, ``B``, …, the
+window's ``state_map``/``input_map``, the outputs' matrices) hold the means ``X̄``; the harmonic
+parts are in :attr:`DelaySystem.periodic` under the block's name (``"A"``, ``"state_map"``,
+``"V_L.C"``, …).  ``Λ`` and ``K`` must be constant: the co-state window is then a fixed
+convolution of the already-mapped loads ``f(t') = G(t')x(t') + H(t')u(t')``.
+
+Fixed inputs.  Some inputs are not controls but given constants that switch on with the pitch at
+``t = 0`` (the climb or wind speed η of Chapters 5–6); :attr:`DelaySystem.fixed_inputs` names them
+with their values.  They are the last inputs; trim solves for the others.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from types import MappingProxyType
 from typing import Mapping
@@ -38,7 +51,19 @@ from typing import Mapping
 import numpy as np
 import scipy.linalg
 
-__all__ = ["CostateWindow", "LinearOutput", "DelaySystem", "LinearForm", "SignalSpace", "steady_state", "SteadyState"]
+from coaxflow.periodic import Fourier, Harmonics, fundamental_divisor, sample_fourier
+
+__all__ = [
+    "CostateWindow", "LinearOutput", "DelaySystem", "LinearForm", "SignalSpace", "steady_state", "SteadyState",
+    "PeriodicSystemError", "DYNAMICS_BLOCKS",
+]
+
+#: Blocks that enter the dynamics (the state equation and the co-state load), by name.
+DYNAMICS_BLOCKS = ("A", "A_delay", "B", "E_costate", "E_terminal", "state_map", "input_map")
+
+
+class PeriodicSystemError(ValueError):
+    """A constant-coefficient operation was asked of a system with periodic coefficients."""
 
 
 def _frozen(a, shape: tuple[int, ...], name: str) -> np.ndarray:
@@ -59,53 +84,122 @@ class LinearForm:
     """Rows of a linear map of the signals ``(x(t), x(t−d̄), c(t), δ_T, u(t))``.
 
     Models write their equations with these forms (``F_U = θ_U − k·α_U − q·α_L``) and the
-    system matrices are read off the blocks; see :class:`SignalSpace`.
+    system matrices are read off the blocks; see :class:`SignalSpace`.  Each block is a
+    :class:`~coaxflow.periodic.Fourier` polynomial, so a form may carry azimuth harmonics:
+    multiply it by ``Fourier.cos(k)`` (a scalar) or by a Fourier matrix with ``@``.  The
+    properties :attr:`x`, :attr:`xd`, :attr:`c`, :attr:`T`, :attr:`u` give the blocks' means.
     """
 
-    x: np.ndarray
-    xd: np.ndarray
-    c: np.ndarray
-    T: np.ndarray
-    u: np.ndarray
+    parts: dict
 
     __array_ufunc__ = None  # let ``ndarray @ form`` defer to __rmatmul__
 
+    @classmethod
+    def of(cls, x, xd, c, T, u) -> "LinearForm":
+        """A constant form from its five blocks (2-D arrays)."""
+        return cls({k: Fourier.const(np.asarray(a, dtype=float)) for k, a in zip(_PARTS, (x, xd, c, T, u))})
+
+    def block(self, part: str) -> Fourier:
+        return self.parts[part]
+
+    @property
+    def x(self) -> np.ndarray:
+        return self.parts["x"].mean
+
+    @property
+    def xd(self) -> np.ndarray:
+        return self.parts["xd"].mean
+
+    @property
+    def c(self) -> np.ndarray:
+        return self.parts["c"].mean
+
+    @property
+    def T(self) -> np.ndarray:
+        return self.parts["T"].mean
+
+    @property
+    def u(self) -> np.ndarray:
+        return self.parts["u"].mean
+
     @property
     def rows(self) -> int:
-        return self.x.shape[0]
+        return self.parts["x"].shape[0]
+
+    @property
+    def harmonic_order(self) -> int:
+        """Highest harmonic number present in any block (0 for a constant form)."""
+        return max(f.trimmed().K for f in self.parts.values())
 
     def _map(self, fn, other=None) -> "LinearForm":
         if other is None:
-            return LinearForm(*(fn(getattr(self, k)) for k in _PARTS))
-        return LinearForm(*(fn(getattr(self, k), getattr(other, k)) for k in _PARTS))
+            return LinearForm({k: fn(self.parts[k]) for k in _PARTS})
+        return LinearForm({k: fn(self.parts[k], other.parts[k]) for k in _PARTS})
 
     def __add__(self, other: "LinearForm") -> "LinearForm":
-        return self._map(np.add, other)
+        return self._map(lambda a, b: a + b, other)
 
     def __sub__(self, other: "LinearForm") -> "LinearForm":
-        return self._map(np.subtract, other)
+        return self._map(lambda a, b: a - b, other)
 
     def __neg__(self) -> "LinearForm":
-        return self._map(np.negative)
+        return self._map(lambda a: -a)
 
-    def __rmul__(self, scalar: float) -> "LinearForm":
-        return self._map(lambda a: float(scalar) * a)
+    def __rmul__(self, scalar) -> "LinearForm":
+        """``scalar * form``: a number, or a scalar :class:`Fourier` (harmonic product)."""
+        if isinstance(scalar, Fourier):
+            if scalar.shape != ():
+                raise ValueError("use `matrix @ form` for a matrix-valued Fourier coefficient")
+            return self._map(lambda a: scalar * a)
+        s = float(scalar)
+        return self._map(lambda a: a * s)
+
+    __mul__ = __rmul__
 
     def __rmatmul__(self, matrix) -> "LinearForm":
+        if isinstance(matrix, Fourier):
+            return self._map(lambda a: matrix @ a)
         m = np.atleast_2d(np.asarray(matrix, dtype=float))
         return self._map(lambda a: m @ a)
 
     def __truediv__(self, scalar: float) -> "LinearForm":
-        return self._map(lambda a: a / float(scalar))
+        s = 1.0 / float(scalar)
+        return self._map(lambda a: a * s)
 
     def only(self, *parts: str) -> bool:
         """True if every block outside ``parts`` is zero."""
-        return all(not np.any(getattr(self, k)) for k in _PARTS if k not in parts)
+        return all(not np.any(self.parts[k].coef) for k in _PARTS if k not in parts)
+
+    def keep_multiples(self, q: int, *, check: float) -> "LinearForm":
+        """Zero the harmonics that are not multiples of ``q`` (see :meth:`Fourier.keep_multiples`)."""
+        return self._map(lambda a: a.keep_multiples(q, check=check))
+
+    @staticmethod
+    def sampled(samples, *, check: float = 1e-12) -> "LinearForm":
+        """The periodic form whose values at ``L = 2K + 3`` equispaced times over one period are
+        the constant forms ``samples`` (exact for harmonics ≤ K; see
+        :func:`coaxflow.periodic.sample_fourier`, which also checks the degree)."""
+        samples = list(samples)
+        return LinearForm(
+            {k: sample_fourier(np.stack([f.parts[k].coef[f.parts[k].K] for f in samples]), check=check) for k in _PARTS}
+        )
 
     @staticmethod
     def stack(forms) -> "LinearForm":
         forms = list(forms)
-        return LinearForm(*(np.vstack([getattr(f, k) for f in forms]) for k in _PARTS))
+        out = {}
+        for k in _PARTS:
+            K = max(f.parts[k].K for f in forms)
+            out[k] = Fourier(np.concatenate([_pad_fourier(f.parts[k], K) for f in forms], axis=1))
+        return LinearForm(out)
+
+
+def _pad_fourier(f: Fourier, K: int) -> np.ndarray:
+    if f.K == K:
+        return f.coef
+    out = np.zeros((2 * K + 1,) + f.shape, dtype=complex)
+    out[K - f.K : K + f.K + 1] = f.coef
+    return out
 
 
 @dataclass(frozen=True)
@@ -121,7 +215,7 @@ class SignalSpace:
         idx = np.atleast_1d(np.arange(sizes[part])[idx])
         blocks = {k: np.zeros((len(idx), sizes[k])) for k in _PARTS}
         blocks[part][np.arange(len(idx)), idx] = 1.0
-        return LinearForm(**blocks)
+        return LinearForm.of(*(blocks[k] for k in _PARTS))
 
     def x(self, idx) -> LinearForm:
         """Current states ``x(t)[idx]``."""
@@ -145,7 +239,7 @@ class SignalSpace:
 
     def zero(self, rows: int = 1) -> LinearForm:
         sizes = {"x": self.n, "xd": self.n, "c": self.nc, "T": self.nc, "u": self.p}
-        return LinearForm(**{k: np.zeros((rows, sizes[k])) for k in _PARTS})
+        return LinearForm.of(*(np.zeros((rows, sizes[k])) for k in _PARTS))
 
 
 @dataclass(frozen=True)
@@ -188,7 +282,7 @@ class CostateWindow:
 
 @dataclass(frozen=True)
 class LinearOutput:
-    """An output ``y = C x + C_d x(t−d̄) + E c + E_T δ_T + D u`` (all matrices (ny, ·))."""
+    """An output ``y = C x + C_d x(t−d̄) + E c + E_T δ_T + D u`` (all matrices (ny, ·); means)."""
 
     C: np.ndarray
     C_delay: np.ndarray
@@ -197,13 +291,20 @@ class LinearOutput:
     D: np.ndarray
 
 
+_OUTPUT_PARTS = ("C", "C_delay", "E_costate", "E_terminal", "D")
+_FORM_TO_OUTPUT = {"x": "C", "xd": "C_delay", "c": "E_costate", "T": "E_terminal", "u": "D"}
+
+
 @dataclass(frozen=True)
 class DelaySystem:
     """A linear system with one discrete delay ``d̄`` and an upper-rotor co-state window.
 
-    Build with :meth:`DelaySystem.build`, which validates shapes and freezes arrays.  Labels name
-    the rows of ``x``, ``u`` and the co-states; ``outputs`` maps names (``"V_U"``, ``"F_U"``, ...)
-    to :class:`LinearOutput` maps whose rows are labelled by ``output_coords[name]``.
+    Build with :meth:`DelaySystem.build` (or :meth:`from_forms`), which validates shapes and
+    freezes arrays.  Labels name the rows of ``x``, ``u`` and the co-states; ``outputs`` maps
+    names (``"V_U"``, ``"F_U"``, ...) to :class:`LinearOutput` maps whose rows are labelled by
+    ``output_coords[name]``.  With periodic coefficients the block fields are the means and
+    :attr:`periodic` holds the harmonic parts (see the module docstring); :attr:`period` is the
+    declared period of all harmonics (Ωt, e.g. 2π for one revolution).
     """
 
     A: np.ndarray
@@ -218,6 +319,9 @@ class DelaySystem:
     costate_labels: tuple[str, ...]
     outputs: Mapping[str, LinearOutput] = field(default_factory=dict)
     output_coords: Mapping[str, tuple[str, ...]] = field(default_factory=dict)
+    period: float | None = None
+    periodic: Mapping[str, Harmonics] = field(default_factory=dict)
+    fixed_inputs: Mapping[str, float] = field(default_factory=dict)
 
     @property
     def n_states(self) -> int:
@@ -230,6 +334,78 @@ class DelaySystem:
     @property
     def n_costates(self) -> int:
         return self.window.size
+
+    @property
+    def controls(self) -> tuple[str, ...]:
+        """The inputs a trim solves for (every input that is not fixed)."""
+        return tuple(lab for lab in self.input_labels if lab not in self.fixed_inputs)
+
+    @property
+    def fixed_values(self) -> np.ndarray:
+        """Values of the fixed inputs, in input order (they follow the controls)."""
+        return np.array([self.fixed_inputs[lab] for lab in self.input_labels if lab in self.fixed_inputs], dtype=float)
+
+    def full_input(self, controls) -> np.ndarray:
+        """The whole input vector: the given controls followed by the fixed inputs."""
+        c = np.asarray(controls, dtype=float).reshape(-1)
+        if c.size != len(self.controls):
+            raise ValueError(f"expected {len(self.controls)} control inputs {self.controls}, got {c.size}")
+        return np.concatenate([c, self.fixed_values])
+
+    # ---- periodic coefficients ------------------------------------------------------------
+    @property
+    def is_periodic(self) -> bool:
+        """True if any block that enters the dynamics carries harmonics."""
+        return any(bool(self.periodic.get(name)) for name in DYNAMICS_BLOCKS)
+
+    @property
+    def omega(self) -> float:
+        """Fundamental ω = 2π/period of the harmonics (per unit Ωt); 0 for a constant system."""
+        return 2.0 * math.pi / self.period if self.period else 0.0
+
+    def harmonics(self, name: str) -> Harmonics:
+        """Harmonic parts of block ``name`` (empty if it is constant)."""
+        h = self.periodic.get(name)
+        return h if h is not None else Harmonics.none(self._block_mean(name).shape)
+
+    @property
+    def dynamics_period(self) -> float | None:
+        """The period of the dynamics' coefficients: the declared period divided by the gcd of the
+        harmonics present in :data:`DYNAMICS_BLOCKS` (outputs may have others); None if constant."""
+        ks = sorted({k for name in DYNAMICS_BLOCKS for k in self.harmonics(name).ks})
+        g = fundamental_divisor(ks)
+        return self.period / g if g else None
+
+    def _block_mean(self, name: str) -> np.ndarray:
+        if name in ("state_map", "input_map"):
+            return getattr(self.window, name)
+        if "." in name:
+            out, part = name.split(".", 1)
+            return getattr(self.outputs[out], part)
+        return getattr(self, name)
+
+    def block(self, name: str, t) -> np.ndarray:
+        """Block ``name`` at times ``t`` (scalar or array): mean + harmonics, shape t.shape + block."""
+        mean = self._block_mean(name)
+        t = np.asarray(t, dtype=float)
+        h = self.periodic.get(name)
+        if not h:
+            return np.broadcast_to(mean, t.shape + mean.shape)
+        return mean + h.at(t, self.omega)
+
+    def block_rate(self, name: str, t) -> np.ndarray:
+        """Time derivative of block ``name`` at times ``t``."""
+        mean = self._block_mean(name)
+        h = self.periodic.get(name)
+        t = np.asarray(t, dtype=float)
+        if not h:
+            return np.zeros(t.shape + mean.shape)
+        return h.derivative_at(t, self.omega)
+
+    def require_constant(self, what: str) -> None:
+        """Raise :class:`PeriodicSystemError` if the dynamics are periodic."""
+        if self.is_periodic:
+            raise PeriodicSystemError(f"{what} needs constant coefficients; this system is periodic (period {self.dynamics_period:.6g})")
 
     @classmethod
     def build(
@@ -250,6 +426,9 @@ class DelaySystem:
         costate_labels,
         outputs: Mapping[str, Mapping[str, np.ndarray]] | None = None,
         output_coords: Mapping[str, tuple[str, ...]] | None = None,
+        period: float | None = None,
+        periodic: Mapping[str, Harmonics] | None = None,
+        fixed_inputs: Mapping[str, float] | None = None,
     ) -> "DelaySystem":
         """Validate and freeze the matrices of a delay system (see the class docstring)."""
         n = len(state_labels)
@@ -265,15 +444,32 @@ class DelaySystem:
             input_map=_frozen(input_map, (nc, p), "input_map"),
         )
         outs = {}
+        shapes = {"A": (n, n), "A_delay": (n, n), "B": (n, p), "E_costate": (n, nc), "E_terminal": (n, nc),
+                  "state_map": (nc, n), "input_map": (nc, p)}  # fmt: skip
         for name, parts in (outputs or {}).items():
             ny = len((output_coords or {})[name])
-            outs[name] = LinearOutput(
-                C=_frozen(parts.get("C", zeros(ny, n)), (ny, n), f"{name}.C"),
-                C_delay=_frozen(parts.get("C_delay", zeros(ny, n)), (ny, n), f"{name}.C_delay"),
-                E_costate=_frozen(parts.get("E_costate", zeros(ny, nc)), (ny, nc), f"{name}.E_costate"),
-                E_terminal=_frozen(parts.get("E_terminal", zeros(ny, nc)), (ny, nc), f"{name}.E_terminal"),
-                D=_frozen(parts.get("D", zeros(ny, p)), (ny, p), f"{name}.D"),
-            )
+            cols = {"C": n, "C_delay": n, "E_costate": nc, "E_terminal": nc, "D": p}
+            outs[name] = LinearOutput(**{k: _frozen(parts.get(k, zeros(ny, cols[k])), (ny, cols[k]), f"{name}.{k}") for k in _OUTPUT_PARTS})
+            shapes.update({f"{name}.{k}": (ny, cols[k]) for k in _OUTPUT_PARTS})
+        harmonics = {}
+        for name, h in (periodic or {}).items():
+            if name not in shapes:
+                raise ValueError(f"periodic part for unknown block {name!r}")
+            if not h:
+                continue
+            if h.cos.shape[1:] != shapes[name] or h.sin.shape[1:] != shapes[name]:
+                raise ValueError(f"harmonics of {name} must have shape {shapes[name]}, got {h.cos.shape[1:]}")
+            if not (np.all(np.isfinite(h.cos)) and np.all(np.isfinite(h.sin))):
+                raise ValueError(f"harmonics of {name} contain non-finite entries")
+            harmonics[name] = h
+        if harmonics and not (period is not None and math.isfinite(period) and period > 0):
+            raise ValueError("a system with harmonics needs a positive period")
+        fixed = {str(k): float(v) for k, v in (fixed_inputs or {}).items()}
+        for lab in fixed:
+            if lab not in tuple(input_labels):
+                raise ValueError(f"fixed input {lab!r} is not an input")
+        if fixed and tuple(input_labels)[-len(fixed):] != tuple(lab for lab in input_labels if lab in fixed):
+            raise ValueError("fixed inputs must be the last inputs")
         return cls(
             A=_frozen(A, (n, n), "A"),
             A_delay=_frozen(zeros(n, n) if A_delay is None else A_delay, (n, n), "A_delay"),
@@ -287,6 +483,9 @@ class DelaySystem:
             costate_labels=tuple(costate_labels),
             outputs=MappingProxyType(outs),
             output_coords=MappingProxyType({k: tuple(v) for k, v in (output_coords or {}).items()}),
+            period=float(period) if harmonics else None,
+            periodic=MappingProxyType(harmonics),
+            fixed_inputs=MappingProxyType(fixed),
         )
 
     @classmethod
@@ -303,46 +502,70 @@ class DelaySystem:
         costate_labels,
         outputs: Mapping[str, LinearForm] | None = None,
         output_coords: Mapping[str, tuple[str, ...]] | None = None,
+        period: float | None = None,
+        fixed_inputs: Mapping[str, float] | None = None,
     ) -> "DelaySystem":
         """Assemble from the state derivatives and the co-state load written as linear forms.
 
         ``derivatives`` has one row per state (``ẋ`` in terms of the signals); ``load`` is the
         upper rotor's load ``f`` that drives the co-states and may only involve ``x`` and ``u``.
+        Forms with harmonics need ``period`` (the period of their fundamental, Ωt).
         """
         if not load.only("x", "u"):
             raise ValueError("the co-state load f may depend only on current states and inputs")
-        outs = {
-            name: {"C": form.x, "C_delay": form.xd, "E_costate": form.c, "E_terminal": form.T, "D": form.u}
-            for name, form in (outputs or {}).items()
-        }
+        periodic: dict[str, Harmonics] = {}
+
+        def real(form: LinearForm, part: str, name: str) -> np.ndarray:
+            mean, h = form.block(part).real_form()
+            if h:
+                periodic[name] = h
+            return mean
+
+        names = {"x": "A", "xd": "A_delay", "c": "E_costate", "T": "E_terminal", "u": "B"}
+        blocks = {names[k]: real(derivatives, k, names[k]) for k in _PARTS}
+        state_map = real(load, "x", "state_map")
+        input_map = real(load, "u", "input_map")
+        outs = {}
+        for oname, form in (outputs or {}).items():
+            outs[oname] = {_FORM_TO_OUTPUT[k]: real(form, k, f"{oname}.{_FORM_TO_OUTPUT[k]}") for k in _PARTS}
+        if periodic and period is None:
+            raise ValueError("forms with harmonics need the period of their fundamental")
         return cls.build(
-            A=derivatives.x,
-            A_delay=derivatives.xd,
-            B=derivatives.u,
-            E_costate=derivatives.c,
-            E_terminal=derivatives.T,
+            **blocks,
             delay=delay,
             generator=generator,
             forcing=forcing,
-            state_map=load.x,
-            input_map=load.u,
+            state_map=state_map,
+            input_map=input_map,
             state_labels=state_labels,
             input_labels=input_labels,
             costate_labels=costate_labels,
             outputs=outs,
             output_coords=output_coords,
+            period=period,
+            periodic=periodic,
+            fixed_inputs=fixed_inputs,
         )
 
-    def evaluate_output(self, name: str, x, x_delay, c, delta_T, u) -> np.ndarray:
-        """Evaluate output ``name`` for signal arrays with time along the first axis."""
+    def evaluate_output(self, name: str, x, x_delay, c, delta_T, u, t=None) -> np.ndarray:
+        """Evaluate output ``name`` for signal arrays with time along the first axis.
+
+        ``t`` (the times of the rows) is needed when the output's matrices carry harmonics.
+        """
         o = self.outputs[name]
-        return (
-            np.asarray(x) @ o.C.T
-            + np.asarray(x_delay) @ o.C_delay.T
-            + np.asarray(c) @ o.E_costate.T
-            + np.atleast_2d(delta_T) @ o.E_terminal.T
-            + np.asarray(u) @ o.D.T
-        )
+        x, x_delay, c, u = (np.atleast_2d(np.asarray(a, dtype=float)) for a in (x, x_delay, c, u))
+        dT = np.atleast_2d(delta_T)
+        y = x @ o.C.T + x_delay @ o.C_delay.T + c @ o.E_costate.T + dT @ o.E_terminal.T + u @ o.D.T
+        periodic = [(part, self.periodic[f"{name}.{part}"]) for part in _OUTPUT_PARTS if f"{name}.{part}" in self.periodic]
+        if periodic:
+            if t is None:
+                raise ValueError(f"output {name} has periodic coefficients: give the times t")
+            sig = {"C": x, "C_delay": x_delay, "E_costate": c, "E_terminal": np.broadcast_to(dT, (len(np.atleast_1d(t)), dT.shape[1])), "D": u}
+            tt = np.atleast_1d(np.asarray(t, dtype=float))
+            for part, h in periodic:
+                M = h.at(tt, self.omega)  # (nt, ny, cols)
+                y = y + np.einsum("tij,tj->ti", M, sig[part])
+        return y
 
 
 @dataclass(frozen=True)
@@ -369,6 +592,7 @@ def steady_state(system: DelaySystem, u, *, terminal: str = "steady") -> SteadyS
     """
     if terminal not in ("steady", "zero"):
         raise ValueError(f"terminal must be 'steady' or 'zero', got {terminal!r}")
+    system.require_constant("steady_state (use coaxflow.trim.periodic_steady_state)")
     u = np.asarray(u, dtype=float).reshape(system.n_inputs)
     w = system.window
     Phi = w.decay(system.delay)

@@ -8,45 +8,61 @@ beside it as independent checks.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
+import scipy.linalg
 
 from coaxflow.system import DelaySystem, SteadyState, steady_state
 
-__all__ = ["Trim", "pitch_for_loads", "poc_load_sharing_pitch"]
+__all__ = ["Trim", "pitch_for_loads", "poc_load_sharing_pitch", "periodic_steady_state", "PeriodicSteadyState", "operating_point"]
 
 
 @dataclass(frozen=True)
 class Trim:
     """A trimmed operating point: pitch inputs (rad, or the model's scaled units) and steady state."""
 
-    pitch: np.ndarray
-    steady: SteadyState
+    pitch: np.ndarray  # control inputs (θ_U, θ_L), rad
+    steady: "SteadyState | PeriodicSteadyState"
+
+
+def operating_point(system: DelaySystem, u, *, terminal: str = "steady"):
+    """The steady state under constant input ``u``: constant (App. D) or periodic (harmonic balance)."""
+    if system.is_periodic:
+        return periodic_steady_state(system, u, terminal=terminal)
+    return steady_state(system, u, terminal=terminal)
 
 
 def pitch_for_loads(
     system: DelaySystem, targets: dict[str, tuple[int, float]], *, terminal: str = "steady"
 ) -> Trim:
-    """Constant inputs ``u`` whose steady state meets ``targets`` (D.13-D.17, D.34-D.39).
+    """Control inputs whose steady state meets ``targets`` (D.13-D.17, D.34-D.39).
 
-    ``targets`` maps an output name to ``(row, value)``; there must be one target per input.
+    ``targets`` maps an output name to ``(row, value)``; there must be one target per control
+    input (:attr:`DelaySystem.controls`; fixed inputs keep their values).  For a periodic system
+    the targets are met by the revolution means of the periodic steady state.  The steady
+    outputs are affine in the controls, so the pitch solves a small linear system.
     ``terminal`` selects the co-state terminal condition used in the steady solution.
     """
-    p = system.n_inputs
+    p = len(system.controls)
     if len(targets) != p:
-        raise ValueError(f"need {p} load targets for {p} inputs, got {len(targets)}")
-    G = np.empty((p, p))
-    for j in range(p):
-        ss = steady_state(system, np.eye(p)[j], terminal=terminal)
-        for i, (name, (row, _)) in enumerate(targets.items()):
-            G[i, j] = ss.output(system, name)[row]
+        raise ValueError(f"need {p} load targets for {p} control inputs, got {len(targets)}")
+    probes = [system.full_input(np.zeros(p))] + [system.full_input(np.eye(p)[j]) for j in range(p)]
+    if system.is_periodic:
+        states = _harmonic_balance(system, probes, terminal=terminal)
+    else:
+        states = [steady_state(system, u, terminal=terminal) for u in probes]
+    def loads(ss):
+        return np.array([ss.output(system, name)[row] for name, (row, _) in targets.items()])
+    g0 = loads(states[0])
+    G = np.column_stack([loads(ss) - g0 for ss in states[1:]])
     cond = np.linalg.cond(G)
     if not np.isfinite(cond) or cond > 1e10:
         raise np.linalg.LinAlgError(f"load-sharing trim is singular (cond = {cond:.3g})")
     goal = np.array([v for (_, v) in targets.values()], dtype=float)
-    pitch = np.linalg.solve(G, goal)
-    return Trim(pitch=pitch, steady=steady_state(system, pitch, terminal=terminal))
+    pitch = np.linalg.solve(G, goal - g0)
+    return Trim(pitch=pitch, steady=operating_point(system, system.full_input(pitch), terminal=terminal))
 
 
 def poc_load_sharing_pitch(*, k: float, h: float, q: float, total: float = 1.0) -> tuple[float, float]:
@@ -58,3 +74,210 @@ def poc_load_sharing_pitch(*, k: float, h: float, q: float, total: float = 1.0) 
     """
     half = 0.5 * total
     return half * (1.0 + k + q), half * (1.0 + k + 2.0 * h - q)
+
+
+# --------------------------------------------------------------------------------------------
+# Periodic steady state (finite blades): harmonic balance with the exact delay and window
+# --------------------------------------------------------------------------------------------
+@dataclass(frozen=True, eq=False)
+class PeriodicSteadyState:
+    """The periodic solution of a periodic :class:`DelaySystem` under constant input ``u``.
+
+    ``x(t) = Σ_k X_k e^{ikΩt}`` over the dynamics period ``T = 2π/Ω``, with the co-state felt by
+    the lower rotor ``c(t) = Σ_k C_k e^{ikΩt}`` and the constant terminal value ``δ_T``.
+    Attributes ``x``, ``costate``, ``load`` are the revolution means (real), as in
+    :class:`~coaxflow.system.SteadyState`; the ``*_at`` methods give the values over time.
+    """
+
+    system: DelaySystem
+    u: np.ndarray
+    terminal: np.ndarray
+    ks: np.ndarray  # harmonic numbers (of Ω), −K..K
+    X: np.ndarray  # (2K+1, n) complex
+    C: np.ndarray  # (2K+1, nc) complex
+    F: np.ndarray  # (2K+1, nc) complex
+    Omega: float
+    truncation: float  # relative size of the highest harmonics kept
+
+    @property
+    def period(self) -> float:
+        return 2.0 * math.pi / self.Omega
+
+    def _series(self, coef, t, shift=0.0):
+        t = np.atleast_1d(np.asarray(t, dtype=float))
+        ph = np.exp(1j * self.Omega * np.multiply.outer(t - shift, self.ks))
+        return (ph @ coef).real
+
+    @property
+    def x(self) -> np.ndarray:
+        return self.X[len(self.ks) // 2].real.copy()
+
+    @property
+    def costate(self) -> np.ndarray:
+        return self.C[len(self.ks) // 2].real.copy()
+
+    @property
+    def load(self) -> np.ndarray:
+        return self.F[len(self.ks) // 2].real.copy()
+
+    def x_at(self, t) -> np.ndarray:
+        return self._series(self.X, t)
+
+    def costate_at(self, t) -> np.ndarray:
+        return self._series(self.C, t)
+
+    def output_at(self, system: DelaySystem, name: str, t) -> np.ndarray:
+        """Output ``name`` at times ``t`` over the periodic steady state, shape (nt, ny)."""
+        t = np.atleast_1d(np.asarray(t, dtype=float))
+        u = np.broadcast_to(self.u, (t.size, self.u.size))
+        return system.evaluate_output(
+            name, self.x_at(t), self._series(self.X, t, shift=system.delay), self.costate_at(t), self.terminal, u, t=t
+        )
+
+    def output(self, system: DelaySystem, name: str) -> np.ndarray:
+        """Revolution mean of output ``name`` over the declared period (one revolution).
+
+        Exact: the mean of a trigonometric polynomial of degree < L/2 over L equispaced samples.
+        """
+        g = round(system.period * self.Omega / (2.0 * math.pi))
+        k_out = max(max(system.harmonics(f"{name}.{p}").ks, default=0) for p in ("C", "C_delay", "E_costate", "E_terminal", "D"))
+        L = 2 * (int(self.ks[-1]) * g + k_out) + 1
+        t = system.period * np.arange(L) / L
+        return self.output_at(system, name, t).mean(axis=0)
+
+
+def _complex_harmonics(system: DelaySystem, name: str, g: int) -> dict[int, np.ndarray]:
+    """Complex coefficients ``{j: M_j}`` of block ``name`` in harmonics of Ω = g·ω."""
+    mean = system._block_mean(name)
+    out = {0: mean.astype(complex)}
+    h = system.harmonics(name)
+    for k, C, S in zip(h.ks, h.cos, h.sin):
+        if k % g:
+            raise ValueError(f"block {name} has harmonic {k} that is not a multiple of the dynamics harmonic {g}")
+        j = k // g
+        out[j] = out.get(j, 0) + 0.5 * (C - 1j * S)
+        out[-j] = out.get(-j, 0) + 0.5 * (C + 1j * S)
+    return out
+
+
+def periodic_steady_state(
+    system: DelaySystem, u, *, terminal: str = "steady", harmonics: int | None = None, tol: float = 1e-11
+) -> PeriodicSteadyState:
+    """The periodic steady state under constant input ``u``; see :func:`_harmonic_balance`."""
+    return _harmonic_balance(system, [u], terminal=terminal, harmonics=harmonics, tol=tol)[0]
+
+
+def _harmonic_balance(
+    system: DelaySystem, inputs, *, terminal: str = "steady", harmonics: int | None = None, tol: float = 1e-11
+) -> list[PeriodicSteadyState]:
+    """The periodic steady state under constant input ``u`` by harmonic balance (Chapter 5).
+
+    With ``x(t) = Σ_k X_k e^{ikΩt}`` (Ω = 2π over the dynamics period) every term of the delay
+    system is exact in the frequency domain: the delay multiplies harmonic k by ``e^{−ikΩd̄}`` and
+    the co-state window (eqs. 3.35-3.36 in matrix form) by
+
+        W_k = ∫₀^{d̄} e^{−Λ(d̄−s)} e^{−ikΩs} ds = e^{−ikΩd̄} (Λ − ikΩ)⁻¹ (I − e^{−(Λ − ikΩ)d̄}),
+
+    and products with periodic coefficients are harmonic convolutions.  The unknowns are the
+    harmonics X_k and F_k (the upper rotor's load) for |k| ≤ K, and δ_T: ``terminal="steady"``
+    takes the steady co-state of the revolution-mean load, δ_T = Λ⁻¹K F₀ (the constant-load
+    value of eqs. 4.65-4.66), ``"zero"`` δ_T = 0.  K starts at four times the coefficients'
+    harmonic bandwidth and doubles until the highest harmonics kept are below ``tol`` relative.
+    """
+    import scipy.sparse as sps
+    import scipy.sparse.linalg as spla
+
+    if terminal not in ("steady", "zero"):
+        raise ValueError(f"terminal must be 'steady' or 'zero', got {terminal!r}")
+    if not system.is_periodic:
+        raise ValueError("periodic_steady_state needs a periodic system; use coaxflow.system.steady_state")
+    n, nc, p = system.n_states, system.n_costates, system.n_inputs
+    U = np.array([np.asarray(u, dtype=float).reshape(p) for u in inputs]).T  # (p, n_rhs)
+    T = system.dynamics_period
+    g = round(system.period / T)
+    Om = 2.0 * math.pi / T
+    blocks = {name: _complex_harmonics(system, name, g) for name in ("A", "A_delay", "B", "E_costate", "E_terminal", "state_map", "input_map")}
+    J = max(abs(j) for b in blocks.values() for j in b)
+    Lam, Kf, d = system.window.generator, system.window.forcing, system.delay
+    Phi_d = scipy.linalg.expm(-Lam * d)
+    K = max(8, 4 * J) if harmonics is None else int(harmonics)
+    while True:
+        ks = np.arange(-K, K + 1)
+        nk = ks.size
+        windows = {int(m): _window_transfer(Lam, d, m * Om) for m in ks}
+        N_x, N_f = nk * n, nk * nc
+        size = N_x + N_f + nc
+        rows, cols, vals = [], [], []
+
+        def put(r0, c0, M):
+            M = np.asarray(M)
+            nz = np.nonzero(M)
+            rows.append(nz[0] + r0)
+            cols.append(nz[1] + c0)
+            vals.append(M[nz])
+
+        rhs = np.zeros((size, U.shape[1]), dtype=complex)
+        for a, k in enumerate(ks):
+            rx = a * n
+            # state rows: ikΩ X_k − Σ_j [A_j + A_d,j e^{−i(k−j)Ωd̄}] X_{k−j} − Σ_j E_j W_{k−j} K F_{k−j} − (E_0 Φ_d + E_T,0) δ_T·[k…] = B_k u
+            put(rx, rx, 1j * k * Om * np.eye(n))
+            zn, znc = np.zeros((n, n)), np.zeros((n, nc))
+            for j in set(blocks["A"]) | set(blocks["A_delay"]):
+                m = k - j
+                if abs(m) <= K:  # delayed states: harmonic m times e^{−imΩd̄}
+                    put(rx, (m + K) * n, -(blocks["A"].get(j, zn) + blocks["A_delay"].get(j, zn) * np.exp(-1j * m * Om * d)))
+            for j, Ej in blocks["E_costate"].items():
+                m = k - j
+                if abs(m) <= K:  # the window: C_m = W_m K F_m (+ Φ_d δ_T at m = 0)
+                    put(rx, N_x + (m + K) * nc, -(Ej @ windows[m] @ Kf))
+            Tk = blocks["E_costate"].get(k, znc) @ Phi_d + blocks["E_terminal"].get(k, znc)
+            if np.any(Tk):
+                put(rx, N_x + N_f, -Tk)
+            rhs[rx : rx + n] = blocks["B"].get(k, np.zeros((n, p))) @ U
+            # load rows: F_k − Σ_j G_j X_{k−j} = H_k u
+            rf = N_x + a * nc
+            put(rf, rf, np.eye(nc))
+            for j, Gj in blocks["state_map"].items():
+                m = k - j
+                if abs(m) <= K:
+                    put(rf, (m + K) * n, -Gj)
+            rhs[rf : rf + nc] = blocks["input_map"].get(k, np.zeros((nc, p))) @ U
+        # terminal rows: δ_T − Λ⁻¹ K F_0 = 0 (steady) or δ_T = 0 (zero)
+        rt = N_x + N_f
+        put(rt, rt, np.eye(nc))
+        if terminal == "steady":
+            put(rt, N_x + K * nc, -np.linalg.solve(Lam, Kf))
+        Mx = sps.csc_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))), shape=(size, size))
+        try:
+            sol = spla.splu(Mx).solve(rhs)
+        except RuntimeError as err:
+            raise np.linalg.LinAlgError(f"periodic steady state: the harmonic-balance system is singular ({err})") from None
+        if not np.all(np.isfinite(sol)):
+            raise np.linalg.LinAlgError("periodic steady state: non-finite solution")
+        X = sol[:N_x].reshape(nk, n, -1)
+        scale = max(float(np.abs(X).max()), 1e-300)
+        top = float(max(np.abs(X[:2]).max(), np.abs(X[-2:]).max())) / scale
+        if top <= tol or harmonics is not None:
+            break
+        if K >= 512:
+            raise ArithmeticError(f"periodic steady state did not converge in harmonics (top/max = {top:.2g} at K = {K})")
+        K *= 2
+    out = []
+    for r in range(U.shape[1]):
+        Xr = X[:, :, r]
+        F = sol[N_x : N_x + N_f, r].reshape(nk, nc)
+        dT = sol[N_x + N_f :, r].real
+        C = np.stack([windows[int(k)] @ Kf @ F[a] for a, k in enumerate(ks)])
+        C[K] += Phi_d @ dT
+        out.append(PeriodicSteadyState(system=system, u=U[:, r].copy(), terminal=dT, ks=ks, X=Xr, C=C, F=F, Omega=Om, truncation=top))
+    return out
+
+
+def _window_transfer(Lam: np.ndarray, d: float, w: float) -> np.ndarray:
+    """W(iw) = ∫₀^d e^{−Λ(d−s)} e^{−iws} ds = e^{−iwd} ∫₀^d e^{−(Λ−iw)u} du (contracting factors only)."""
+    nc = Lam.shape[0]
+    Z = Lam.astype(complex) - 1j * w * np.eye(nc)
+    blk = np.zeros((2 * nc, 2 * nc), dtype=complex)
+    blk[:nc, :nc] = -Z
+    blk[:nc, nc:] = np.eye(nc)
+    return np.exp(-1j * w * d) * scipy.linalg.expm(blk * d)[:nc, nc:]

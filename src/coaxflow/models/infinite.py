@@ -21,16 +21,35 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import ClassVar, Literal
 
 import numpy as np
+from pydantic import Field
 
+from coaxflow._schema import Count, ModelTable, Real
 from coaxflow.basis import InflowBasis
 from coaxflow.coupling import coupling, off_disk_shapes, on_disk_shapes
 from coaxflow.matrices import galerkin
 from coaxflow.models.poc import Flapping
 from coaxflow.system import DelaySystem, LinearForm, SignalSpace
 
-__all__ = ["Stations", "InfiniteBladeCoaxial"]
+__all__ = ["Stations", "InfiniteBladeCoaxial", "InfiniteBladeModel"]
+
+
+class InfiniteBladeModel(ModelTable):
+    """``kind = "infinite-blade"``: N axisymmetric inflow states per rotor, infinite blades (Ch. 4)."""
+
+    kind: Literal["infinite-blade"]
+    states: Count = Field(10, ge=1, le=20, description="Inflow states per rotor N (n = 1..N), in [1, 20] (cond(M) ≈ 3e11 at 20, docs/matrices.md).")
+    sigma: Real = Field(0.1, gt=0, le=1, description="Solidity σ, in (0, 1].")
+    lift_slope: Real = Field(5.73, gt=0, le=10, description="Lift-curve slope a (per rad), in (0, 10].")
+    freestream: Real = Field(0.1, gt=0, le=10, description="Flow parameter v (per ΩR), in (0, 10]; delay d̄ = d/v.")
+    spacing: Real = Field(1.0, gt=0, le=100, description="Rotor spacing d (rotor radii), in (0, 100].")
+
+    @property
+    def delay(self) -> float:
+        """d̄ = d / v."""
+        return self.spacing / self.freestream
 
 
 @dataclass(frozen=True)
@@ -39,6 +58,11 @@ class Stations:
 
     r: tuple[float, ...] = (0.6, 0.7, 0.8)
     psi_deg: tuple[float, ...] = (0.0,)
+
+    @classmethod
+    def from_config(cls, output) -> "Stations":
+        """The stations of a validated ``[output]`` table."""
+        return cls(tuple(output.r), tuple(output.psi_deg))
 
     def points(self) -> tuple[np.ndarray, np.ndarray]:
         """Flattened (r, ψ in rad) of the station grid, r varying slowest."""
@@ -82,6 +106,9 @@ class InfiniteBladeCoaxial:
 
     inputs = ("theta_U", "theta_L")
     load_outputs = ("tau_U", "tau_L")
+    kind: ClassVar[str] = "infinite-blade"
+    config_table: ClassVar[type] = InfiniteBladeModel
+    roles: ClassVar[tuple[str, ...]] = ("U", "L")
 
     def __post_init__(self):
         if int(self.states) != self.states or self.states < 1:
@@ -91,11 +118,10 @@ class InfiniteBladeCoaxial:
                 raise ValueError(f"{name} must be positive and finite, got {getattr(self, name)}")
 
     @classmethod
-    def from_config(cls, m, output=None) -> "InfiniteBladeCoaxial":
-        fl = Flapping.from_config(m)
-        st = Stations(tuple(output.r), tuple(output.psi_deg)) if output is not None else Stations()
+    def from_config(cls, config) -> "InfiniteBladeCoaxial":
+        m = config.model
         return cls(states=m.states, sigma=m.sigma, lift_slope=m.lift_slope, freestream=m.freestream,
-                   spacing=m.spacing, flapping=fl, stations=st)
+                   spacing=m.spacing, flapping=Flapping.from_config(m), stations=Stations.from_config(config.output))
 
     @property
     def basis(self) -> InflowBasis:
@@ -119,6 +145,10 @@ class InfiniteBladeCoaxial:
         i = self.first_pressure_state
         goal = math.sqrt(3.0) / 4.0 * trim.C_T
         return {"tau_U": (i, goal), "tau_L": (i, goal)}
+
+    def output_dims(self) -> dict[str, tuple[str, ...]]:
+        """Velocities over the stations (r, ψ); loads over the states."""
+        return {name: ("r", "psi") for name in ("V_UU", "V_UL", "V_LU", "V_LL", "V_U", "V_L")} | {"tau_U": ("state",), "tau_L": ("state",)}
 
     def state_groups(self):
         N = int(self.states)

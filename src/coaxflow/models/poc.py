@@ -10,19 +10,54 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, ClassVar, Literal
 
 import numpy as np
+from pydantic import Field
 
+from coaxflow._schema import ModelTable, Real
 from coaxflow.system import DelaySystem, LinearForm, SignalSpace
 
 if TYPE_CHECKING:
     from coaxflow.solvers.trajectory import Trajectory
 
-__all__ = ["LAMBDA_SINGLE_STATE", "Flapping", "PocSingleRotor", "PocCoaxialRotor"]
+__all__ = ["LAMBDA_SINGLE_STATE", "Flapping", "PocSingleRotor", "PocCoaxialRotor", "PocSingleModel", "PocCoaxialModel"]
 
 #: λ = D₁₁⁰⁰ / M₁₁⁰⁰ = 2π/3 ≈ 2.094 for the single (n = 1, m = 0) pressure state (eq. 3.5, §3.3).
 LAMBDA_SINGLE_STATE = 2.0 * math.pi / 3.0
+
+
+class _PocTable(ModelTable):
+    """Keys shared by the proof-of-concept kinds (§3.1): feedback k, λ, spacing; v = 1 so d̄ = d."""
+
+    k: Real = Field(1.0, ge=0, le=100, description="Inflow feedback k, in [0, 100].")
+    lambda_: Real = Field(LAMBDA_SINGLE_STATE, alias="lambda", gt=0, le=100, description="λ = D/M, in (0, 100].")
+    spacing: Real = Field(1.0, gt=0, le=100, description="Rotor spacing d, or the single rotor's depth for V_below (rotor radii), in (0, 100].")
+
+    load_sharing_key: ClassVar[str] = "total_lift"
+
+    @property
+    def delay(self) -> float:
+        """Co-state window length d̄ = d (v = 1 in the proof of concept)."""
+        return self.spacing
+
+
+class PocSingleModel(_PocTable):
+    """``kind = "poc-single"``: one rotor, one inflow state (§3.1.1)."""
+
+    kind: Literal["poc-single"]
+    rotors: ClassVar[int] = 1
+
+    @property
+    def closed_form(self) -> bool:
+        return not self.flapping
+
+
+class PocCoaxialModel(_PocTable):
+    """``kind = "poc-coaxial"``: two rotors, one inflow state each (§3.1.2-3.1.3)."""
+
+    kind: Literal["poc-coaxial"]
+    h: Real = Field(1.0, ge=0, le=100, description="Cross-feedback h, in [0, 100].")
 
 
 @dataclass(frozen=True)
@@ -70,9 +105,14 @@ class PocSingleRotor:
 
     inputs = ("theta_U",)
     load_outputs = ("F_U",)
+    kind: ClassVar[str] = "poc-single"
+    config_table: ClassVar[type] = PocSingleModel
+    roles: ClassVar[tuple[str, ...]] = ("U",)
+    stations = None
 
     @classmethod
-    def from_config(cls, m) -> "PocSingleRotor":
+    def from_config(cls, config) -> "PocSingleRotor":
+        m = config.model
         return cls(k=m.k, lam=m.lambda_, depth=m.spacing, flapping=Flapping.from_config(m))
 
     def load_targets(self, trim) -> dict[str, tuple[int, float]]:
@@ -85,6 +125,10 @@ class PocSingleRotor:
         return self.depth  # v = 1 (after eq. 3.5)
 
     state_labels = ("n1_m0",)
+
+    def output_dims(self) -> dict[str, tuple[str, ...]]:
+        """Every output of the proof of concept is a scalar over time."""
+        return {}
 
     def state_groups(self):
         g = {"alpha_U": [0]}
@@ -191,9 +235,14 @@ class PocCoaxialRotor:
 
     inputs = ("theta_U", "theta_L")
     load_outputs = ("F_U", "F_L")
+    kind: ClassVar[str] = "poc-coaxial"
+    config_table: ClassVar[type] = PocCoaxialModel
+    roles: ClassVar[tuple[str, ...]] = ("U", "L")
+    stations = None
 
     @classmethod
-    def from_config(cls, m) -> "PocCoaxialRotor":
+    def from_config(cls, config) -> "PocCoaxialRotor":
+        m = config.model
         return cls(k=m.k, h=m.h, spacing=m.spacing, lam=m.lambda_, flapping=Flapping.from_config(m))
 
     def load_targets(self, trim) -> dict[str, tuple[int, float]]:
@@ -211,6 +260,10 @@ class PocCoaxialRotor:
         return self.h * math.exp(-self.lam * self.spacing)
 
     state_labels = ("n1_m0",)
+
+    def output_dims(self) -> dict[str, tuple[str, ...]]:
+        """Every output of the proof of concept is a scalar over time."""
+        return {}
 
     def state_groups(self):
         g = {"alpha_U": [0], "alpha_L": [1]}

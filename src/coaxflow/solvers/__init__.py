@@ -17,8 +17,7 @@ A solver knows nothing of rotors: it integrates the matrices it is given.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
-from typing import Callable, Literal
+from typing import Callable
 
 import numpy as np
 
@@ -29,7 +28,7 @@ from coaxflow.solvers.march import BackwardMarch
 from coaxflow.solvers.trajectory import Trajectory
 from coaxflow.system import DelaySystem
 
-__all__ = ["solve", "SOLVERS", "Trajectory", "grid_steps", "StepSizeError", "rk4_stable_step"]
+__all__ = ["solve", "SOLVERS", "Solver", "Trajectory", "grid_steps", "StepSizeError", "rk4_stable_step"]
 
 
 class StepSizeError(ValueError):
@@ -60,19 +59,62 @@ def rk4_stable_step(eigenvalues: np.ndarray) -> float:
         lo, hi = (mid, hi) if ok(mid) else (lo, mid)
     return lo
 
-Method = Literal["march", "convolution", "fast"]
+class Solver:
+    """A registered solution method: what it is, what it supports, and the rule its step obeys.
+
+    Attributes
+    ----------
+    name : str
+        The ``[solver] method`` key.
+    order : int or None
+        Global order of accuracy in ``dt`` for inputs smooth after ``t = 0`` (None: exact).
+    periodic : bool
+        Whether it integrates systems with periodic coefficients (finite blades).
+    needs_closed_form : bool
+        Whether it needs the model's closed-form solution (only some kinds have one).
+    """
+
+    name: str = ""
+    order: int | None = None
+    periodic: bool = False
+    needs_closed_form: bool = False
+
+    def check_step(self, *, dt: float, delay: float, period: float | None) -> None:
+        """Raise :class:`StepSizeError` (naming a step that works) if ``dt`` cannot be used."""
+        if not (dt > 0 and math.isfinite(dt)):
+            raise StepSizeError(f"dt must be positive, got {dt}")
+
+    def check_system(self, system: DelaySystem) -> None:
+        if system.is_periodic and not self.periodic:
+            raise StepSizeError(f"method '{self.name}' does not integrate periodic systems; use one of "
+                                f"{', '.join(sorted(k for k, v in SOLVERS.items() if v.periodic))}")
+
+    def __call__(self, system, inputs, delta_T, *, dt, n_steps, progress, model=None) -> Trajectory:  # pragma: no cover
+        raise NotImplementedError
+
+    def __repr__(self) -> str:
+        return f"<solver {self.name!r}: order {self.order}, periodic {self.periodic}>"
 
 
-@dataclass(frozen=True)
-class _RK4Solver:
+def _rk4_eigenvalues(system: DelaySystem) -> np.ndarray:
+    """Eigenvalues of A (at a few phases for periodic systems) that bound RK4's step."""
+    if not system.is_periodic:
+        return np.linalg.eigvals(system.A)
+    T = system.dynamics_period
+    return np.concatenate([np.linalg.eigvals(system.block("A", t)) for t in np.linspace(0.0, T, 8, endpoint=False)])
+
+
+class _RK4Solver(Solver):
     """A reference solver: RK4 states with a pluggable co-state window strategy."""
 
-    name: str
-    strategy: type
+    periodic = True
 
-    def __call__(self, system, inputs, delta_T, *, dt, n_steps, progress):
+    def __init__(self, name: str, strategy: type, order: int):
+        self.name, self.strategy, self.order = name, strategy, order
+
+    def __call__(self, system, inputs, delta_T, *, dt, n_steps, progress, model=None):
         # RK4 marches the states forward, and (march) the co-states backward with −Λ_v.
-        eig = np.linalg.eigvals(system.A)
+        eig = _rk4_eigenvalues(system)
         if self.strategy is BackwardMarch:
             eig = np.concatenate([eig, -np.linalg.eigvals(system.window.generator)])
         h_max = rk4_stable_step(eig)
@@ -81,16 +123,31 @@ class _RK4Solver:
                 f"{self.name}: RK4 is unstable at dt = {dt:g} for this system (stable for dt ≤ {h_max:.4g}); "
                 "reduce dt or use method = 'fast'"
             )
-        win = self.strategy(system.window, system.delay, delta_T, inputs, dt)
+        win = self.strategy(system, delta_T, inputs, dt)
         return integrate_rk4(
             system, inputs, delta_T, dt=dt, n_steps=n_steps, window=win, method=self.name, progress=progress
         )
 
 
-SOLVERS: dict[str, Callable[..., Trajectory]] = {
-    "march": _RK4Solver("march", BackwardMarch),
-    "convolution": _RK4Solver("convolution", TrapezoidConvolution),
+class _ClosedForm(Solver):
+    """``closed-form``: the model's own exact solution (eqs. 3.33-3.34 for the single rotor)."""
+
+    name = "closed-form"
+    order = None
+    needs_closed_form = True
+
+    def __call__(self, system, inputs, delta_T, *, dt, n_steps, progress, model=None):
+        if model is None or not hasattr(model, "closed_form_trajectory"):
+            raise ValueError("method 'closed-form' needs a model with a closed-form solution")
+        t = dt * np.arange(n_steps + 1)
+        return model.closed_form_trajectory(t, float(inputs.final[0]), delta_T)
+
+
+SOLVERS: dict[str, Solver] = {
+    "march": _RK4Solver("march", BackwardMarch, 4),
+    "convolution": _RK4Solver("convolution", TrapezoidConvolution, 2),
     "fast": FastSolver(),
+    "closed-form": _ClosedForm(),
 }
 
 
@@ -111,6 +168,7 @@ def solve(
     dt: float,
     t_end: float,
     progress: bool = False,
+    model=None,
 ) -> Trajectory:
     """Integrate ``system`` from rest at ``t = 0`` to ``t_end`` on a grid of step ``dt``.
 
@@ -124,6 +182,8 @@ def solve(
         A key of :data:`SOLVERS`.
     dt, t_end : float
         Step and final time (nondimensional, Ωt).
+    model : optional
+        The model, for ``method = "closed-form"``.
     """
     try:
         solver = SOLVERS[method]
@@ -131,6 +191,8 @@ def solve(
         raise ValueError(f"unknown method {method!r}; choose one of {sorted(SOLVERS)}") from None
     if not (dt > 0 and math.isfinite(dt)):
         raise ValueError(f"dt must be positive, got {dt}")
+    solver.check_system(system)
+    solver.check_step(dt=dt, delay=system.delay, period=system.dynamics_period)
     n_steps = grid_steps(dt, t_end)
     delta_T = np.asarray(terminal, dtype=float).reshape(system.n_costates)
-    return solver(system, inputs, delta_T, dt=dt, n_steps=n_steps, progress=progress)
+    return solver(system, inputs, delta_T, dt=dt, n_steps=n_steps, progress=progress, model=model)

@@ -38,16 +38,25 @@ def integrate_rk4(
     """
     n = system.n_states
     hist = History(n, dt, n_steps + 1)
-    const = system.E_terminal @ delta_T
-    A, Ad, E, B = system.A, system.A_delay, system.E_costate, system.B
     tau = system.delay
     t_grid = dt * np.arange(n_steps + 1)
     c_hist = np.zeros((n_steps + 1, system.n_costates))
+    if system.is_periodic:  # coefficients at the stage time (Chapter 5)
+        block = system.block
 
-    def rhs(t, x, c):
-        u = inputs(np.array([t]))[0]
-        xd = hist(t - tau)[0]
-        return A @ x + Ad @ xd + E @ c + const + B @ u
+        def rhs(t, x, c):
+            u = inputs(np.array([t]))[0]
+            xd = hist(t - tau)[0]
+            return (block("A", t) @ x + block("A_delay", t) @ xd + block("E_costate", t) @ c
+                    + block("E_terminal", t) @ delta_T + block("B", t) @ u)  # fmt: skip
+    else:
+        const = system.E_terminal @ delta_T
+        A, Ad, E, B = system.A, system.A_delay, system.E_costate, system.B
+
+        def rhs(t, x, c):
+            u = inputs(np.array([t]))[0]
+            xd = hist(t - tau)[0]
+            return A @ x + Ad @ xd + E @ c + const + B @ u
 
     with np.errstate(over="ignore", invalid="ignore"):  # blow-up is detected and reported below
         _march(hist, c_hist, t_grid, window, rhs, dt, n_steps, method, progress)

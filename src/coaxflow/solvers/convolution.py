@@ -19,7 +19,7 @@ import numpy as np
 from coaxflow.solvers._history import History
 from coaxflow.solvers._kernel import Propagator
 from coaxflow.solvers._window import WindowStrategy
-from coaxflow.system import CostateWindow
+from coaxflow.system import DelaySystem
 
 __all__ = ["TrapezoidConvolution"]
 
@@ -27,9 +27,9 @@ __all__ = ["TrapezoidConvolution"]
 class TrapezoidConvolution(WindowStrategy):
     """Window strategy: composite-trapezoid quadrature of the exact co-state kernel."""
 
-    def __init__(self, window: CostateWindow, delay: float, delta_T: np.ndarray, inputs, dt: float):
-        super().__init__(window, delay, delta_T, inputs, dt)
-        self.prop = Propagator(window.generator)
+    def __init__(self, system: DelaySystem, delta_T: np.ndarray, inputs, dt: float):
+        super().__init__(system, delta_T, inputs, dt)
+        self.prop = Propagator(system.window.generator)
         self.homogeneous = self.prop(self.delay)[0] @ self.delta_T
         self._full = None
 

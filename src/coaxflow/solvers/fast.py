@@ -115,6 +115,8 @@ def fast_trajectory(plan: FastPlan, u: np.ndarray) -> Trajectory:
 class FastSolver:
     """``SOLVERS["fast"]``: builds the plan, samples the inputs on the grid, runs the compiled loop.
 
+    Order 4; constant coefficients only for now; the delay must be a whole number ≥ 4 of steps.
+
     The inputs are sampled at the nodes only (``u(0)`` is taken as the value just after the
     start, ``u(0⁺)``); between nodes they are the Lagrange cubic through the surrounding samples
     (the whole input history is known in advance here; the real-time
@@ -123,8 +125,28 @@ class FastSolver:
     """
 
     name = "fast"
+    order = 4
+    periodic = False
+    needs_closed_form = False
 
-    def __call__(self, system: DelaySystem, inputs, delta_T, *, dt: float, n_steps: int, progress: bool = False):
+    def check_step(self, *, dt: float, delay: float, period: float | None) -> None:
+        from coaxflow.solvers import StepSizeError
+
+        try:
+            window_steps(delay, dt)
+        except ValueError as err:
+            raise StepSizeError(str(err)) from None
+
+    def check_system(self, system: DelaySystem) -> None:
+        from coaxflow.solvers import StepSizeError
+
+        if system.is_periodic:
+            raise StepSizeError("method 'fast' does not integrate periodic systems yet; use 'march'")
+
+    def __repr__(self) -> str:
+        return "<solver 'fast': order 4, periodic False>"
+
+    def __call__(self, system: DelaySystem, inputs, delta_T, *, dt: float, n_steps: int, progress: bool = False, model=None):
         plan = build_plan(system, dt, delta_T)
         if abs(plan.dt - dt) > 1e-12 * dt:  # pragma: no cover - window_steps guarantees this
             raise ValueError("dt does not divide the delay")

@@ -16,7 +16,7 @@ import numpy as np
 
 from coaxflow.solvers._history import History
 from coaxflow.solvers._window import WindowStrategy
-from coaxflow.system import CostateWindow
+from coaxflow.system import DelaySystem
 
 __all__ = ["BackwardMarch", "rk4_linear_step"]
 
@@ -49,9 +49,9 @@ class BackwardMarch(WindowStrategy):
     split at ``t' = 0`` (the load jumps when the pitch steps on); before it the load is zero.
     """
 
-    def __init__(self, window: CostateWindow, delay: float, delta_T: np.ndarray, inputs, dt: float):
-        super().__init__(window, delay, delta_T, inputs, dt)
-        self._Z = -np.asarray(window.generator)
+    def __init__(self, system: DelaySystem, delta_T: np.ndarray, inputs, dt: float):
+        super().__init__(system, delta_T, inputs, dt)
+        self._Z = -np.asarray(system.window.generator)
         self._steps = lru_cache(maxsize=64)(lambda h: rk4_linear_step(self._Z, h))
 
     def _nsub(self, span: float) -> int:

@@ -29,4 +29,4 @@ class Trajectory:
 
     def output(self, system, name: str) -> np.ndarray:
         """Evaluate one of the system's linear outputs over the grid, shape (nt, ny)."""
-        return system.evaluate_output(name, self.x, self.x_delay, self.costate, self.terminal, self.u)
+        return system.evaluate_output(name, self.x, self.x_delay, self.costate, self.terminal, self.u, t=self.t)

@@ -1,0 +1,484 @@
+r"""Chapter 5: coaxial rotor with a finite number of blades, harmonics, climb and advance ratio.
+
+Each rotor carries the cosine and sine inflow states ``α_n^m``, ``β_n^m`` of the Peters–Morillo
+basis for harmonics m = 0..M with N states each (n = m+1..m+N; ``InflowBasis(M, N)``); the upper
+rotor carries the co-states ``δ_n^m``, ``ε_n^m`` (eqs. 5.1–5.6).  The blades sit at the azimuths
+
+    ψ_{q,U} = t + 2π(q−1)/Q,   ψ_{q,L} = −t − 2π(q−1)/Q                         (5.10, 5.11)
+
+in one fixed (non-rotating) frame shared by both rotors' inflow expansions; the lower rotor
+counter-rotates.  Blade-element lift with U_T = r̄ + μ sin ψ_q and U_P = η + w + ḃ_q r̄ + μ b_q cos ψ_q
+(5.12–5.20), projected on the radial shapes φ_j = P̄_j/ν, gives the loads (5.31–5.32):
+
+    τ_j^{mc} = (κ_m/Q) Σ_q cos(mψ_q) [ (A + 2μ sψ A₂ + μ² s²ψ A₃) θ − η(A₂ + μ sψ A₃)
+               − (B + μ sψ B₂) w_own(ψ_q) − (C + μ sψ C₂) w_off(ψ_q)
+               − (A + μ sψ A₂) ḃ_q − (μ cψ A₂ + μ² cψ sψ A₃) b_q ]_j
+
+(sine loads with sin(mψ_q)), κ₀ = σa/8 and κ_m = σa/4 for m ≥ 1 (the 1/(4π) of eq. 5.7 against
+the 1/(2π) of eq. 5.8), ``w_own``, ``w_off`` the state combinations whose on-disk and off-disk
+velocities the blade sees: for the upper rotor its own states and the lower rotor's (5.27, 5.29);
+for the lower rotor its own states, the upper rotor's delayed states and delayed co-states, and
+(off-disk) minus the co-states at the current time (5.28, 5.30).  Co-state terms carry the adjoint
+azimuth ψ* = ψ + π, i.e. a factor (−1)^m (docs/errata.md: 5.31–5.32 print ψ).  Only pressure
+states (m + n odd) are loaded.  Inflow: α* + vΛα = Λτ, co-states −δ* + vΛδ = ΛSτ_U (5.1–5.6),
+Λ = M⁻¹D (axial flow, L̃ = M).
+
+Flapping (5.40, 5.45–5.48), per blade,
+
+    b_q** + p² b_q = (γ/2) [ (1/4 + 2μ sψ/3 + μ² s²ψ/2) θ − η(1/3 + μ sψ/2)
+                     − (B̃ + μ sψ B̃₂)ᵀ w_own − (C̃ + μ sψ C̃₂)ᵀ w_off
+                     − (1/4 + μ sψ/3) ḃ_q − (μ cψ/3 + μ² cψ sψ/2) b_q ],
+
+is written in multiblade coordinates (b_0, b_kc, b_ks, b_d; an exact change of variables,
+b_q = Σ_j T_j(ψ_q) z_j), so that the whole system is periodic with the blade-passage period 2π/Q;
+the per-blade angles are outputs.  The coefficients are written at one instant with numeric blade
+azimuths, exactly as printed, and their harmonics are recovered by sampling
+(:meth:`~coaxflow.system.LinearForm.sampled`); blade sums keep only harmonics that are multiples
+of Q (checked, then made exact).
+
+The climb/wind speed η is a fixed input ``eta`` that switches on with the pitch at t = 0 (the
+rotors start from rest).  The delay is d̄ = d/v (docs/errata.md, decision 3).  μ > 0 runs with
+the printed terms but without the wake skew L̃(χ) (a warning says so).
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+from dataclasses import dataclass, field
+from typing import ClassVar, Literal
+
+import numpy as np
+from pydantic import Field, model_validator
+
+from coaxflow._schema import Count, ModelTable, Real
+from coaxflow.basis import InflowBasis
+from coaxflow.coupling import coupling, off_disk_shapes, on_disk_shapes
+from coaxflow.matrices import galerkin
+from coaxflow.models.infinite import Stations
+from coaxflow.models.poc import Flapping
+from coaxflow.system import DelaySystem, LinearForm, SignalSpace
+
+__all__ = ["FiniteBladeCoaxial", "FiniteBladeModel", "SkewedWakeWarning", "mbc_modes", "DEFAULT_FREESTREAM", "MAX_COND_M"]
+
+#: Flow through the disks v (per ΩR) when ``freestream`` is not given (helicopter runs, §5.3).
+DEFAULT_FREESTREAM = 0.1
+#: Largest cond₂(M) of the Galerkin mass matrix a configuration may ask for (docs/matrices.md).
+MAX_COND_M = 1e11
+
+
+def wind_turbine_flow(climb: float) -> float:
+    """v = η + ν with the optimum induced flow ν = −η/3 (eq. 6.1): the flow through a turbine."""
+    return climb - climb / 3.0
+
+
+class FiniteBladeModel(ModelTable):
+    """``kind = "finite-blade"``: Q blades per rotor, M harmonics, N states per harmonic (Ch. 5)."""
+
+    kind: Literal["finite-blade"]
+    blades: Count = Field(3, ge=1, le=16, description="Blades per rotor Q, in [1, 16].")
+    harmonics: Count = Field(3, ge=0, le=40, description="Highest inflow harmonic M, in [0, 40].")
+    states: Count = Field(2, ge=1, le=20, description="Inflow states per harmonic N (n = m+1..m+N), in [1, 20]; limited by the conditioning of M.")
+    sigma: Real = Field(0.1, gt=0, le=1, description="Solidity σ, in (0, 1].")
+    lift_slope: Real = Field(5.73, gt=0, le=10, description="Lift-curve slope a (per rad), in (0, 10].")
+    freestream: Real | None = Field(None, gt=0, le=10, description="Flow through the disks v (per ΩR), in (0, 10]; default 0.1, or η + ν for a wind-turbine trim; delay d̄ = d/v.")
+    climb: Real = Field(0.0, ge=-1, le=1, description="Climb (or wind) speed η through the disks (per ΩR), in [-1, 1].")
+    advance_ratio: Real = Field(0.0, ge=0, le=1, description="Advance ratio μ (per ΩR), in [0, 1].")
+    spacing: Real = Field(1.0, gt=0, le=100, description="Rotor spacing d (rotor radii), in (0, 100].")
+
+    trim_modes: ClassVar[tuple[str, ...]] = ("load-sharing", "pitch", "wind-turbine")
+
+    @model_validator(mode="after")
+    def _conditioning(self):
+        from coaxflow.matrices import galerkin as _galerkin
+
+        cond = _galerkin(InflowBasis(self.harmonics, self.states), warn=False).cond_M
+        if not cond <= MAX_COND_M:
+            raise ValueError(
+                f"states: {self.states} states per harmonic with {self.harmonics} harmonics give cond(M) = {cond:.2g} "
+                f"> {MAX_COND_M:.0e}; use fewer states per harmonic"
+            )
+        return self
+
+    def flow(self, trim_mode: str) -> float:
+        """v: ``freestream`` if given, else η + ν (eq. 6.1) for a wind-turbine trim, else 0.1."""
+        if self.freestream is not None:
+            return self.freestream
+        return wind_turbine_flow(self.climb) if trim_mode == "wind-turbine" else DEFAULT_FREESTREAM
+
+    @property
+    def period(self) -> float:
+        """Period of the dynamics' coefficients (Ωt): 2π/Q, or 4π/Q for even Q with flapping."""
+        Q = self.blades
+        return 2.0 * math.pi / (Q // 2 if (self.flapping and Q % 2 == 0) else Q)
+
+    def delay_for(self, trim_mode: str) -> float:
+        return self.spacing / self.flow(trim_mode)
+
+    def check(self, config) -> None:
+        if config.trim.mode == "wind-turbine" and not self.climb > 0:
+            raise ValueError(f"model.climb: a wind-turbine trim needs the wind η = climb > 0 (got {self.climb:g})")
+        if self.freestream is None and config.trim.mode == "wind-turbine" and not self.flow("wind-turbine") > 0:
+            raise ValueError("model.freestream: v = η + ν must be positive")
+
+#: Relative size above which a harmonic that blade symmetry forbids is treated as a bug.
+_SYMMETRY_CHECK = 1e-11
+
+
+class SkewedWakeWarning(UserWarning):
+    """Edgewise flow (μ > 0) is run with the printed μ terms but without the wake skew L̃(χ)."""
+
+
+def mbc_modes(blades: int) -> tuple[str, ...]:
+    """Multiblade coordinates of a Q-bladed rotor: ``0``, ``1c``, ``1s``, …, and ``d`` for even Q."""
+    out = ["0"]
+    for k in range(1, (blades - 1) // 2 + 1):
+        out += [f"{k}c", f"{k}s"]
+    if blades % 2 == 0 and blades > 1:
+        out.append("d")
+    return tuple(out)
+
+
+def _mbc(modes, blades: int, q: int, psi: float, direction: int):
+    """Rows T(ψ_q), Ṫ, T̈ of b_q = Σ_j T_j z_j and the weights W_j with z_j = Σ_q W_j b_q.
+
+    ``direction`` = ±1 is dψ/dt (the lower rotor counter-rotates).  The differential mode uses
+    (−1)^(q−1), constant in time.
+    """
+    T, Td, Tdd, W = (np.zeros(len(modes)) for _ in range(4))
+    for j, mode in enumerate(modes):
+        if mode == "0":
+            T[j], W[j] = 1.0, 1.0 / blades
+        elif mode == "d":
+            T[j] = (-1.0) ** (q - 1)
+            W[j] = T[j] / blades
+        else:
+            k = int(mode[:-1])
+            c, s = math.cos(k * psi), math.sin(k * psi)
+            if mode.endswith("c"):
+                T[j], Td[j], Tdd[j], W[j] = c, -k * direction * s, -k * k * c, 2.0 * c / blades
+            else:
+                T[j], Td[j], Tdd[j], W[j] = s, k * direction * c, -k * k * s, 2.0 * s / blades
+    return T, Td, Tdd, W
+
+
+@dataclass(frozen=True)
+class FiniteBladeCoaxial:
+    """Coaxial rotor with Q blades per rotor and M inflow harmonics (Chapter 5).
+
+    Attributes
+    ----------
+    blades : int
+        Blades per rotor Q ≥ 1 (both rotors alike).
+    harmonics : int
+        Highest inflow harmonic M ≥ 0 (M = 0 is the axisymmetric model of Chapter 4).
+    states : int
+        Inflow states per harmonic N (n = m+1..m+N, cosine and sine parts).
+    sigma : float
+        Solidity σ = Qc/(πR) (dimensionless), eq. 4.31.
+    lift_slope : float
+        Lift-curve slope a (per rad).
+    freestream : float
+        Flow through the disks v (per ΩR); sets the delay d̄ = d/v and the inflow damping vΛ.
+    climb : float
+        Climb (or wind) speed η = ϑ/ΩR through the disks, positive down the axis (eq. 5.14).
+    advance_ratio : float
+        In-plane flow μ = U/ΩR (eq. 5.13).
+    spacing : float
+        Rotor spacing d (rotor radii).
+    flapping : Flapping or None
+        Lock number γ and p² of every blade (eqs. 5.45–5.48).
+    stations : Stations
+        Fixed-frame points (r̄, ψ) on each disk where velocities are reported.
+    roles : (str, str)
+        Letters naming the rotors in outputs: ("U", "L") for a coaxial helicopter rotor,
+        ("F", "T") for front and trailing wind turbines (Chapter 6).
+    """
+
+    blades: int = 3
+    harmonics: int = 3
+    states: int = 2
+    sigma: float = 0.1
+    lift_slope: float = 5.73
+    freestream: float = 0.1
+    climb: float = 0.0
+    advance_ratio: float = 0.0
+    spacing: float = 1.0
+    flapping: Flapping | None = None
+    stations: Stations = field(default_factory=Stations)
+    roles: tuple[str, str] = ("U", "L")
+
+    inputs = ("theta_U", "theta_L")
+    kind: ClassVar[str] = "finite-blade"
+    config_table: ClassVar[type] = FiniteBladeModel
+
+    @classmethod
+    def from_config(cls, config) -> "FiniteBladeCoaxial":
+        m = config.model
+        mode = config.trim.mode
+        return cls(blades=m.blades, harmonics=m.harmonics, states=m.states, sigma=m.sigma, lift_slope=m.lift_slope,
+                   freestream=m.flow(mode), climb=m.climb, advance_ratio=m.advance_ratio, spacing=m.spacing,
+                   flapping=Flapping.from_config(m), stations=Stations.from_config(config.output),
+                   roles=("F", "T") if mode == "wind-turbine" else ("U", "L"))  # fmt: skip
+
+    def __post_init__(self):
+        for name, lo in (("blades", 1), ("harmonics", 0), ("states", 1)):
+            v = getattr(self, name)
+            if int(v) != v or v < lo:
+                raise ValueError(f"{name} must be an integer >= {lo}, got {v}")
+        for name in ("sigma", "lift_slope", "freestream", "spacing"):
+            v = getattr(self, name)
+            if not (v > 0 and math.isfinite(v)):
+                raise ValueError(f"{name} must be positive and finite, got {v}")
+        for name in ("climb", "advance_ratio"):
+            if not math.isfinite(getattr(self, name)):
+                raise ValueError(f"{name} must be finite")
+        if self.advance_ratio < 0:
+            raise ValueError("advance_ratio must be >= 0")
+
+    # ---- structure ------------------------------------------------------------------------
+    @property
+    def basis(self) -> InflowBasis:
+        return InflowBasis(max_harmonic=int(self.harmonics), states_per_harmonic=int(self.states))
+
+    @property
+    def delay(self) -> float:
+        """d̄ = d / v: the time the upper rotor's wake takes to convect over the spacing."""
+        return self.spacing / self.freestream
+
+    @property
+    def blade_period(self) -> float:
+        """Blade-passage period 2π/Q (Ωt): the period of the dynamics."""
+        return 2.0 * math.pi / self.blades
+
+    @property
+    def dynamics_harmonic(self) -> int:
+        """The harmonics of the dynamics' coefficients are multiples of this number (per rev).
+
+        Blade sums over Q equally spaced identical blades keep multiples of Q.  With flapping and an
+        even number of blades, the differential coordinate b_d = Σ_q (−1)^(q−1) b_q / Q is not a
+        function of ψ_q alone ((−1)^(q−1) = cos(Q(ψ_q − t)/2)), so its couplings carry harmonics
+        ≡ Q/2 mod Q: the dynamics are then periodic over 4π/Q.
+        """
+        Q = int(self.blades)
+        return Q // 2 if (self.flapping and Q % 2 == 0) else Q
+
+    @property
+    def modes(self) -> tuple[str, ...]:
+        return mbc_modes(int(self.blades))
+
+    @property
+    def state_labels(self) -> tuple[str, ...]:
+        return self.basis.labels
+
+    @property
+    def first_pressure_state(self) -> int:
+        return self.basis.index(0, 1, "c")
+
+    def load_targets(self, trim) -> dict[str, tuple[int, float]]:
+        """Equal revolution-averaged thrust: mean τ₁⁰ = (√3/4) C_T on both rotors (D.24, D.35)."""
+        i = self.first_pressure_state
+        goal = math.sqrt(3.0) / 4.0 * trim.C_T
+        U, L = self.roles
+        return {f"tau_{U}": (i, goal), f"tau_{L}": (i, goal)}
+
+    def state_groups(self):
+        S = self.basis.size
+        U, L = self.roles
+        g = {f"alpha_{U}": list(range(S)), f"alpha_{L}": list(range(S, 2 * S))}
+        if self.flapping:
+            Q = int(self.blades)
+            o = 2 * S
+            g |= {f"flap_{U}": list(range(o, o + Q)), f"flaprate_{U}": list(range(o + Q, o + 2 * Q)),
+                  f"flap_{L}": list(range(o + 2 * Q, o + 3 * Q)), f"flaprate_{L}": list(range(o + 3 * Q, o + 4 * Q))}  # fmt: skip
+        return g
+
+    def output_dims(self) -> dict[str, tuple[str, ...]]:
+        """Velocities over the stations (r, ψ), loads over the states, flapping over the blades."""
+        U, L = self.roles
+        vel = (f"V_{U}{U}", f"V_{U}{L}", f"V_{L}{U}", f"V_{L}{L}", f"V_{U}", f"V_{L}")
+        out = {name: ("r", "psi") for name in vel} | {f"tau_{U}": ("state",), f"tau_{L}": ("state",)}
+        if self.flapping:
+            out |= {f"{b}_{X}": ("blade",) for b in ("b", "bdot") for X in (U, L)}
+        return out
+
+    def state_group_coords(self) -> dict[str, tuple[str, tuple[str, ...]]]:
+        """The multiblade flapping coordinates are over ``mode`` (0, 1c, 1s, …, d)."""
+        U, L = self.roles
+        if not self.flapping:
+            return {}
+        return {f"{g}_{X}": ("mode", self.modes) for g in ("flap", "flaprate") for X in (U, L)}
+
+    def velocity_shapes(self, r, psi_deg=0.0):
+        """Shape matrices (on, on_adj, off, off_adj) at arbitrary fixed-frame stations."""
+        r = np.asarray(r, dtype=float)
+        psi = np.deg2rad(np.broadcast_to(np.asarray(psi_deg, dtype=float), r.shape))
+        b = self.basis
+        return (on_disk_shapes(b, r, psi), on_disk_shapes(b, r, psi, adjoint=True),
+                off_disk_shapes(b, r, psi, self.spacing), off_disk_shapes(b, r, psi, self.spacing, adjoint=True))
+
+    def harmonic_bound(self) -> int:
+        """An upper bound on the harmonic degree of any coefficient (for exact sampling)."""
+        return 2 * int(self.harmonics) + int(self.blades) + 4
+
+    # ---- assembly -------------------------------------------------------------------------
+    def system(self) -> DelaySystem:
+        if self.advance_ratio > 0:
+            warnings.warn(
+                f"advance_ratio = {self.advance_ratio:g}: edgewise flow runs with the printed μ terms of eqs. 5.31-5.32 "
+                "and 5.47-5.48 but without the wake skew L̃(χ) (axial-flow inflow matrices)",
+                SkewedWakeWarning,
+                stacklevel=2,
+            )
+        basis = self.basis
+        S = basis.size
+        Q = int(self.blades)
+        modes = self.modes
+        nz = len(modes)
+        flap = self.flapping
+        n = 2 * S + (4 * nz if flap else 0)
+        sp = SignalSpace(n=n, p=3, nc=S)
+        Lam = galerkin(basis).inflow_operator()  # Λ = M⁻¹D (axial flow, L̃ = M)
+        cp = coupling(basis, self.spacing)
+        v, mu, eta_in = self.freestream, self.advance_ratio, sp.u(2)
+        si = basis.shape_index  # state -> radial shape
+        n_sh = len(basis.shapes)
+        msign = np.where(basis.m % 2 == 0, 1.0, -1.0)  # cos/sin(m(ψ + π)) = (−1)^m cos/sin(mψ)
+        adj = np.diag(msign)
+        P = basis.pressure_mask.astype(float)
+        kappa = np.where(basis.m == 0, self.sigma * self.lift_slope / 8.0, self.sigma * self.lift_slope / 4.0)
+        rowscale = np.diag(P * kappa / Q)  # κ_m/Q on pressure rows only (5.7-5.9, 5.31)
+
+        aU, aL, aUd = sp.x(slice(0, S)), sp.x(slice(S, 2 * S)), sp.xd(slice(0, S))
+        c, T = sp.c(), sp.T()
+        U, L = self.roles
+        o = 2 * S
+        z = {U: sp.x(slice(o, o + nz)), L: sp.x(slice(o + 2 * nz, o + 3 * nz))} if flap else {}
+        zd = {U: sp.x(slice(o + nz, o + 2 * nz)), L: sp.x(slice(o + 3 * nz, o + 4 * nz))} if flap else {}
+        # sources of the velocity each rotor's blades see: on-disk (own) and off-disk (other) states
+        own = {U: aU, L: aL + aUd + adj @ c}  # Eqs. (5.27), (5.28) + (5.30) delayed terms
+        off = {U: aL, L: -(adj @ T)}  # Eqs. (5.29), (5.30) current co-states (ψ*)
+        theta = {U: sp.u(0), L: sp.u(1)}
+        direction = {U: 1, L: -1}  # Eqs. (5.10), (5.11)
+        A, A2, A3 = cp.A[:, None], cp.A2[:, None], cp.A3[:, None]
+        Bt, Bt2, Ct, Ct2 = cp.Bt[None, :], cp.Bt2[None, :], cp.Ct[None, :], cp.Ct2[None, :]
+
+        def azimuth(psi: float) -> np.ndarray:
+            """(n_shapes, S): the azimuthal factor of each state at blade azimuth ψ, in its shape's row."""
+            fac = np.where(basis.is_cos, np.cos(basis.m * psi), np.sin(basis.m * psi))
+            Az = np.zeros((n_sh, S))
+            Az[si, np.arange(S)] = fac
+            return Az
+
+        def at(t: float):
+            """Loads (5.31-5.32), MBC flapping accelerations (5.47-5.48) and per-blade outputs at time t."""
+            loads, flaps, b_out, bd_out = {}, {}, {}, {}
+            for X in (U, L):
+                tau = sp.zero(S)
+                zdd = sp.zero(nz) if flap else None
+                bq_rows, bdq_rows = [], []
+                for q in range(1, Q + 1):
+                    psi = direction[X] * (t + 2.0 * math.pi * (q - 1) / Q)
+                    s, co = math.sin(psi), math.cos(psi)
+                    Az = azimuth(psi)
+                    w_own, w_off = Az @ own[X], Az @ off[X]
+                    if flap:
+                        Tq, Tdq, Tddq, Wq = _mbc(modes, Q, q, psi, direction[X])
+                        bq = Tq[None, :] @ z[X]
+                        bdq = Tq[None, :] @ zd[X] + Tdq[None, :] @ z[X]
+                        bq_rows.append(bq)
+                        bdq_rows.append(bdq)
+                    else:
+                        bq = bdq = sp.zero(1)
+                    bracket = (  # Eqs. (5.31), (5.32)
+                        (A + 2 * mu * s * A2 + mu * mu * s * s * A3) @ theta[X]
+                        - (A2 + mu * s * A3) @ eta_in
+                        - (cp.B + mu * s * cp.B2) @ w_own
+                        - (cp.C + mu * s * cp.C2) @ w_off
+                        - (A + mu * s * A2) @ bdq
+                        - (mu * co * A2 + mu * mu * co * s * A3) @ bq
+                    )
+                    tau = tau + rowscale @ (Az.T @ bracket)
+                    if flap:
+                        g2, p2 = flap.lock_number / 2.0, flap.p_squared
+                        rhs = (  # Eqs. (5.47), (5.48) with ψ_{q,L} and b (errata)
+                            (0.25 + 2.0 / 3.0 * mu * s + 0.5 * mu * mu * s * s) * theta[X]
+                            - (1.0 / 3.0 + 0.5 * mu * s) * eta_in
+                            - (Bt + mu * s * Bt2) @ w_own
+                            - (Ct + mu * s * Ct2) @ w_off
+                            - (0.25 + mu * s / 3.0) * bdq
+                            - (mu * co / 3.0 + 0.5 * mu * mu * co * s) * bq
+                        )
+                        bdd = -p2 * bq + g2 * rhs  # Eq. (5.40) in the form (5.47)
+                        # MBC: z̈_j = Σ_q W_j b̈_q − 2(Σ_q W_j Ṫ) ż − (Σ_q W_j T̈) z
+                        zdd = zdd + Wq[:, None] @ bdd - (2.0 * np.outer(Wq, Tdq)) @ zd[X] - np.outer(Wq, Tddq) @ z[X]
+                loads[X] = tau
+                if flap:
+                    flaps[X] = zdd
+                    b_out[X] = LinearForm.stack(bq_rows)
+                    bd_out[X] = LinearForm.stack(bdq_rows)
+            return loads, flaps, b_out, bd_out
+
+        K = self.harmonic_bound()
+        L_s = 2 * K + 3
+        samples = [at(2.0 * math.pi * l / L_s) for l in range(L_s)]
+        period_harmonic = self.dynamics_harmonic
+
+        def periodic(pick, *, blade_sum: bool) -> LinearForm:
+            form = LinearForm.sampled([pick(smp) for smp in samples])
+            return form.keep_multiples(period_harmonic, check=_SYMMETRY_CHECK * _scale(form)) if blade_sum else form
+
+        tau = {X: periodic(lambda smp, X=X: smp[0][X], blade_sum=True) for X in (U, L)}
+        rows = [-v * (Lam @ aU) + Lam @ tau[U], -v * (Lam @ aL) + Lam @ tau[L]]  # Eqs. (5.1)-(5.2), (5.4)-(5.5)
+        outputs = {}
+        if flap:
+            for X in (U, L):
+                rows += [zd[X], periodic(lambda smp, X=X: smp[1][X], blade_sum=True)]
+                outputs[f"b_{X}"] = periodic(lambda smp, X=X: smp[2][X], blade_sum=False)
+                outputs[f"bdot_{X}"] = periodic(lambda smp, X=X: smp[3][X], blade_sum=False)
+        r, psi = self.stations.points()
+        on = on_disk_shapes(basis, r, psi)
+        on_adj = on_disk_shapes(basis, r, psi, adjoint=True)
+        offs = off_disk_shapes(basis, r, psi, self.spacing)
+        off_adj = off_disk_shapes(basis, r, psi, self.spacing, adjoint=True)
+        vel = {
+            f"V_{U}{U}": on @ aU,  # Eq. (5.27)
+            f"V_{U}{L}": offs @ aL,  # Eq. (5.29)
+            f"V_{L}{U}": on @ aUd + on_adj @ c - off_adj @ T,  # Eq. (5.30) (δ_U, ε_U; ψ*)
+            f"V_{L}{L}": on @ aL,  # Eq. (5.28)
+        }
+        vel[f"V_{U}"] = vel[f"V_{U}{U}"] + vel[f"V_{U}{L}"]  # Eq. (5.15)
+        vel[f"V_{L}"] = vel[f"V_{L}{L}"] + vel[f"V_{L}{U}"]  # Eq. (5.16)
+        i1 = self.first_pressure_state
+        CT = 4.0 / math.sqrt(3.0)  # τ₁⁰ = (√3/4) C_T (D.24)
+        outputs |= vel
+        outputs |= {f"tau_{U}": tau[U], f"tau_{L}": tau[L],
+                    f"C_T_{U}": CT * (np.eye(S)[i1 : i1 + 1] @ tau[U]), f"C_T_{L}": CT * (np.eye(S)[i1 : i1 + 1] @ tau[L])}  # fmt: skip
+        pts = tuple(f"r={ri:g},psi={np.rad2deg(pi):g}" for ri, pi in zip(r, psi))
+        coords = {name: pts for name in vel}
+        coords |= {f"tau_{U}": basis.labels, f"tau_{L}": basis.labels, f"C_T_{U}": (f"C_T_{U}",), f"C_T_{L}": (f"C_T_{L}",)}
+        blades = tuple(str(q) for q in range(1, Q + 1))
+        if flap:
+            coords |= {f"b_{U}": blades, f"b_{L}": blades, f"bdot_{U}": blades, f"bdot_{L}": blades}
+        labels = [f"alpha_{U}[{s}]" for s in basis.labels] + [f"alpha_{L}[{s}]" for s in basis.labels]
+        if flap:
+            for X in (U, L):
+                labels += [f"z_{X}[{m}]" for m in modes] + [f"zdot_{X}[{m}]" for m in modes]
+        return DelaySystem.from_forms(
+            derivatives=LinearForm.stack(rows),
+            load=tau[U],
+            generator=v * Lam,  # Eqs. (5.3), (5.6): −δ* + vΛδ = ΛSτ_U
+            forcing=Lam @ np.diag(basis.adjoint_diagonal),
+            delay=self.delay,
+            state_labels=labels,
+            input_labels=("theta_U", "theta_L", "eta"),
+            costate_labels=tuple(f"delta_{U}[{s}]" for s in basis.labels),
+            outputs=outputs,
+            output_coords=coords,
+            period=2.0 * math.pi,
+            fixed_inputs={"eta": float(self.climb)},
+        )
+
+
+def _scale(form: LinearForm) -> float:
+    return max(1.0, max(float(np.abs(form.parts[k].coef).max(initial=0.0)) for k in form.parts))
