@@ -8,5 +8,6 @@ system and solver objects behind them live in :mod:`coaxflow.models`, :mod:`coax
 from coaxflow._version import __version__
 from coaxflow.config import Config, ConfigError, load_config, parse_config
 from coaxflow.simulation import run, trim
+from coaxflow.sweep import sweep
 
-__all__ = ["__version__", "Config", "ConfigError", "load_config", "parse_config", "run", "trim"]
+__all__ = ["__version__", "Config", "ConfigError", "load_config", "parse_config", "run", "sweep", "trim"]

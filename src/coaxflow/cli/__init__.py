@@ -7,5 +7,6 @@ own module and registers itself on :data:`app`.
 
 from coaxflow.cli._app import app
 from coaxflow.cli import core  # noqa: F401  (registers run, trim, plot, reproduce, bench)
+from coaxflow.cli import sweep  # noqa: F401  (registers sweep)
 
 __all__ = ["app"]

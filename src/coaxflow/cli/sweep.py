@@ -1,0 +1,86 @@
+"""``coaxflow sweep``: many runs of one configuration, on local processes or a Dask cluster."""
+
+from __future__ import annotations
+
+import shutil
+from pathlib import Path
+from typing import Annotated
+
+import typer
+
+from coaxflow._io import atomic_path
+from coaxflow.cli._app import _InputError, _guard, _out, app
+from coaxflow.config import ConfigError
+
+#: Failed cases listed by name in the summary; the rest are counted.
+_LISTED = 10
+
+
+def parts_dir(out: Path) -> Path:
+    """The checkpoint directory of a sweep writing ``out``: ``RESULT.nc.parts`` beside it."""
+    return out.with_name(out.name + ".parts")
+
+
+def _option(err: ConfigError) -> _InputError:
+    """Name the command-line option behind an engine error (``scheduler:`` → ``--scheduler:``)."""
+    msg = str(err)
+    for field, option in (("scheduler: ", "--scheduler: "), ("workers: ", "--workers: "), ("checkpoint: ", "--resume: ")):
+        if msg.startswith(field):
+            return _InputError(option + msg.removeprefix(field))
+    return _InputError(msg)
+
+
+@app.command()
+@_guard
+def sweep(
+    sweep_file: Annotated[Path, typer.Argument(metavar="SWEEP.toml", help="Run configuration plus a \\[sweep] table of dotted keys and lists.")],
+    out: Annotated[Path, typer.Option("--out", "-o", help="Result file (netCDF, .nc); finished cases are kept in RESULT.nc.parts/ until it is written.")],
+    workers: Annotated[int | None, typer.Option("--workers", "-w", help="Local worker processes (default: the cores; 1 runs in this process).")] = None,
+    scheduler: Annotated[str | None, typer.Option("--scheduler", help="Run on a Dask distributed cluster, e.g. tcp://host:8786.")] = None,
+    resume: Annotated[bool, typer.Option("--resume", help="Finish an interrupted sweep from RESULT.nc.parts/.")] = False,
+):
+    """Run every case of a parameter sweep and write one stacked Dataset.
+
+    The cases are the product of the \\[sweep] lists.  Exit status 1, naming the failed cases, if any case failed; the result then records each case's status and message.
+    """
+    from coaxflow.sweep import CheckpointError, load_sweep, plan_sweep
+    from coaxflow.sweep import sweep as run_sweep
+
+    base, axes = load_sweep(sweep_file)
+    plan = plan_sweep(base, axes)
+    out = _out(out, suffixes=(".nc",))
+    if workers is not None and workers < 1:
+        raise _InputError(f"--workers: must be at least 1 (got {workers})")
+    if workers is not None and scheduler is not None:
+        raise _InputError("--workers: not used with --scheduler (the cluster's workers run the cases)")
+    parts = parts_dir(out)
+    try:
+        ds = run_sweep(plan, workers=workers, scheduler=scheduler, checkpoint=parts, resume=resume, progress=True)
+    except CheckpointError as err:
+        raise _option(err) from None
+    except ConfigError as err:
+        raise _option(err) from None
+    except KeyboardInterrupt:
+        typer.echo(f"coaxflow: interrupted; finished cases are kept in {parts}; run again with --resume to finish", err=True)
+        raise typer.Exit(130) from None
+    with atomic_path(out) as tmp:
+        ds.to_netcdf(tmp, engine="h5netcdf")
+    n_failed = int(ds.attrs["n_failed"])
+    if not n_failed:
+        shutil.rmtree(parts, ignore_errors=True)
+        typer.echo(f"wrote {out} ({len(plan)} cases, all ok)")
+        return
+    status = ds.status.values.reshape(-1)
+    message = ds.message.values.reshape(-1)
+    failed = [k for k in range(len(plan)) if status[k] != "ok"]
+    typer.echo(f"coaxflow: {n_failed} of {len(plan)} cases failed:", err=True)
+    for k in failed[:_LISTED]:
+        typer.echo(f"  {plan.label(k)}: {message[k]}", err=True)
+    if n_failed > _LISTED:
+        typer.echo(f"  ... and {n_failed - _LISTED} more (see the status and message variables)", err=True)
+    typer.echo(
+        f"wrote {out} ({len(plan)} cases, {len(plan) - n_failed} ok, {n_failed} failed); "
+        f"{parts} keeps the finished cases: --resume runs only the failed ones again",
+        err=True,
+    )
+    raise typer.Exit(1)
