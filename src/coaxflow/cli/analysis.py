@@ -1,0 +1,171 @@
+"""Analysis commands: ``stability``, ``response`` (linear analysis, docs/analysis.md) and ``fmu``."""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+from typing import Annotated
+
+import typer
+
+from coaxflow._io import atomic_path
+from coaxflow.cli._app import _InputError, _guard, _out, app
+from coaxflow.config import load_config
+
+_FIG = (".png", ".pdf", ".svg")
+
+
+def _analysis_error(err) -> Exception:
+    """Bad input (unknown input/output/station, periodic model) → exit 2; numerical trouble → exit 1."""
+    from coaxflow.analysis import AnalysisInputError
+
+    if isinstance(err, AnalysisInputError):
+        return _InputError(str(err))
+    return err
+
+
+@app.command()
+@_guard
+def stability(
+    config: Annotated[Path, typer.Argument(help="TOML configuration file.")],
+    as_json: Annotated[bool, typer.Option("--json", help="Print JSON instead of text.")] = False,
+    n: Annotated[int, typer.Option("--roots", "-n", help="How many rightmost roots to list (pairs once).")] = 6,
+):
+    """Stability of the delay system: the rightmost characteristic roots and what dominates them."""
+    from coaxflow import analysis as an
+
+    cfg = load_config(config)
+    if n < 1 or n > 50:
+        raise _InputError(f"--roots: give 1 to 50 roots, got {n}")
+    try:
+        st = an.stability(cfg, n=n, verify=True)
+    except an.AnalysisError as err:
+        raise _analysis_error(err) from None
+    spec = st.spectrum
+    if as_json:
+        typer.echo(json.dumps({"config": str(config), "kind": cfg.model.kind, **st.as_dict()}))
+        return
+    typer.echo(f"{cfg.model.kind}, delay d̄ = {spec.delay:g} (Ωt); roots s = σ ± iω per unit Ωt, pairs listed once")
+    typer.echo(st.message())
+    ver = spec.verification or "none"
+    if spec.sigma_check is not None and ver == "argument principle":
+        ver += f" ({spec.count_check} roots right of Re s = {spec.sigma_check:.4g}, conjugates twice)"
+    typer.echo(f"right half-plane: {st.unstable_count} root(s) by the argument principle; list complete by: {ver}")
+    typer.echo(f"{'#':>3}  {'growth σ':>12}  {'frequency ω':>12}  {'damping ζ':>9}  {'time 1/|σ|':>10}  dominant states (participation)")
+    for i, r in enumerate(spec.roots, start=1):
+        dom = ", ".join(f"{lab} ({p:.2f})" for lab, p in r.participation if lab in r.dominant())
+        tau = 1.0 / abs(r.growth_rate) if r.growth_rate != 0 else math.inf
+        typer.echo(f"{i:>3}  {r.growth_rate:>12.6g}  {r.frequency:>12.6g}  {r.damping_ratio:>9.4f}  {tau:>10.4g}  {dom}")
+
+
+def _frequencies(ctx: typer.Context, freq: list[str] | None) -> list[float]:
+    tokens = list(freq or []) + list(ctx.args)
+    vals: list[float] = []
+    for tok in tokens:
+        for part in str(tok).replace(",", " ").split():
+            try:
+                v = float(part)
+            except ValueError:
+                raise _InputError(f"--freq: {part!r} is not a number") from None
+            if not math.isfinite(v) or v < 0:
+                raise _InputError(f"--freq: frequencies must be finite and ≥ 0 (rad per unit Ωt), got {part}")
+            vals.append(v)
+    if not vals:
+        raise _InputError("--freq: give at least one angular frequency (rad per unit Ωt), e.g. --freq 0.1 1 10")
+    return vals
+
+
+@app.command(context_settings={"allow_extra_args": True})
+@_guard
+def response(
+    ctx: typer.Context,
+    config: Annotated[Path, typer.Argument(help="TOML configuration file.")],
+    input: Annotated[str, typer.Option("--input", help="Pitch input: theta_U or theta_L.")] = "",
+    output: Annotated[str, typer.Option("--output", help="Output NAME or NAME@r=..,psi=.. (e.g. V_L@r=0.7,psi=0; b_U).")] = "",
+    freq: Annotated[list[str] | None, typer.Option("--freq", help="Angular frequencies ω (rad per unit Ωt): --freq F1 F2 ...")] = None,
+    as_json: Annotated[bool, typer.Option("--json", help="Print JSON instead of text.")] = False,
+    plot: Annotated[Path | None, typer.Option("--plot", help="Also write a Bode plot (.png, .pdf, .svg).")] = None,
+):
+    """Gain and phase of the exact transfer function from a pitch input to an output."""
+    from coaxflow import analysis as an
+
+    cfg = load_config(config)
+    if not input:
+        raise _InputError("--input: give the pitch input, theta_U or theta_L")
+    if not output:
+        raise _InputError("--output: give an output, e.g. V_L or V_L@r=0.7,psi=0")
+    w = _frequencies(ctx, freq)
+    if plot is not None:
+        plot = _out(plot, "--plot", suffixes=_FIG)
+    try:
+        an.parse_output_spec(output)
+    except ValueError as err:
+        raise _InputError(f"--output: {err}") from None
+    try:
+        fr = an.frequency_response(cfg, input=input, output=output, freq=w)
+    except an.AnalysisError as err:
+        raise _analysis_error(err) from None
+    if plot is not None:
+        fig = _bode(fr)
+        with atomic_path(plot) as tmp:
+            fig.savefig(tmp, dpi=120)
+    if as_json:
+        typer.echo(json.dumps({"config": str(config), **fr.as_dict()}))
+    else:
+        for i, coord in enumerate(fr.coords):
+            where = "" if coord == fr.output else f" at {coord}"
+            typer.echo(f"{fr.input} → {fr.output}{where}  (ω in rad per unit Ωt; phase of the output relative to the input)")
+            typer.echo(f"{'ω':>12}  {'gain':>14}  {'phase (deg)':>12}")
+            for k, wk in enumerate(fr.freq):
+                typer.echo(f"{wk:>12.6g}  {fr.gain[k, i]:>14.8g}  {fr.phase_deg[k, i]:>12.6f}")
+    if plot is not None:
+        typer.echo(f"wrote {plot}", err=as_json)
+
+
+def _bode(fr):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    order = np.argsort(fr.freq)
+    w = fr.freq[order]
+    fig, (ax1, ax2) = plt.subplots(2, 1, sharex=True, figsize=(6.4, 5.6))
+    logx = bool(np.all(w > 0))
+    ph = np.degrees(np.unwrap(np.angle(fr.response[order]), axis=0))
+    for i, coord in enumerate(fr.coords):
+        lab = coord if coord != fr.output else fr.output
+        (ax1.loglog if logx else ax1.semilogy)(w, fr.gain[order, i], marker=".", label=lab)
+        (ax2.semilogx if logx else ax2.plot)(w, ph[:, i], marker=".")
+    ax1.set_ylabel("gain")
+    ax2.set_ylabel("phase (deg)")
+    ax2.set_xlabel("ω (rad per unit Ωt)")
+    ax1.set_title(f"{fr.input} → {fr.output}")
+    if len(fr.coords) > 1:
+        ax1.legend(fontsize=8)
+    for ax in (ax1, ax2):
+        ax.grid(True, which="both", alpha=0.3)
+    fig.tight_layout()
+    return fig
+
+
+@app.command()
+@_guard
+def fmu(
+    config: Annotated[Path, typer.Argument(help="TOML configuration file.")],
+    out: Annotated[Path, typer.Option("--out", "-o", help="FMU file to write (.fmu).")],
+):
+    """Build an FMI 2.0 co-simulation FMU (pythonfmu) around the real-time stepper."""
+    cfg = load_config(config)
+    out = _out(out, suffixes=(".fmu",))
+    try:
+        from coaxflow.fmu import build_fmu
+    except ImportError as err:
+        raise _InputError(f"fmu: needs the 'fmu' extra (pythonfmu): {err}") from None
+    try:
+        path = build_fmu(cfg, out)
+    except ValueError as err:
+        raise _InputError(str(err)) from None
+    typer.echo(f"wrote {path} (FMI 2.0 co-simulation; the host needs Python with coaxflow installed)")
