@@ -213,9 +213,11 @@ def test_resume_reruns_damaged_or_missing_case_files(tmp_path):
     (ck / "case-000001.npz").write_bytes(b"not a checkpoint")  # e.g. a disk that lost the write
     (ck / "case-000002.npz").unlink()
     (ck / ".case-000002.npz.abc.npz").write_bytes(b"half")  # a temporary cut short by a kill
+    sweep(POC, {"model.k": [0.7, 0.8]}, workers=1, checkpoint=tmp_path / "other")
+    (tmp_path / "other" / "case-000000.npz").replace(ck / "case-000000.npz")  # another sweep's case
     seen = []
     res = sweep(POC, axes, workers=1, checkpoint=ck, resume=True, progress=lambda d, t, f: seen.append(d))
-    assert seen == [2, 3]  # the two bad cases ran again, the good one was loaded
+    assert seen == [1, 2, 3]  # all three ran again: none of the files was this sweep's good case
     xr.testing.assert_identical(res, ref)
     assert not list(ck.glob(".case-*"))
 

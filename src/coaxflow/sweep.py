@@ -50,21 +50,25 @@ __all__ = ["sweep", "load_sweep", "plan_sweep", "SweepPlan", "Axis", "Checkpoint
 #: Version of the checkpoint layout (part of every sweep's fingerprint).
 CHECKPOINT_FORMAT = 1
 
-#: Names a swept dimension may not take (the run's own dimensions and the per-case variables);
-#: an axis whose last part is one of them is named after its whole key (``trim.theta_U`` →
-#: ``trim_theta_U``).
+_ROLES = ("U", "L", "F", "T")
+
+#: Names a swept dimension does not take (the runs' dimensions and variables, the per-case
+#: variables): an axis whose last part is one of them, or the name of a variable or coordinate
+#: of its runs, is named after its whole key instead (``trim.theta_U`` → ``trim_theta_U``).
 RESERVED_NAMES = frozenset(
-    {
-        "t", "state", "r", "psi", "rotor", "profile_time", "lag", "blade", "case",
-        "status", "message", "theta_U", "theta_L", "delay", "pitch", "delta_profile",
-        "alpha_U", "alpha_L", "delta_U", "delta_U_terminal", "alpha_U_delayed",
-        "V_U", "V_L", "V_UU", "V_UL", "V_LU", "V_LL", "V_below", "tau_U", "tau_L",
-        "F_U", "F_L", "b_U", "b_L", "bdot_U", "bdot_L",
-    }
+    {"t", "state", "r", "psi", "rotor", "profile_time", "lag", "blade", "mode", "case",
+     "status", "message", "delay", "pitch", "delta_profile", "V_below"}
+    | {f"{v}_{role}" for role in _ROLES
+       for v in ("theta", "alpha", "beta", "delta", "epsilon", "V", "b", "bdot", "flap", "flaprate", "tau", "F", "C_T")}
+    | {f"{v}_{role}{end}" for role in _ROLES for v in ("alpha", "beta", "delta", "epsilon") for end in ("_terminal", "_delayed")}
+    | {f"V_{a}{b}" for a in _ROLES for b in _ROLES}
 )  # fmt: skip
 
-#: Per-case scalars taken from each run's attributes before any reduction.
-CASE_SCALARS = ("theta_U", "theta_L", "delay")
+
+def _case_scalar(name: str) -> bool:
+    """Per-case numbers taken from each run's attributes: the trimmed pitch ``theta_*`` and ``delay``."""
+    return name == "delay" or re.fullmatch(r"theta_[A-Z]", name) is not None
+
 
 _CASE_FILE = re.compile(r"^case-(\d+)\.npz$")
 
@@ -332,7 +336,7 @@ def _run_case(k: int, config: Config, reduce: Callable | None) -> dict:
     t0 = time.perf_counter()
     try:
         ds = run(config)
-        scalars = {n: float(ds.attrs[n]) for n in CASE_SCALARS if n in ds.attrs}
+        scalars = {n: float(v) for n, v in ds.attrs.items() if _case_scalar(n) and isinstance(v, (int, float, np.number))}
         if reduce is not None:
             ds = reduce(ds)
             if not isinstance(ds, xr.Dataset):
@@ -787,19 +791,35 @@ def _aligned(cases: dict[int, _Case]) -> dict[int, _Case]:
     return out
 
 
+def _final_dims(plan: SweepPlan, taken: set[str]) -> tuple[str, ...]:
+    """The axes' dimension names, avoiding names the runs themselves use (whole key instead)."""
+    dims = []
+    for a in plan.axes:
+        name = a.dim
+        if name in taken:
+            name = a.key.replace(".", "_")
+        while name in taken or name in dims:
+            name += "_sweep"
+        dims.append(name)
+    return tuple(dims)
+
+
 def _stack(plan: SweepPlan, records: Mapping[int, dict]) -> xr.Dataset:
     """Stack the cases: swept dimensions first, then each run's own dimensions."""
-    shape, dims = plan.shape, plan.dims
+    shape = plan.shape
     n = len(plan)
     ok = [k for k in range(n) if records.get(k, {}).get("status") == "ok"]
     cases = {k: _unpack(records[k]) for k in ok}
     if len(cases) > 1 and not _same_coords(list(cases.values())):
         cases = _aligned(cases)
     names: dict[str, None] = {}
+    taken: set[str] = set()
     for c in cases.values():
         names.update(dict.fromkeys(c.data))
+        taken.update(c.data, c.coords, *(d for d, _, _ in c.data.values()))
+    dims = _final_dims(plan, taken)
     data = {}
-    coords = {a.dim: xr.Variable((a.dim,), a.labels, attrs={"sweep_key": a.key}) for a in plan.axes}
+    coords = {d: xr.Variable((d,), a.labels, attrs={"sweep_key": a.key}) for d, a in zip(dims, plan.axes)}
     if cases:
         for name, (d, arr, at) in next(iter(cases.values())).coords.items():
             coords[name] = xr.Variable(d, arr, attrs=at)
@@ -840,9 +860,9 @@ def _stack(plan: SweepPlan, records: Mapping[int, dict]) -> xr.Dataset:
     attrs = {}
     if cases:
         firsts = [cases[k].attrs for k in ok]
-        drop = {*CASE_SCALARS, "config_json", *(a.key for a in plan.axes)}
+        drop = {"config_json", *(a.key for a in plan.axes)}
         for key, val in firsts[0].items():
-            if key not in drop and all(key in a and _equal(a[key], val) for a in firsts[1:]):
+            if key not in drop and not _case_scalar(key) and all(key in a and _equal(a[key], val) for a in firsts[1:]):
                 attrs[key] = val
     attrs.update(
         {
@@ -911,7 +931,7 @@ def sweep(
     reduce
         Optional ``f(ds) -> Dataset`` applied to each case's result on the worker, before it is
         saved and sent back (e.g. to keep one time instant).  Must be importable by the workers
-        (a module-level function).  ``theta_U``, ``theta_L``, ``delay`` are taken before it.
+        (a module-level function).  ``theta_*`` and ``delay`` are taken before it.
     batch_size
         Cases per task sent to a worker (default: :func:`auto_batch_size`).
 
