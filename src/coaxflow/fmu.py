@@ -1,0 +1,436 @@
+"""An FMI 2.0 co-simulation FMU around the real-time stepper (:class:`coaxflow.stepper.Stepper`).
+
+``build_fmu(config, out)`` writes ``out`` (a ``.fmu`` archive built with pythonfmu) whose slave
+is :class:`RotorSlave`:
+
+* inputs ``theta_U`` (and ``theta_L``): the collective pitch of each rotor (rad; the proof of
+  concept's scaled pitch units), held constant over each communication step;
+* outputs: the disk velocities at the config's ``[output]`` stations, ``V_U[i]``/``V_L[i]`` for
+  station ``i`` (1-based, ``r`` varying slowest; the description names ``r`` and ``ψ``; a single
+  row for the proof of concept: ``V_U``, ``V_L``), per ΩR, and the flapping angles ``b_U``,
+  ``b_L`` (rad) when the model flaps;
+* parameters, named like the config keys (``model.spacing``, ``model.k``, ``trim.C_T``,
+  ``solver.dt``, ``solver.terminal``, ...), FMI variability ``fixed``: the host sets them after
+  instantiation, before the end of initialization (each one changes the system matrices and the
+  delay, so a change in mid-run would invalidate the stored history); every value is validated
+  by the config's own rules, so a bad value fails at once, with a message naming it;
+* calculated parameters ``theta_U_trim`` (, ``theta_L_trim``): the trimmed pitch of the
+  parameters (App. D), the operating point a host will usually hold the inputs at.
+
+Time is nondimensional ``Ωt``: the host's communication step ``H`` is a span of ``Ωt``.  Each
+communication step is advanced in ``m`` equal sub-steps ``h = H/m`` with ``h ≤ solver.dt`` and
+``h`` admissible for the stepper (today: ``d̄/h`` a whole number ≥ 4, see
+:func:`coaxflow.solvers.fast.window_steps`); ``m`` is chosen at the first step and later steps
+must be whole multiples of ``h``.  The model starts from rest at the start time (§3.2.4).
+
+The FMU contains pythonfmu's Python part and the configuration, not coaxflow: the host process
+must provide a Python interpreter in which ``coaxflow`` (with numpy, scipy, numba, pydantic) is
+importable — see ``docs/analysis.md`` §5.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import re
+import sys
+import tempfile
+import zipfile
+from pathlib import Path
+from xml.etree import ElementTree as ET
+
+import numpy as np
+from pythonfmu.enums import Fmi2Status
+from pythonfmu.fmi2slave import Fmi2Causality, Fmi2Slave, Fmi2Variability, Integer, Real, String
+
+__all__ = ["RotorSlave", "build_fmu", "CONFIG_RESOURCE", "fmu_parameters", "substeps"]
+
+#: File name of the embedded configuration in the FMU's ``resources`` folder.
+CONFIG_RESOURCE = "coaxflow_config.json"
+
+#: Config keys that become FMU parameters (when present and not None), by table.
+_PARAMETER_KEYS = {
+    "model": ("k", "h", "lambda", "states", "sigma", "lift_slope", "freestream", "spacing", "lock_number", "p_squared"),
+    "trim": ("total_lift", "C_T", "theta_U", "theta_L"),
+    "solver": ("dt", "terminal"),
+}
+
+_DESCRIPTIONS = {
+    "model.k": "inflow feedback k (proof of concept)",
+    "model.h": "cross feedback h (proof of concept)",
+    "model.lambda": "lambda = D/M (per unit Omega t)",
+    "model.states": "inflow states per rotor N",
+    "model.sigma": "solidity sigma",
+    "model.lift_slope": "lift-curve slope a (per rad)",
+    "model.freestream": "flow parameter v (per Omega R); delay = spacing / v",
+    "model.spacing": "rotor spacing d (rotor radii)",
+    "model.lock_number": "Lock number gamma",
+    "model.p_squared": "flapping frequency squared p^2 (per rev^2)",
+    "trim.total_lift": "total lift of the proof of concept (load sharing)",
+    "trim.C_T": "thrust coefficient of each rotor (load sharing)",
+    "trim.theta_U": "upper-rotor pitch of the operating point (trim mode 'pitch')",
+    "trim.theta_L": "lower-rotor pitch of the operating point (trim mode 'pitch')",
+    "solver.dt": "largest internal sub-step (Omega t); each communication step is split into equal sub-steps",
+    "solver.terminal": "co-state terminal condition: 'zero' or 'steady' (steady co-state of the trimmed pitch)",
+}
+
+
+def fmu_parameters(data: dict) -> dict[str, object]:
+    """The FMU parameters (``"table.key" → value``) of a config mapping (``model_dump(by_alias=True)``)."""
+    out: dict[str, object] = {}
+    for table, keys in _PARAMETER_KEYS.items():
+        for key in keys:
+            val = data.get(table, {}).get(key)
+            if table == "trim" and key == "total_lift" and val is None and data["model"]["kind"].startswith("poc"):
+                if data["trim"].get("mode", "load-sharing") == "load-sharing":
+                    val = 1.0  # the proof of concept's default total lift (§3.3)
+            if val is not None:
+                out[f"{table}.{key}"] = val
+    return out
+
+
+def _allowed_step(delay: float, h: float) -> bool:
+    """Whether the stepper accepts the step ``h`` for delay ``d̄`` (the ``fast`` rule)."""
+    try:
+        from coaxflow.solvers.fast import window_steps
+    except ImportError:  # pragma: no cover - the rule moved: any h ≤ d̄/4 (lead's plan)
+        return 0.0 < h <= delay / 4.0 * (1.0 + 1e-12)
+    try:
+        window_steps(delay, h)
+    except ValueError:
+        return False
+    return True
+
+
+def substeps(step: float, max_dt: float, delay: float, *, max_window: int = 100_000) -> int:
+    """Number ``m`` of equal sub-steps of a communication ``step`` (Ωt): the smallest with
+    ``step/m ≤ max_dt`` that the stepper accepts, trying up to 16× the fewest (and at most
+    ``max_window`` sub-steps per delay).  Raises ``ValueError`` naming the communication step."""
+    if not (math.isfinite(step) and step > 0):
+        raise ValueError(f"communication step: must be positive and finite, got {step}")
+    m0 = max(1, math.ceil(step / max_dt * (1.0 - 1e-12)))
+    for m in range(m0, 16 * m0 + 64):
+        h = step / m
+        if delay / h > max_window:
+            break
+        if _allowed_step(delay, h):
+            return m
+    raise ValueError(
+        f"communication step {step:g}: no split into m ≥ {m0} equal sub-steps (each ≤ solver.dt = {max_dt:g}) gives "
+        f"a sub-step the stepper accepts (the delay d̄ = {delay:g} must be a whole number ≥ 4 of sub-steps); "
+        f"use a communication step d̄·j/N with whole j, N, e.g. {delay / max(4, math.ceil(delay / max_dt)):.6g}"
+    )
+
+
+class RotorSlave(Fmi2Slave):
+    """The co-simulation slave: one coaxflow model driven by the host's pitch inputs.
+
+    Reads the configuration from ``resources/coaxflow_config.json``; builds the model and the
+    stepper at the end of initialization (parameters validated there, errors name the key) and
+    at the first step (the sub-step follows the communication step).
+    """
+
+    description = "coaxflow: coupled finite-state inflow and flapping of two rotors on one axis (Seidel 2020)"
+
+    def __init__(self, **kwargs):
+        super().__init__(**kwargs)
+        res = Path(self.resources) if self.resources else Path(__file__).parent
+        meta = json.loads((res / CONFIG_RESOURCE).read_text(encoding="utf-8"))
+        self._data = meta["config"]
+        self._layout = meta["layout"]
+        self.author = "coaxflow"
+        self.version = meta.get("coaxflow_version")
+        self._params = fmu_parameters(self._data)
+        self._u = {name: float(v) for name, v in self._layout["inputs"].items()}
+        self._trim = dict(self._layout["inputs"])
+        self._y = np.zeros(len(self._layout["outputs"]))
+        self._stepper = None
+        self._system = None
+        self._config = None
+        self._ready = False
+        self._m = 0
+        self._h = None
+        self._t0 = 0.0
+        for name, value in self._params.items():
+            self._register_parameter(name, value)
+        for name in self._layout["inputs"]:
+            self.register_variable(
+                Real(name, causality=Fmi2Causality.input, variability=Fmi2Variability.continuous,
+                     description=f"collective pitch {name} (rad)", start=float(self._u[name]),
+                     getter=lambda n=name: self._u[n], setter=lambda v, n=name: self._set_input(n, v))
+            )
+        for i, (name, desc) in enumerate(zip(self._layout["outputs"], self._layout["output_descriptions"])):
+            self.register_variable(
+                Real(name, causality=Fmi2Causality.output, variability=Fmi2Variability.continuous,
+                     description=desc, getter=lambda i=i: float(self._output(i)))
+            )
+        for name in self._layout["inputs"]:
+            self.register_variable(
+                Real(f"{name}_trim", causality=Fmi2Causality.calculatedParameter, variability=Fmi2Variability.fixed,
+                     description=f"trimmed pitch {name} of the parameters (rad; App. D)",
+                     getter=lambda n=name: float(self._trim[n]))
+            )
+
+    # -- variables ---------------------------------------------------------------------------
+    def _register_parameter(self, name: str, value) -> None:
+        kw = dict(causality=Fmi2Causality.parameter, variability=Fmi2Variability.fixed,
+                  description=_DESCRIPTIONS.get(name, name), start=value)
+        get = lambda n=name: self._params[n]  # noqa: E731
+        put = lambda v, n=name: self._set_parameter(n, v)  # noqa: E731
+        if isinstance(value, str):
+            var = String(name, getter=get, setter=put, **kw)
+        elif isinstance(value, int) and not isinstance(value, bool):
+            var = Integer(name, getter=get, setter=put, **kw)
+        else:
+            var = Real(name, getter=get, setter=put, **kw)
+        self.register_variable(var)
+
+    def _set_parameter(self, name: str, value) -> None:
+        if self._ready:
+            raise ValueError(f"{name}: parameters are fixed after initialization")
+        self._params[name] = value
+        err = self._check(only=name)
+        if err is not None:
+            raise ValueError(err)
+
+    def _set_input(self, name: str, value: float) -> None:
+        value = float(value)
+        if not math.isfinite(value):
+            raise ValueError(f"{name}: input must be finite, got {value}")
+        self._u[name] = value
+
+    def _configured(self) -> dict:
+        data = json.loads(json.dumps(self._data))
+        for key, val in self._params.items():
+            table, k = key.split(".", 1)
+            data[table][k] = val
+        return data
+
+    def _check(self, only: str | None = None) -> str | None:
+        """The config error of the current parameters (for ``only``: just an error naming it)."""
+        from coaxflow.config import ConfigError, parse_config
+
+        try:
+            self._config = parse_config(self._configured())
+        except ConfigError as err:
+            msg = str(err)
+            if only is None or msg.startswith(only + ":"):
+                return f"parameter {msg}"
+            return None
+        return None
+
+    # -- FMI ---------------------------------------------------------------------------------
+    def setup_experiment(self, start_time, stop_time=None, tolerance=None):
+        self._t0 = float(start_time or 0.0)
+
+    def exit_initialization_mode(self):
+        from coaxflow import __version__
+        from coaxflow.models import build_model
+        from coaxflow.simulation import trim as trim_config
+
+        err = self._check()
+        if err is not None:
+            raise ValueError(err)
+        if self.version and self.version != __version__:
+            self.log(f"FMU built with coaxflow {self.version}, running with {__version__}", Fmi2Status.warning)
+        cfg = self._config
+        model = build_model(cfg)
+        system = model.system()
+        try:
+            tr = trim_config(cfg)
+        except (ValueError, np.linalg.LinAlgError) as exc:
+            raise ValueError(f"parameter trim: the operating point cannot be trimmed ({exc})") from None
+        self._system = system
+        self._pitch = np.asarray(tr.pitch, dtype=float)
+        for name, value in zip(self._layout["inputs"], self._pitch):
+            self._trim[name] = float(value)
+        if cfg.solver.terminal == "steady":
+            from coaxflow.system import steady_state
+
+            self._delta_T = steady_state(system, self._pitch, terminal="steady").terminal
+        else:
+            self._delta_T = np.zeros(system.n_costates)
+        names = tuple(self._layout["names"])
+        rows = []
+        for name in names:
+            if name in system.outputs:
+                o = system.outputs[name]
+                rows.append((o.E_costate, o.E_terminal, o.D))
+            else:
+                rows.append(None)
+        self._rows0 = rows
+        self._ready = True
+
+    def _output(self, i: int) -> float:
+        if self._stepper is None:
+            return float(self._initial_outputs()[i]) if self._ready else 0.0
+        return float(self._y[i])
+
+    def _initial_outputs(self) -> np.ndarray:
+        """Outputs at the start from rest: ``x = x(t−d̄) = 0``, ``c = e^{−Λd̄} δ_T`` (eq. 3.35 with no
+        load history), the inputs as set."""
+        w = self._system.window
+        c0 = w.decay(self._system.delay) @ self._delta_T
+        u = np.array([self._u[n] for n in self._layout["inputs"]])
+        out = []
+        for name, row in zip(self._layout["names"], self._rows0):
+            if row is None:
+                out.append(np.zeros(1))
+            else:
+                Ec, Et, D = row
+                out.append(Ec @ c0 + Et @ self._delta_T + D @ u)
+        return np.concatenate(out)
+
+    def _build_stepper(self, step: float) -> None:
+        from coaxflow.stepper import Stepper
+
+        cfg = self._config
+        m = substeps(step, float(cfg.solver.dt), float(self._system.delay))
+        h = step / m
+        try:
+            self._stepper = Stepper(self._system, dt=h, terminal=self._delta_T, outputs=tuple(self._layout["names"]))
+        except ValueError as exc:
+            raise ValueError(f"communication step {step:g} with {m} sub-steps (dt = {h:g}): {exc}") from None
+        self._stepper.reset(u0=np.array([self._u[n] for n in self._layout["inputs"]]))
+        self._h = self._stepper.dt
+        self._m = m
+        if self._stepper.plan.ny != self._y.size:
+            raise ValueError(f"internal: the stepper has {self._stepper.plan.ny} outputs, the FMU {self._y.size}")
+
+    def do_step(self, current_time: float, step_size: float) -> bool:
+        if not self._ready:
+            raise ValueError("do_step before the end of initialization")
+        if self._stepper is None:
+            self._build_stepper(float(step_size))
+        st = self._stepper
+        t_model = self._t0 + st.t
+        if not math.isclose(current_time, t_model, rel_tol=1e-9, abs_tol=1e-9 * max(1.0, self._h)):
+            raise ValueError(f"communication point t = {current_time:g} but the model is at t = {t_model:g} (no rollback)")
+        k = step_size / self._h
+        kr = round(k)
+        if kr < 1 or abs(k - kr) > 1e-8 * max(1.0, k):
+            raise ValueError(
+                f"communication step {step_size:g} is not a whole number of the sub-step {self._h:g} "
+                f"chosen at the first step ({self._m} per step of {self._m * self._h:g})"
+            )
+        u = np.array([self._u[n] for n in self._layout["inputs"]], dtype=float)
+        Y = st.run(np.tile(u, (kr, 1)))
+        self._y[:] = Y[-1]
+        return True
+
+
+# ---------------------------------------------------------------------------------------------
+# building the archive
+# ---------------------------------------------------------------------------------------------
+
+_SCRIPT = '''"""FMU slave generated by `coaxflow fmu`: the model is coaxflow.fmu.RotorSlave with the
+configuration in resources/{resource}."""
+
+from coaxflow.fmu import RotorSlave
+
+# pythonfmu 0.7's loader releases one reference to this module's namespace per instantiation
+# that it never took (findClass: Py_DECREF of the borrowed PyModule_GetDict); hold spare
+# references so that many instantiations in one process stay safe.
+_NAMESPACE_REFS = [globals()] * 100_000
+
+
+class {name}(RotorSlave):
+    """coaxflow rotor model (configuration: {resource})."""
+'''
+
+
+def _layout(config) -> dict:
+    """Inputs (with trimmed start values), output names/descriptions of the FMU for ``config``."""
+    from coaxflow.models import build_model
+    from coaxflow.simulation import trim as trim_config
+    from coaxflow.stepper import default_outputs
+
+    system = build_model(config).system()
+    if getattr(system, "is_periodic", False):
+        raise ValueError("model.kind: the FMU supports the constant-coefficient models only (for now)")
+    tr = trim_config(config)
+    names = default_outputs(system)
+    outputs, descs = [], []
+    for name in names:
+        if name in system.outputs:
+            coords = system.output_coords.get(name, ())
+            rows = system.outputs[name].C.shape[0]
+            if rows == 1:
+                outputs.append(name)
+                descs.append(f"{name}: velocity per Omega R")
+            else:
+                for i, c in enumerate(coords):
+                    outputs.append(f"{name}[{i + 1}]")
+                    descs.append(f"{name} at {c.replace('psi=', 'psi_deg=')} (per Omega R)")
+        else:
+            outputs.append(name)
+            descs.append(f"{name}: flapping angle (rad)")
+    return {
+        "inputs": {lab: float(p) for lab, p in zip(system.input_labels, tr.pitch)},
+        "names": list(names),
+        "outputs": outputs,
+        "output_descriptions": descs,
+    }
+
+
+def _model_name(out: Path) -> str:
+    name = re.sub(r"\W", "_", out.stem) or "coaxflow_rotor"
+    if not re.match(r"[A-Za-z_]", name[0]):
+        name = "fmu_" + name
+    return name
+
+
+def _add_initial_unknowns(xml: bytes) -> bytes:
+    """pythonfmu lists the outputs but not the initial unknowns; FMI 2.0 (§2.2.8) requires every
+    output with initial 'calculated' and every calculated parameter among them."""
+    root = ET.fromstring(xml)
+    variables = root.find("ModelVariables")
+    idx = []
+    for i, v in enumerate(variables.findall("ScalarVariable"), start=1):
+        if v.get("causality") in ("output", "calculatedParameter") and v.get("initial") in (None, "calculated", "approx"):
+            idx.append(i)
+    structure = root.find("ModelStructure")
+    if idx and structure.find("InitialUnknowns") is None:
+        iu = ET.SubElement(structure, "InitialUnknowns")
+        for i in idx:
+            ET.SubElement(iu, "Unknown", index=str(i))
+    ET.indent(root, space="\t")
+    return b'<?xml version="1.0" encoding="UTF-8"?>\n' + ET.tostring(root, encoding="utf-8")
+
+
+def build_fmu(config, out, *, name: str | None = None) -> Path:
+    """Write the FMI 2.0 co-simulation FMU of ``config`` to ``out`` (``.fmu``) and return its path.
+
+    The archive holds the slave script, the configuration and layout as JSON, pythonfmu's
+    Python part and its binary; the host needs Python with coaxflow installed (module doc).
+    """
+    from pythonfmu import FmuBuilder
+
+    from coaxflow import __version__
+    from coaxflow._io import atomic_path
+
+    out = Path(out)
+    name = name or _model_name(out)
+    meta = {"config": config.model_dump(by_alias=True, mode="json"), "layout": _layout(config), "coaxflow_version": __version__}
+    with tempfile.TemporaryDirectory(prefix="coaxflow_fmu_") as tmp:
+        tmp = Path(tmp)
+        src = tmp / "src"
+        src.mkdir()
+        script = src / f"{name.lower()}_slave.py"
+        script.write_text(_SCRIPT.format(name=name, resource=CONFIG_RESOURCE), encoding="utf-8")
+        res = src / CONFIG_RESOURCE
+        res.write_text(json.dumps(meta, indent=1), encoding="utf-8")
+        try:
+            built = FmuBuilder.build_FMU(script, dest=tmp / f"{name}.fmu", project_files=[res])
+        finally:  # the builder leaves the script's folder on sys.path and the module imported
+            while str(src) in sys.path:
+                sys.path.remove(str(src))
+            sys.modules.pop(script.stem, None)
+        with zipfile.ZipFile(built) as zin, atomic_path(out) as target:
+            with zipfile.ZipFile(target, "w", compression=zipfile.ZIP_DEFLATED) as zout:
+                for item in zin.infolist():
+                    data = zin.read(item.filename)
+                    if item.filename == "modelDescription.xml":
+                        data = _add_initial_unknowns(data)
+                    zout.writestr(item, data)
+    return out

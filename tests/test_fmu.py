@@ -1,0 +1,164 @@
+"""The FMI 2.0 co-simulation FMU (coaxflow.fmu): fmpy's validation, agreement with `coaxflow run`
+and with the stepper for a pitch step, sub-stepping, and bad parameters failing initialization."""
+
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+pytest.importorskip("pythonfmu")
+fmpy = pytest.importorskip("fmpy")
+from fmpy.validation import validate_fmu  # noqa: E402
+
+import coaxflow  # noqa: E402
+from coaxflow.fmu import build_fmu, substeps  # noqa: E402
+from coaxflow.models import build_model  # noqa: E402
+from coaxflow.stepper import Stepper  # noqa: E402
+from coaxflow.system import steady_state  # noqa: E402
+
+FLAP = {"flapping": True, "lock_number": 5.0, "p_squared": 1.08}
+POC = {"model": {"kind": "poc-coaxial", "spacing": 2.0, **FLAP}, "solver": {"dt": 0.02, "t_end": 3.0, "terminal": "zero"}}
+MULTI = {
+    "model": {"kind": "infinite-blade", "states": 4, "spacing": 0.5, **FLAP},
+    "trim": {"C_T": 0.01},
+    "solver": {"dt": 0.05, "t_end": 8.0, "terminal": "steady"},
+    "output": {"r": [0.6, 0.8]},
+}
+
+
+@pytest.fixture(scope="module")
+def poc_fmu(tmp_path_factory):
+    cfg = coaxflow.parse_config(POC)
+    return cfg, build_fmu(cfg, tmp_path_factory.mktemp("fmu") / "rotor.fmu")
+
+
+@pytest.fixture(scope="module")
+def multi_fmu(tmp_path_factory):
+    cfg = coaxflow.parse_config(MULTI)
+    return cfg, build_fmu(cfg, tmp_path_factory.mktemp("fmu") / "multi.fmu")
+
+
+def test_fmu_passes_fmpy_validation_and_lists_its_variables(poc_fmu, multi_fmu):
+    for _, path in (poc_fmu, multi_fmu):
+        assert validate_fmu(str(path)) == []
+    md = fmpy.read_model_description(str(multi_fmu[1]))
+    by = {v.name: v for v in md.modelVariables}
+    assert [n for n, v in by.items() if v.causality == "input"] == ["theta_U", "theta_L"]
+    assert [n for n, v in by.items() if v.causality == "output"] == ["V_U[1]", "V_U[2]", "V_L[1]", "V_L[2]", "b_U", "b_L"]
+    assert "r=0.8" in by["V_L[2]"].description
+    params = {n for n, v in by.items() if v.causality == "parameter"}
+    assert {"model.spacing", "model.states", "model.freestream", "model.lock_number", "trim.C_T", "solver.dt", "solver.terminal"} <= params
+    assert by["model.states"].type == "Integer" and by["solver.terminal"].type == "String"
+    tr = coaxflow.trim(multi_fmu[0])
+    assert float(by["theta_U"].start) == pytest.approx(tr.pitch[0], rel=1e-15)
+
+
+def _compare_with_run(cfg, path, step, names):
+    """simulate_fmu with the inputs held at their start values (the trim), against `coaxflow run`."""
+    res = fmpy.simulate_fmu(str(path), stop_time=cfg.solver.t_end, output_interval=step)
+    ds = coaxflow.run(cfg)  # same pitch from t = 0: a step from rest
+    idx = np.round(res["time"] / cfg.solver.dt).astype(int)
+    worst = 0.0
+    for fmu_name, var, row in names:
+        ref = ds[var].values.reshape(ds.sizes["t"], -1)[idx, row]
+        worst = max(worst, np.max(np.abs(res[fmu_name] - ref)) / np.max(np.abs(ref)))
+    return worst
+
+
+def test_constant_pitch_reproduces_run_poc(poc_fmu):
+    cfg, path = poc_fmu
+    worst = _compare_with_run(cfg, path, 0.1, [(n, n, 0) for n in ("V_U", "V_L", "b_U", "b_L")])
+    assert worst <= 1e-9  # measured 6e-15 (5 sub-steps of 0.02 per communication step)
+
+
+def test_constant_pitch_reproduces_run_multistate(multi_fmu):
+    cfg, path = multi_fmu
+    names = [("V_U[1]", "V_U", 0), ("V_U[2]", "V_U", 1), ("V_L[1]", "V_L", 0), ("V_L[2]", "V_L", 1), ("b_U", "b_U", 0), ("b_L", "b_L", 0)]
+    worst = _compare_with_run(cfg, path, 0.25, names)
+    assert worst <= 1e-9  # measured 4e-15, incl. t = 0 (steady terminal value: V_L(0) ≠ 0)
+
+
+def test_pitch_step_reproduces_the_stepper(multi_fmu):
+    from fmpy.fmi2 import FMU2Slave
+
+    cfg, path = multi_fmu
+    md = fmpy.read_model_description(str(path))
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    outs = ["V_U[1]", "V_U[2]", "V_L[1]", "V_L[2]", "b_U", "b_L"]
+    unzip = fmpy.extract(str(path))
+    fmu = FMU2Slave(guid=md.guid, unzipDirectory=unzip, modelIdentifier=md.coSimulation.modelIdentifier, instanceName="a")
+    fmu.instantiate()
+    fmu.setupExperiment(startTime=0.0)
+    fmu.enterInitializationMode()
+    fmu.exitInitializationMode()
+    pitch = np.array(fmu.getReal([vr["theta_U_trim"], vr["theta_L_trim"]]))
+    H, steps = 0.2, 40
+    u = np.tile(pitch, (steps, 1))
+    u[10:, 1] += 0.05  # the lower pitch steps at t = 2 (held over each communication step)
+    u[25:, 0] -= 0.03
+    got = []
+    t = 0.0
+    for k in range(steps):
+        fmu.setReal([vr["theta_U"], vr["theta_L"]], list(u[k]))
+        fmu.doStep(currentCommunicationPoint=t, communicationStepSize=H)
+        t += H
+        got.append(fmu.getReal([vr[n] for n in outs]))
+    fmu.terminate()
+    fmu.freeInstance()
+    system = build_model(cfg).system()
+    st = Stepper(system, dt=H / 4, terminal=steady_state(system, pitch).terminal)  # 4 sub-steps of 0.05
+    st.reset(u0=u[0])
+    ref = st.run(np.repeat(u, 4, axis=0))[3::4]
+    assert st.labels == ("V_U[r=0.6,psi=0]", "V_U[r=0.8,psi=0]", "V_L[r=0.6,psi=0]", "V_L[r=0.8,psi=0]", "b_U", "b_L")
+    err = np.max(np.abs(np.array(got) - ref)) / np.max(np.abs(ref))
+    assert err <= 1e-9  # measured 0 (bitwise the same steps)
+    assert np.max(np.abs(ref[12] - ref[9])) > 1e-3  # the step did something
+
+
+def _failure(path, output_interval=0.1, **kw):
+    log = []
+    with pytest.raises(Exception) as exc:
+        fmpy.simulate_fmu(str(path), stop_time=0.4, output_interval=output_interval,
+                          logger=lambda *a: log.append(a[-1]), debug_logging=True, **kw)
+    return str(exc.value), " ".join(m.decode() if isinstance(m, bytes) else str(m) for m in log)
+
+
+@pytest.mark.parametrize(
+    "values, field",
+    [
+        ({"model.spacing": -1.0}, "model.spacing"),
+        ({"model.lock_number": 0.0}, "model.lock_number"),
+        ({"trim.C_T": 0.5}, "trim.C_T"),
+        ({"solver.terminal": "free"}, "solver.terminal"),
+        ({"model.states": 0}, "model.states"),
+        ({"model.freestream": 0.3}, "solver.dt"),  # d̄ = 0.5/0.3 is not a whole number of dt = 0.05
+    ],
+)
+def test_bad_parameter_fails_initialization_naming_it(multi_fmu, values, field):
+    status, log = _failure(multi_fmu[1], start_values=values)
+    assert "failed" in status
+    assert f"parameter {field}:" in log, log
+
+
+def test_unusable_communication_step_is_reported(poc_fmu):
+    # d̄ = 2: a communication step of 0.3 splits into 15 sub-steps of 0.02 …
+    assert substeps(0.3, 0.02, 2.0) == 15
+    # … but 2/√2 cannot be split into sub-steps that divide d̄ = 2 evenly
+    with pytest.raises(ValueError, match="communication step"):
+        substeps(2**0.5, 0.02, 2.0)
+    status, log = _failure(poc_fmu[1], output_interval=2**0.5 / 10)
+    assert "communication step" in log
+
+
+def test_cli_fmu_writes_a_valid_fmu(tmp_path):
+    cfg = tmp_path / "c.toml"
+    cfg.write_text('[model]\nkind = "poc-coaxial"\n[solver]\ndt = 0.05\n')
+    out = tmp_path / "rotor.fmu"
+    res = subprocess.run([sys.executable, "-m", "coaxflow.cli", "fmu", str(cfg), "--out", str(out)], capture_output=True, text=True)
+    assert res.returncode == 0, res.stderr
+    assert validate_fmu(str(out)) == []
+    bad = subprocess.run([sys.executable, "-m", "coaxflow.cli", "fmu", str(cfg), "--out", str(tmp_path / "rotor.zip")],
+                         capture_output=True, text=True)
+    assert bad.returncode == 2 and "--out" in bad.stderr and len(bad.stderr.strip().splitlines()) == 1
+    assert not (tmp_path / "rotor.zip").exists()
