@@ -394,3 +394,59 @@ def test_example_sweep_file_plans():
     base, axes = load_sweep(EXAMPLES / "sweep_spacing.toml")
     plan = plan_sweep(base, axes)
     assert len(plan) >= 4 and all(c.model.kind for c in plan.configs)
+
+
+# ---------------------------------------------------------------------------------------------
+# Datasets on the sweep engine (coaxflow dataset)
+# ---------------------------------------------------------------------------------------------
+
+
+def test_chapter7_recipe_has_the_dissertations_grid():
+    from coaxflow.dataset import chapter7_recipe
+
+    recipe = chapter7_recipe()
+    plan = plan_sweep(recipe.base, recipe.axes)  # every one of the 1540 configurations is valid
+    assert plan.shape == (20, 11, 7)
+    assert len(plan) * len(recipe.base["output"]["r"]) == 155_540
+    assert recipe.axes["model.spacing"][0] == 0.1 and recipe.axes["model.spacing"][-1] == 2.0
+    assert recipe.axes["model.sigma"][:2] == [0.05, 0.06] and recipe.axes["model.lock_number"][-1] == 8.0
+    assert recipe.base["output"]["r"][:3] == [0.0, 0.01, 0.02] and recipe.base["output"]["r"][-1] == 1.0
+    assert recipe.columns == ("spacing", "sigma", "lock_number")
+
+
+def test_dataset_rows_reproduce_with_coaxflow_run(tmp_path):
+    pd = pytest.importorskip("pandas")
+    pytest.importorskip("pyarrow")
+    import tomllib
+
+    from coaxflow.dataset import config_toml, read_metadata
+
+    out = tmp_path / "d.parquet"
+    res = _cli("dataset", "chapter7", "--quick", "--out", out, "--workers", "1")
+    assert res.returncode == 0, res.stderr
+    rows = pd.read_parquet(out)
+    assert list(rows.columns[:4]) == ["r", "spacing", "sigma", "lock_number"] and "V_L" in rows and "V_U_mean" in rows
+    assert len(rows) == 4 * 101 and rows.notna().all().all()
+    meta = read_metadata(out)
+    assert meta["recipe"] == "chapter7-quick" and meta["coaxflow_version"] and meta["created_utc"]
+    assert not (tmp_path / "d.parquet.parts").exists()
+
+    printed = _cli("dataset", "chapter7", "--quick", "--print-config")
+    assert printed.returncode == 0 and printed.stdout == meta["base_config_toml"]
+    row = rows[(rows.spacing == 0.2) & (rows.lock_number == 6.0) & (rows.r == 0.8)].iloc[0]
+    cfg = tomllib.loads(printed.stdout)
+    cfg["model"].update(spacing=float(row.spacing), sigma=float(row.sigma), lock_number=float(row.lock_number))
+    (tmp_path / "row.toml").write_text(config_toml(cfg))
+    ran = _cli("run", tmp_path / "row.toml", "--out", tmp_path / "row.nc")
+    assert ran.returncode == 0, ran.stderr
+    one = xr.load_dataset(tmp_path / "row.nc", engine="h5netcdf")
+    assert float(one.t[-1]) == pytest.approx(float(meta["t_sample"]), abs=1e-12)
+    assert float(one.V_L.isel(t=-1).sel(psi=0.0, r=0.8)) == pytest.approx(row.V_L, rel=1e-12, abs=1e-15)
+
+
+def test_dataset_bad_input_exits_2(tmp_path):
+    for args, field in [(["chapter9", "--out", tmp_path / "d.parquet"], "NAME"), (["chapter7"], "--out"),
+                        (["chapter7", "--out", tmp_path / "d.csv"], "--out")]:  # fmt: skip
+        res = _cli("dataset", *args)
+        assert res.returncode == 2 and field in res.stderr and len(res.stderr.strip().splitlines()) == 1, (args, res.stderr)
+    assert list(tmp_path.iterdir()) == []

@@ -1,4 +1,5 @@
-"""``coaxflow sweep``: many runs of one configuration, on local processes or a Dask cluster."""
+"""``coaxflow sweep`` (many runs of one configuration, on local processes or a Dask cluster) and
+``coaxflow dataset`` (tables of sampled runs built on it)."""
 
 from __future__ import annotations
 
@@ -84,3 +85,62 @@ def sweep(
         err=True,
     )
     raise typer.Exit(1)
+
+
+@app.command()
+@_guard
+def dataset(
+    name: Annotated[str, typer.Argument(help="Which dataset: chapter7.")],
+    out: Annotated[Path | None, typer.Option("--out", "-o", help="Table file (.parquet); finished cases are kept in DATA.parquet.parts/ until it is written.")] = None,
+    print_config: Annotated[bool, typer.Option("--print-config", help="Print the base run configuration (TOML) of every row's run and exit.")] = False,
+    quick: Annotated[bool, typer.Option("--quick", help="A 4-case, 2-revolution version, to try the pipeline.")] = False,
+    workers: Annotated[int | None, typer.Option("--workers", "-w", help="Local worker processes (default: the cores; 1 runs in this process).")] = None,
+    scheduler: Annotated[str | None, typer.Option("--scheduler", help="Run on a Dask distributed cluster, e.g. tcp://host:8786.")] = None,
+    resume: Annotated[bool, typer.Option("--resume", help="Finish an interrupted build from DATA.parquet.parts/.")] = False,
+):
+    """Build a dataset of sampled runs (one row per case and radial station) on the sweep engine."""
+    from coaxflow.dataset import RECIPES, build, config_toml, provenance, write_parquet
+    from coaxflow.sweep import CheckpointError, plan_sweep
+
+    if name not in RECIPES:
+        raise _InputError(f"NAME: unknown dataset {name!r}; choose one of {', '.join(sorted(RECIPES))}")
+    recipe = RECIPES[name](quick=quick)
+    if print_config:
+        typer.echo(config_toml(recipe.base), nl=False)
+        return
+    if out is None:
+        raise _InputError("--out: give the table file to write (DATA.parquet), or --print-config")
+    try:
+        import pandas  # noqa: F401
+        import pyarrow  # noqa: F401
+    except ImportError:
+        raise _InputError("--out: writing parquet needs pandas and pyarrow (pip install 'coaxflow[data]')") from None
+    out = _out(out, suffixes=(".parquet",))
+    if workers is not None and workers < 1:
+        raise _InputError(f"--workers: must be at least 1 (got {workers})")
+    if workers is not None and scheduler is not None:
+        raise _InputError("--workers: not used with --scheduler (the cluster's workers run the cases)")
+    plan = plan_sweep(recipe.base, recipe.axes)  # every case valid before any work
+    parts = parts_dir(out)
+    try:
+        rows, result = build(recipe, workers=workers, scheduler=scheduler, checkpoint=parts, resume=resume, progress=True)
+    except (CheckpointError, ConfigError) as err:
+        raise _option(err) from None
+    except KeyboardInterrupt:
+        typer.echo(f"coaxflow: interrupted; finished cases are kept in {parts}; run again with --resume to finish", err=True)
+        raise typer.Exit(130) from None
+    n_failed = int(result.attrs["n_failed"])
+    if n_failed:
+        status = result.status.values.reshape(-1)
+        message = result.message.values.reshape(-1)
+        failed = [k for k in range(status.size) if status[k] != "ok"]
+        typer.echo(f"coaxflow: {n_failed} of {status.size} cases failed; {out} not written:", err=True)
+        for k in failed[:_LISTED]:
+            typer.echo(f"  {plan.label(k)}: {message[k]}", err=True)
+        if n_failed > _LISTED:
+            typer.echo(f"  ... and {n_failed - _LISTED} more", err=True)
+        typer.echo(f"{parts} keeps the finished cases: --resume runs only the failed ones again", err=True)
+        raise typer.Exit(1)
+    write_parquet(rows, out, provenance(recipe, result))
+    shutil.rmtree(parts, ignore_errors=True)
+    typer.echo(f"wrote {out} ({len(rows)} rows from {int(result.attrs['n_cases'])} runs)")

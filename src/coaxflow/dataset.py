@@ -1,0 +1,237 @@
+"""Tables of sampled runs built on the sweep engine; the Chapter 7 dataset (§7.2).
+
+A :class:`Recipe` is a base run configuration, sweep axes and the columns they give.  Each case
+of the sweep is reduced on its worker by :func:`sample_final` to the velocities at ψ = 0 at the
+run's final time (and their means over the last revolution), over the ``[output] r`` stations;
+:func:`to_rows` turns the stacked result into one row per (case, r).
+
+Chapter 7 (§7.2): three-bladed coaxial rotors in axial flow with M = 3 harmonics, over
+r̄ = 0…1 by 0.01, d = 0.1…2 by 0.1, σ = 0.05…0.15 by 0.01, γ = 5…8 by 0.5: 20 × 11 × 7 = 1540
+runs and 155,540 rows.  The choices the dissertation leaves open are made in
+:func:`chapter7_recipe` and documented in ``docs/sweeps.md``.
+"""
+
+from __future__ import annotations
+
+import datetime as _dt
+import json
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import xarray as xr
+
+from coaxflow._io import atomic_path
+from coaxflow._version import __version__
+
+__all__ = ["Recipe", "RECIPES", "chapter7_recipe", "sample_final", "to_rows", "build", "write_parquet", "config_toml"]
+
+#: Velocities sampled per case (when the run has them): ψ = 0, final time and last-revolution mean.
+SAMPLED = ("V_L", "V_U")
+
+
+@dataclass(frozen=True)
+class Recipe:
+    """A dataset: ``base`` run configuration (mapping), ``axes`` (dotted key → list), ``notes``."""
+
+    name: str
+    base: dict
+    axes: dict
+    notes: dict = field(default_factory=dict)
+
+    @property
+    def columns(self) -> tuple[str, ...]:
+        """The row columns that come from the axes (the keys' last parts)."""
+        return tuple(k.split(".")[-1] for k in self.axes)
+
+
+def _grid(start: float, stop: float, step: float, ndigits: int = 6) -> list[float]:
+    n = round((stop - start) / step)
+    return [round(start + i * step, ndigits) for i in range(n + 1)]
+
+
+def chapter7_recipe(*, quick: bool = False) -> Recipe:
+    """The Chapter 7 dataset (§7.2) on the finite-blade model (Chapter 5).
+
+    Choices the dissertation leaves open, with the Chapter 5 fixed parameters where it states them
+    (§5.3: θ_U = θ_L = 0.1605, γ = 5, p² = 1.08, σ = 0.1, axial flow):
+
+    * pitch given, not trimmed per case: θ_U = θ_L = 0.1605 in every run (§5.3's value), so a row
+      depends on (d, σ, γ) through the flow only;
+    * Q = 3 blades, M = 3 harmonics (§7.2), N = 2 states per harmonic (the model's default),
+      flapping on with p² = 1.08, a = 5.73, v = 0.1, no climb (η = 0), μ = 0;
+    * sampled at ψ = 0 at t = 12 revolutions (24π ≈ 75.4), a whole number of revolutions so the
+      blades of both rotors stand at ψ = 0; at d = 2 (the longest delay, d̄ = 20) V_L(r̄ = 0.8)
+      changes by 2e-6 from revolution 12 to 16, i.e. the run is periodic there;
+    * ``convolution`` with 60 steps per revolution (dt = 2π/60): ``fast`` does not integrate the
+      periodic finite-blade system yet.
+
+    ``quick``: 2 × 1 × 2 cases of 2 revolutions, for smoke tests of the pipeline only.
+    """
+    revolutions = 2 if quick else 12
+    steps_per_rev = 60
+    dt = 2.0 * math.pi / steps_per_rev
+    base = {
+        "model": {
+            "kind": "finite-blade",
+            "blades": 3,
+            "harmonics": 3,
+            "states": 2,
+            "sigma": 0.1,
+            "lift_slope": 5.73,
+            "freestream": 0.1,
+            "climb": 0.0,
+            "advance_ratio": 0.0,
+            "spacing": 1.0,
+            "flapping": True,
+            "lock_number": 5.0,
+            "p_squared": 1.08,
+        },
+        "trim": {"mode": "pitch", "theta_U": 0.1605, "theta_L": 0.1605},
+        "solver": {"method": "convolution", "dt": dt, "t_end": revolutions * steps_per_rev * dt, "terminal": "steady"},
+        "output": {"r": _grid(0.0, 1.0, 0.01, 2), "psi_deg": [0.0]},
+    }
+    if quick:
+        axes = {"model.spacing": [0.1, 0.2], "model.sigma": [0.1], "model.lock_number": [5.0, 6.0]}
+    else:
+        axes = {
+            "model.spacing": _grid(0.1, 2.0, 0.1, 1),
+            "model.sigma": _grid(0.05, 0.15, 0.01, 2),
+            "model.lock_number": _grid(5.0, 8.0, 0.5, 1),
+        }
+    notes = {
+        "pitch": "given, theta_U = theta_L = 0.1605 rad in every case (trim.mode = 'pitch'; Chapter 5's value)",
+        "sample": f"psi = 0 at the final time t = {revolutions} revolutions (Omega t = {revolutions * 2}*pi)",
+        "states": "Q = 3 blades, M = 3 harmonics, N = 2 states per harmonic",
+        "mean": "V_*_mean: mean over the last revolution of the values at psi = 0",
+    }
+    return Recipe("chapter7-quick" if quick else "chapter7", base, axes, notes)
+
+
+#: Datasets by name (``coaxflow dataset NAME``).
+RECIPES = {"chapter7": chapter7_recipe}
+
+
+def sample_final(ds: xr.Dataset) -> xr.Dataset:
+    """Reduce one run to the velocities at ψ = 0: at the final time, and over the last revolution.
+
+    ``V_L``, ``V_U`` over ``r`` at ``t = t_end`` (the first azimuth station must be ψ = 0), and
+    ``V_L_mean``, ``V_U_mean``: the mean of the samples in ``(t_end − 2π, t_end]``, the exact
+    revolution mean of a periodic signal on a grid of whole steps per revolution.  Runs on the
+    sweep's workers (``reduce=``), so only these few numbers travel and are checkpointed.
+    """
+    psi = ds["psi"].values
+    if psi.size == 0 or psi[0] != 0.0:
+        raise ValueError("sample_final needs the first [output] psi_deg station at 0")
+    t = ds["t"].values
+    last = t > t[-1] - 2.0 * math.pi + 1e-9 * max(1.0, abs(t[-1]))
+    out = {}
+    for name in SAMPLED:
+        if name in ds:
+            v = ds[name].isel(psi=0)
+            out[name] = v.isel(t=-1).drop_vars("psi", errors="ignore").reset_coords(drop=True)
+            out[f"{name}_mean"] = v.isel(t=np.flatnonzero(last)).mean("t").drop_vars("psi", errors="ignore").reset_coords(drop=True)
+            out[f"{name}_mean"].attrs["long_name"] = f"mean of {name} at psi = 0 over the last revolution"
+    res = xr.Dataset(out)
+    res.attrs["t_sample"] = float(t[-1])
+    return res
+
+
+def to_rows(result: xr.Dataset):
+    """One row per (case, r) of a sweep of :func:`sample_final`: the axes, ``r``, the velocities."""
+    import pandas as pd
+
+    keys = json.loads(result.attrs["sweep_keys"])
+    dims = [d for d in result.status.dims]
+    names = [n for n in result.data_vars if n.startswith(SAMPLED) and "r" in result[n].dims]
+    frame = result[names].to_dataframe().reset_index()
+    order = ["r", *dims, *names]
+    frame = frame[[c for c in order if c in frame.columns]]
+    frame.attrs = {}
+    return pd.DataFrame(frame), keys
+
+
+def config_toml(data: dict) -> str:
+    """A configuration mapping as TOML (tables of scalars and lists of scalars)."""
+
+    def value(v):
+        if isinstance(v, bool):
+            return "true" if v else "false"
+        if isinstance(v, int):
+            return str(v)
+        if isinstance(v, float):
+            if not math.isfinite(v):
+                raise ValueError(f"cannot write {v!r} in TOML")
+            return repr(v)
+        if isinstance(v, str):
+            return json.dumps(v, ensure_ascii=False)
+        if isinstance(v, (list, tuple)):
+            return "[" + ", ".join(value(x) for x in v) + "]"
+        raise TypeError(f"cannot write {type(v).__name__} in TOML")
+
+    lines = []
+    for table, sub in data.items():
+        if not isinstance(sub, dict):
+            raise TypeError(f"{table}: only tables at the top level")
+        lines.append(f"[{table}]")
+        lines.extend(f"{key} = {value(v)}" for key, v in sub.items())
+        lines.append("")
+    return "\n".join(lines)
+
+
+def build(recipe: Recipe, *, workers=None, scheduler=None, checkpoint=None, resume=False, progress=None):
+    """Run the recipe's sweep with :func:`sample_final` on the workers; return ``(rows, result)``.
+
+    ``rows`` is a :class:`pandas.DataFrame` with one row per (case, r) of the cases that ran;
+    ``result`` the stacked sweep Dataset (its ``status`` says which cases failed).
+    """
+    from coaxflow.sweep import plan_sweep, sweep
+
+    plan = plan_sweep(recipe.base, recipe.axes, reduce=sample_final)
+    result = sweep(plan, workers=workers, scheduler=scheduler, checkpoint=checkpoint, resume=resume, progress=progress, reduce=sample_final)
+    rows, _ = to_rows(result)
+    ok = (result.status == "ok").to_dataframe(name="ok").reset_index()
+    rows = rows.merge(ok, on=list(result.status.dims))
+    rows = rows[rows.pop("ok")].reset_index(drop=True)
+    return rows, result
+
+
+def provenance(recipe: Recipe, result: xr.Dataset) -> dict[str, str]:
+    """What a dataset file records about itself (stored in the parquet schema metadata)."""
+    t_sample = float(recipe.base["solver"]["t_end"])
+    return {
+        "coaxflow_version": __version__,
+        "recipe": recipe.name,
+        "created_utc": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
+        "base_config_toml": config_toml(recipe.base),
+        "sweep_json": json.dumps(recipe.axes),
+        "t_sample": repr(t_sample),
+        "psi_deg": "0.0",
+        "n_cases": str(int(result.attrs["n_cases"])),
+        "notes_json": json.dumps(recipe.notes),
+        "reproduce": (
+            "coaxflow run of base_config_toml with " + ", ".join(recipe.axes) + " set to a row's "
+            + ", ".join(recipe.columns) + " gives that row's V_L at psi = 0, t = t_sample, r = the row's r"
+        ),
+    }  # fmt: skip
+
+
+def write_parquet(rows, path: Path, metadata: dict[str, str]) -> None:
+    """Write ``rows`` to ``path`` atomically, with ``metadata`` under the schema key ``coaxflow``."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    table = pa.Table.from_pandas(rows, preserve_index=False)
+    meta = dict(table.schema.metadata or {})
+    meta[b"coaxflow"] = json.dumps(metadata).encode()
+    table = table.replace_schema_metadata(meta)
+    with atomic_path(Path(path)) as tmp:
+        pq.write_table(table, tmp)
+
+
+def read_metadata(path: Path) -> dict[str, str]:
+    """The provenance stored by :func:`write_parquet`."""
+    import pyarrow.parquet as pq
+
+    return json.loads(pq.read_schema(path).metadata[b"coaxflow"])
