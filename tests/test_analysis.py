@@ -219,7 +219,7 @@ def test_flapping_roots_match_a_run():
     for r in spec.roots:
         assert r.dominant()[0] in ("b_L", "b_U")
         z = _nearest(fitted, r.value)
-        assert abs(z - r.value) <= 1e-9 * abs(r.value)  # measured 3e-12, 7e-12
+        assert abs(z - r.value) <= 1e-9 * abs(r.value)  # measured 2e-12 … 7e-12
 
 
 def test_infinite_blade_roots_match_a_run():
@@ -234,7 +234,7 @@ def test_infinite_blade_roots_match_a_run():
     fitted = _pencil(ds.b_L.values.ravel()[m][::5] - tr.steady.x[i], 0.25, 11)
     spec = an.roots(cfg, n=3)
     assert spec.roots[0].value.imag == 0.0 and spec.roots[1].oscillatory
-    for r, tol in zip(spec.roots, (1e-7, 1e-7, 1e-6)):  # measured 8e-9, 7e-9, 7e-8
+    for r, tol in zip(spec.roots, (1e-7, 1e-7, 1e-6)):  # measured 7e-9 … 8e-9, 7e-9 … 1.1e-8, 7e-8 … 9e-8
         z = _nearest(fitted, r.value)
         assert abs(z - r.value) <= tol * abs(r.value), (r.value, z)
 
@@ -273,7 +273,7 @@ def _sinusoid_response(model, inp, out, w, dt, settle, *, trim=None, output=None
 def test_poc_frequency_response_matches_sinusoid_runs(inp, out, w, dt):
     cfg, fitted = _sinusoid_response({"kind": "poc-coaxial"}, inp, out, w, dt, settle=40.0)
     T = an.frequency_response(cfg, input=inp, output=out, freq=[w]).response[0, 0]
-    assert abs(fitted - T) <= 1e-5 * abs(T)  # measured 3e-14 … 9e-8
+    assert abs(fitted - T) <= 1e-5 * abs(T)  # measured 3e-14 … 9.4e-8
 
 
 @pytest.mark.parametrize("out, w", [("V_L", 0.05), ("b_L", 0.05), ("V_L", 3.0), ("b_L", 3.0)])
@@ -283,7 +283,7 @@ def test_infinite_blade_frequency_response_matches_sinusoid_runs(out, w):
                                      output={"r": [0.6, 0.7]}, station=1 if out == "V_L" else 0)
     fr = an.frequency_response(cfg, input="theta_U", output=f"{out}@r=0.7,psi=0" if out == "V_L" else out, freq=[w])
     T = fr.response[0, 0]
-    assert abs(fitted - T) <= 1e-5 * abs(T)  # measured 5e-14 … 4e-8 (rigid-wake ω = 0.05 to flapping ω = 3)
+    assert abs(fitted - T) <= 1e-5 * abs(T)  # measured 5e-14 … 4e-8 (slow inflow ω = 0.05 to flapping ω = 3)
 
 
 def test_frequency_response_at_a_station_off_the_output_grid():

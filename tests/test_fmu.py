@@ -1,6 +1,7 @@
 """The FMI 2.0 co-simulation FMU (coaxflow.fmu): fmpy's validation, agreement with `coaxflow run`
 and with the stepper for a pitch step, sub-stepping, and bad parameters failing initialization."""
 
+import math
 import subprocess
 import sys
 
@@ -69,29 +70,41 @@ def _compare_with_run(cfg, path, step, names):
 def test_constant_pitch_reproduces_run_poc(poc_fmu):
     cfg, path = poc_fmu
     worst = _compare_with_run(cfg, path, 0.1, [(n, n, 0) for n in ("V_U", "V_L", "b_U", "b_L")])
-    assert worst <= 1e-9  # measured 6e-15 (5 sub-steps of 0.02 per communication step)
+    assert worst <= 1e-9  # measured 6e-15 … 9e-15 (5 sub-steps of 0.02 per communication step)
 
 
 def test_constant_pitch_reproduces_run_multistate(multi_fmu):
     cfg, path = multi_fmu
     names = [("V_U[1]", "V_U", 0), ("V_U[2]", "V_U", 1), ("V_L[1]", "V_L", 0), ("V_L[2]", "V_L", 1), ("b_U", "b_U", 0), ("b_L", "b_L", 0)]
     worst = _compare_with_run(cfg, path, 0.25, names)
-    assert worst <= 1e-9  # measured 4e-15, incl. t = 0 (steady terminal value: V_L(0) ≠ 0)
+    assert worst <= 1e-9  # measured 4e-15 … 6e-15, incl. t = 0 (steady terminal value: V_L(0) ≠ 0)
 
 
-def test_pitch_step_reproduces_the_stepper(multi_fmu):
-    from fmpy.fmi2 import FMU2Slave
+def _slave(path, log=None):
+    """An instantiated, initialised FMU2Slave of ``path`` (log messages appended to ``log``)."""
+    from fmpy import calloc, free
+    from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
+                           fmi2CallbackFunctions, fmi2CallbackLoggerTYPE)
 
-    cfg, path = multi_fmu
     md = fmpy.read_model_description(str(path))
-    vr = {v.name: v.valueReference for v in md.modelVariables}
-    outs = ["V_U[1]", "V_U[2]", "V_L[1]", "V_L[2]", "b_U", "b_L"]
-    unzip = fmpy.extract(str(path))
-    fmu = FMU2Slave(guid=md.guid, unzipDirectory=unzip, modelIdentifier=md.coSimulation.modelIdentifier, instanceName="a")
-    fmu.instantiate()
+    fmu = FMU2Slave(guid=md.guid, unzipDirectory=fmpy.extract(str(path)),
+                    modelIdentifier=md.coSimulation.modelIdentifier, instanceName="host")
+    cb = fmi2CallbackFunctions()
+    cb.logger = fmi2CallbackLoggerTYPE(lambda env, name, status, cat, msg: (log if log is not None else []).append(msg.decode()))
+    cb.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
+    cb.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+    fmu._keep_callbacks = cb
+    fmu.instantiate(callbacks=cb, loggingOn=True)
     fmu.setupExperiment(startTime=0.0)
     fmu.enterInitializationMode()
     fmu.exitInitializationMode()
+    return fmu, {v.name: v.valueReference for v in md.modelVariables}
+
+
+def test_pitch_step_reproduces_the_stepper(multi_fmu):
+    cfg, path = multi_fmu
+    fmu, vr = _slave(path)
+    outs = ["V_U[1]", "V_U[2]", "V_L[1]", "V_L[2]", "b_U", "b_L"]
     pitch = np.array(fmu.getReal([vr["theta_U_trim"], vr["theta_L_trim"]]))
     H, steps = 0.2, 40
     u = np.tile(pitch, (steps, 1))
@@ -132,7 +145,7 @@ def _failure(path, output_interval=0.1, **kw):
         ({"trim.C_T": 0.5}, "trim.C_T"),
         ({"solver.terminal": "free"}, "solver.terminal"),
         ({"model.states": 0}, "model.states"),
-        ({"model.freestream": 0.3}, "solver.dt"),  # d̄ = 0.5/0.3 is not a whole number of dt = 0.05
+        ({"model.freestream": 10.0}, "solver.dt"),  # d̄ = 0.5/10 is less than 4 steps of dt = 0.05
     ],
 )
 def test_bad_parameter_fails_initialization_naming_it(multi_fmu, values, field):
@@ -141,14 +154,25 @@ def test_bad_parameter_fails_initialization_naming_it(multi_fmu, values, field):
     assert f"parameter {field}:" in log, log
 
 
-def test_unusable_communication_step_is_reported(poc_fmu):
-    # d̄ = 2: a communication step of 0.3 splits into 15 sub-steps of 0.02 …
-    assert substeps(0.3, 0.02, 2.0) == 15
-    # … but 2/√2 cannot be split into sub-steps that divide d̄ = 2 evenly
-    with pytest.raises(ValueError, match="communication step"):
-        substeps(2**0.5, 0.02, 2.0)
-    status, log = _failure(poc_fmu[1], output_interval=2**0.5 / 10)
-    assert "communication step" in log
+def test_substeps_follow_the_steppers_rule():
+    from coaxflow.fmu import _allowed_step
+
+    assert substeps(0.3, 0.02, 2.0) == 15  # 15 sub-steps of 0.02 (d̄ = 2 is 100 of them)
+    if _allowed_step(2.0, 2.0 / 4.5):  # the stepper takes any dt ≤ d̄/4
+        assert substeps(2**0.5, 0.02, 2.0) == math.ceil(2**0.5 / 0.02)
+    else:  # the stepper needs d̄/dt whole: 2/√2 cannot be split so that sub-steps divide d̄ = 2
+        with pytest.raises(ValueError, match="communication step"):
+            substeps(2**0.5, 0.02, 2.0)
+
+
+def test_communication_step_that_breaks_the_sub_step_fails_naming_it(poc_fmu):
+    log = []
+    fmu, vr = _slave(poc_fmu[1], log)
+    fmu.doStep(currentCommunicationPoint=0.0, communicationStepSize=0.1)  # 5 sub-steps of 0.02
+    fmu.doStep(currentCommunicationPoint=0.1, communicationStepSize=0.2)  # a whole multiple: fine
+    with pytest.raises(Exception, match="fmi2DoStep"):
+        fmu.doStep(currentCommunicationPoint=0.3, communicationStepSize=0.15)
+    assert any("communication step 0.15" in m for m in log), log
 
 
 def test_cli_fmu_writes_a_valid_fmu(tmp_path):

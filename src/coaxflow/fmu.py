@@ -19,9 +19,10 @@ is :class:`RotorSlave`:
 
 Time is nondimensional ``Ωt``: the host's communication step ``H`` is a span of ``Ωt``.  Each
 communication step is advanced in ``m`` equal sub-steps ``h = H/m`` with ``h ≤ solver.dt`` and
-``h`` admissible for the stepper (today: ``d̄/h`` a whole number ≥ 4, see
-:func:`coaxflow.solvers.fast.window_steps`); ``m`` is chosen at the first step and later steps
-must be whole multiples of ``h``.  The model starts from rest at the start time (§3.2.4).
+``h`` admissible for the stepper (:func:`coaxflow.solvers.fast.window_steps` decides: any
+``h ≤ d̄/4``, or under the earlier rule ``d̄/h`` a whole number ≥ 4); ``m`` is chosen at the first
+step and later steps must be whole multiples of ``h``.  The model starts from rest at the start
+time (§3.2.4).
 
 The FMU contains pythonfmu's Python part and the configuration, not coaxflow: the host process
 must provide a Python interpreter in which ``coaxflow`` (with numpy, scipy, numba, pydantic) is
