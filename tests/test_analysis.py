@@ -124,6 +124,21 @@ def test_derivative_of_the_characteristic_matrix():
         assert np.max(np.abs(dD - fd)) <= 1e-7 * np.max(np.abs(dD))
 
 
+def test_eigen_and_block_exponential_forms_of_the_window_agree():
+    # eq. 1.4 (eigen-decomposition of Λ) against eq. 1.5 (Van Loan block exponential), also in T(s)
+    system = InfiniteBladeCoaxial(states=4, flapping=Flapping(5.0, 1.08)).system()
+    eig, vl = an.Characteristic(system), an.Characteristic(system)
+    vl.use_eigen = False
+    rows = an._output_rows(system, "V_L", None)
+    for s in (0.3 + 0.2j, -0.5 + 4.0j, 2.5j, complex(np.linalg.eigvals(system.window.generator)[0].real)):
+        (D1, d1), (D2, d2) = eig.matrix_and_derivative(s), vl.matrix_and_derivative(s)
+        assert np.max(np.abs(D1 - D2)) <= 1e-14 * np.max(np.abs(D1))
+        assert np.max(np.abs(d1 - d2)) <= 1e-14 * np.max(np.abs(d1))
+        np.testing.assert_allclose(eig.matrices([s])[0], D1, rtol=0, atol=1e-15 * np.max(np.abs(D1)))
+        T1, T2 = eig.transfer(s, rows, 0), vl.transfer(s, rows, 0)
+        assert np.max(np.abs(T1 - T2)) <= 1e-13 * np.max(np.abs(T1))  # measured 4e-15 … 2e-14
+
+
 # ---------------------------------------------------------------------------------------------
 # roots: proof of concept against mpmath
 # ---------------------------------------------------------------------------------------------

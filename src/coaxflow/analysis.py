@@ -27,9 +27,11 @@ an entire function of ``s`` (§1.2), and the transfer matrix from the inputs to 
     T(s) = [C + C_d e^{-s\bar d} + E_c W(s) K G]\,\Delta(s)^{-1}\,[B + E W(s) K H] + D + E_c W(s) K H
 
 (§1.3).  Roots: the rightmost eigenvalues of a Chebyshev collocation of the infinitesimal
-generator of the delay equation (the window term by Gauss-Legendre quadrature), each polished by
-Newton's method on ``det Δ(s) = 0``, cross-checked at a second resolution (§2) and, for
-stability, by the argument principle along the imaginary axis (§2.4).
+generator of the delay equation (the window term by Gauss-Legendre quadrature, §2.1), each
+polished by Newton's method on ``det Δ(s) = 0`` (§2.2); that none is missing is checked by the
+argument principle along a vertical line left of the last one listed (§2.4; where that sweep is
+too long, by repeating at 1.5× the nodes).  Stability counts the roots right of the imaginary
+axis the same way.
 
 Units: time is nondimensional ``Ωt``; a root ``s = σ + iω`` has growth rate ``σ`` and angular
 frequency ``ω`` per unit ``Ωt`` (``ω = 1`` is once per revolution).  Frequency responses take the
@@ -690,7 +692,8 @@ def _make_root(ch: Characteristic, pol: _Polished, s_h: complex, labels) -> Root
 
 @contextlib.contextmanager
 def _one_thread():
-    """Small dense problems: multithreaded BLAS only adds overhead (7× on a loaded 2-core machine)."""
+    """Small dense problems: multithreaded BLAS only adds overhead (7× on a loaded 2-core machine).
+    Uses threadpoolctl when it is installed (it comes with scikit-learn); otherwise a no-op."""
     try:
         from threadpoolctl import threadpool_limits
     except ImportError:  # pragma: no cover - optional
