@@ -283,12 +283,14 @@ def _sinusoid_response(model, inp, out, w, dt, settle, *, trim=None, output=None
         ("theta_L", "V_U", 0.5, 0.01),
         ("theta_U", "V_L", 20.0, 0.0025),  # far above it
         ("theta_L", "V_L", 20.0, 0.0025),
+        ("theta_L", "F_L", 20.0, 0.0025),  # a load: the direct path D of eq. 1.9
+        ("theta_U", "F_L", 0.5, 0.01),  # the upper pitch in the lower load through the window (E_c W K H)
     ],
 )
 def test_poc_frequency_response_matches_sinusoid_runs(inp, out, w, dt):
     cfg, fitted = _sinusoid_response({"kind": "poc-coaxial"}, inp, out, w, dt, settle=40.0)
     T = an.frequency_response(cfg, input=inp, output=out, freq=[w]).response[0, 0]
-    assert abs(fitted - T) <= 1e-5 * abs(T)  # measured 3e-14 … 9.4e-8
+    assert abs(fitted - T) <= 1e-5 * abs(T)  # measured 3e-14 … 9.4e-8 (F_L: 1e-8, 4e-12)
 
 
 @pytest.mark.parametrize("out, w", [("V_L", 0.05), ("b_L", 0.05), ("V_L", 3.0), ("b_L", 3.0)])
