@@ -23,8 +23,9 @@ EXAMPLES = Path(__file__).parents[1] / "examples"
 POC = {
     "model": {"kind": "poc-coaxial", "spacing": 1.0, "flapping": True, "lock_number": 5.0, "p_squared": 1.08},
     "solver": {"method": "fast", "dt": 0.05, "t_end": 4.0},
-    "output": {"profile_times": [2.0]},
 }
+#: With co-state profiles (extra dimensions profile_time, lag), from a reference solver.
+POC_PROFILES = {**POC, "solver": {"method": "convolution", "dt": 0.05, "t_end": 4.0}, "output": {"profile_times": [2.0]}}
 POC_AXES = {"model.spacing": [0.5, 1.0], "model.k": [0.5, 1.0, 2.0]}
 
 INF = {
@@ -61,6 +62,11 @@ def _single(base, overrides):
     return run(parse_config(data))
 
 
+def _assert_all_ok(res):
+    bad = res.status.values != "ok"
+    assert not bad.any(), sorted(set(res.message.values[bad].tolist()))
+
+
 def _assert_cases_equal_single_runs(res, base, axes):
     """Every case of ``res`` against ``coaxflow.run`` of the same config in this process."""
     keys = list(axes)
@@ -87,6 +93,7 @@ def _assert_cases_equal_single_runs(res, base, axes):
 
 def test_local_processes_match_single_runs():
     res = sweep(INF, INF_AXES, workers=2)
+    _assert_all_ok(res)
     assert res.sizes["spacing"] == 2 and res.sizes["sigma"] == 2
     assert res.V_L.dims == ("spacing", "sigma", "t", "r", "psi")
     assert res.theta_U.dims == res.status.dims == ("spacing", "sigma")
@@ -94,10 +101,11 @@ def test_local_processes_match_single_runs():
 
 
 def test_in_process_poc_with_profiles_and_flapping_matches_single_runs():
-    res = sweep(POC, POC_AXES, workers=1, batch_size=4)
+    res = sweep(POC_PROFILES, POC_AXES, workers=1, batch_size=4)
+    _assert_all_ok(res)
     assert res.delta_profile.dims == ("spacing", "k", "profile_time", "lag", "state")
     assert res.b_L.dims == ("spacing", "k", "t")
-    _assert_cases_equal_single_runs(res, POC, POC_AXES)
+    _assert_cases_equal_single_runs(res, POC_PROFILES, POC_AXES)
     # the per-case attributes left are the ones every case shares
     assert "model.spacing" not in res.attrs and "theta_U" not in res.attrs
     assert res.attrs["model.flapping"] == 1 and res.attrs["n_failed"] == 0
