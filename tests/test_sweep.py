@@ -149,8 +149,23 @@ t_end = 8.0
 """
 
 
+def _live_in_group(pgid):
+    """Processes of group ``pgid`` that are still running (not zombies), from /proc."""
+    live = []
+    for d in os.listdir("/proc"):
+        if d.isdigit():
+            try:
+                fields = Path(f"/proc/{d}/stat").read_text().rsplit(")", 1)[1].split()
+            except OSError:
+                continue
+            if int(fields[2]) == pgid and fields[0] != "Z":
+                live.append(int(d))
+    return live
+
+
 def _start_and_kill(sweep_file, out, parts, at_least=2):
-    """Start ``coaxflow sweep`` and SIGKILL it (with its workers) once ``at_least`` cases are saved."""
+    """Start ``coaxflow sweep`` and SIGKILL it once ``at_least`` cases are saved; its worker
+    processes must then end by themselves.  Returns the number of saved cases."""
     proc = subprocess.Popen(
         [sys.executable, "-m", "coaxflow.cli", "sweep", str(sweep_file), "--out", str(out), "--workers", "2"],
         stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True,
@@ -162,12 +177,20 @@ def _start_and_kill(sweep_file, out, parts, at_least=2):
                 break
             time.sleep(0.005)
         assert proc.poll() is None, "the sweep finished before it could be killed"
+        proc.kill()  # SIGKILL, the sweep's own process only
+        proc.wait()
+        if os.path.isdir("/proc"):
+            end = time.monotonic() + 10
+            while _live_in_group(proc.pid) and time.monotonic() < end:
+                time.sleep(0.05)
+            assert not _live_in_group(proc.pid), "worker processes outlived the killed sweep"
     finally:
         try:
             os.killpg(proc.pid, signal.SIGKILL)
         except ProcessLookupError:
             pass
         proc.wait()
+    time.sleep(0.2)
     return len(list(parts.glob("case-*.npz")))
 
 

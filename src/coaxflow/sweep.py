@@ -358,16 +358,31 @@ def _run_batch(tasks: list[tuple[int, Config]], reduce, checkpoint: str | None, 
     return out
 
 
-def _worker_init() -> None:
-    """Local worker start-up: one BLAS thread per process (the workers already fill the cores),
-    and no KeyboardInterrupt in workers (the parent stops them)."""
+def _worker_init(parent: int) -> None:
+    """Local worker start-up: one BLAS thread per process (the workers already fill the cores), no
+    KeyboardInterrupt (the parent stops the workers), and exit when the parent ``parent`` is gone."""
     import signal
+    import threading
 
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     with contextlib.suppress(ImportError):
         from threadpoolctl import threadpool_limits
 
         threadpool_limits(1)
+    threading.Thread(target=_watch_parent, args=(parent,), name="coaxflow-sweep-watch", daemon=True).start()
+
+
+def _watch_parent(parent: int, interval: float = 0.5) -> None:
+    """End this worker once the sweep's process has died (e.g. SIGKILL): a pool worker would
+    otherwise wait for work forever, and keep the forkserver alive with it."""
+    while True:
+        time.sleep(interval)
+        try:
+            os.kill(parent, 0)
+        except ProcessLookupError:
+            os._exit(0)
+        except PermissionError:  # the number now belongs to another user's process
+            os._exit(0)
 
 
 # --------------------------------------------------------------------------------------------
@@ -555,7 +570,7 @@ class _Processes:
     def _start(self):
         from concurrent.futures import ProcessPoolExecutor
 
-        self._pool = ProcessPoolExecutor(max_workers=self.slots, mp_context=self._ctx, initializer=_worker_init)
+        self._pool = ProcessPoolExecutor(max_workers=self.slots, mp_context=self._ctx, initializer=_worker_init, initargs=(os.getpid(),))
 
     def describe(self, n_todo):
         return f"on {self.slots} local worker processes"
