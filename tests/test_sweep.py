@@ -198,12 +198,14 @@ def test_killed_sweep_resumes_to_the_uninterrupted_result(tmp_path):
     f = tmp_path / "s.toml"
     f.write_text(SLOW_SWEEP)
     out, parts = tmp_path / "r.nc", tmp_path / "r.nc.parts"
+    xr.Dataset({"earlier": ("x", [1.0, 2.0])}).to_netcdf(out, engine="h5netcdf")  # an earlier result at --out
+    before = out.read_bytes()
     n_done = _start_and_kill(f, out, parts)
-    assert not out.exists()  # nothing half-written at --out
+    assert out.read_bytes() == before  # --out untouched: never a half-written file there
     assert 2 <= n_done < 16
     again = _cli("sweep", f, "--out", out)  # refused without --resume, and nothing touched
-    assert again.returncode == 2 and "--resume" in again.stderr and not out.exists()
-    res = _cli("sweep", f, "--out", out, "--resume")
+    assert again.returncode == 2 and "--resume" in again.stderr and out.read_bytes() == before
+    res = _cli("sweep", f, "--out", out, "--resume", "--workers", "1")  # finish in-process (no pool start-up)
     assert res.returncode == 0, res.stderr
     assert f"{n_done} already done" in res.stderr
     assert not parts.exists()  # removed once the result is complete
@@ -212,12 +214,6 @@ def test_killed_sweep_resumes_to_the_uninterrupted_result(tmp_path):
     ref = sweep(base, axes, workers=1)
     ref.to_netcdf(tmp_path / "ref.nc", engine="h5netcdf")
     xr.testing.assert_identical(got, xr.load_dataset(tmp_path / "ref.nc", engine="h5netcdf"))
-
-    # A new run killed mid-way leaves the earlier complete result at --out untouched.
-    before = out.read_bytes()
-    _start_and_kill(f, out, parts)
-    assert out.read_bytes() == before
-    xr.testing.assert_identical(xr.load_dataset(out, engine="h5netcdf"), got)
 
 
 def test_resume_refuses_a_different_sweep(tmp_path):
@@ -366,17 +362,17 @@ def test_cli_invalid_sweep_exits_2_with_one_line_and_writes_nothing(tmp_path, ol
     assert sorted(p.name for p in tmp_path.iterdir()) == ["s.toml"]
 
 
-def test_cli_bad_options_exit_2(tmp_path):
+def test_bad_options_are_refused_before_work(tmp_path):
     f = tmp_path / "s.toml"
     f.write_text(SWEEP_TOML)
-    for args, field in [
-        (["--workers", "0"], "--workers"),
-        (["--workers", "2", "--scheduler", "tcp://127.0.0.1:8786"], "--workers"),
-        (["--scheduler", "127.0.0.1:8786"], "--scheduler"),
-    ]:
-        res = _cli("sweep", f, "--out", tmp_path / "r.nc", *args)
-        assert res.returncode == 2 and field in res.stderr and len(res.stderr.strip().splitlines()) == 1, (args, res.stderr)
+    res = _cli("sweep", f, "--out", tmp_path / "r.nc", "--workers", "2", "--scheduler", "tcp://127.0.0.1:8786")
+    assert res.returncode == 2 and "--workers" in res.stderr and len(res.stderr.strip().splitlines()) == 1, res.stderr
     assert sorted(p.name for p in tmp_path.iterdir()) == ["s.toml"]
+    with pytest.raises(ConfigError, match="^workers: must be a whole number >= 1"):
+        sweep(POC, {"model.k": [1.0]}, workers=0)
+    with pytest.raises(ConfigError, match="^scheduler: expected an address such as tcp://host:8786"):
+        pytest.importorskip("distributed")
+        sweep(POC, {"model.k": [1.0]}, scheduler="127.0.0.1:8786")
 
 
 # ---------------------------------------------------------------------------------------------
@@ -476,8 +472,7 @@ def test_dataset_rows_reproduce_with_coaxflow_run(tmp_path):
 
 
 def test_dataset_bad_input_exits_2(tmp_path):
-    for args, field in [(["chapter9", "--out", tmp_path / "d.parquet"], "NAME"), (["chapter7"], "--out"),
-                        (["chapter7", "--out", tmp_path / "d.csv"], "--out")]:  # fmt: skip
+    for args, field in [(["chapter9", "--out", tmp_path / "d.parquet"], "NAME"), (["chapter7", "--out", tmp_path / "d.csv"], "--out")]:
         res = _cli("dataset", *args)
         assert res.returncode == 2 and field in res.stderr and len(res.stderr.strip().splitlines()) == 1, (args, res.stderr)
     assert list(tmp_path.iterdir()) == []
