@@ -294,6 +294,7 @@ def test_a_raising_case_is_recorded_and_the_others_go_on():
     assert res.attrs["n_failed"] == 1 and np.isnan(res.V_L.sel(k=2.0)).all()
 
 
+@pytest.mark.slow  # two pool start-ups; run with `pytest -m slow`
 def test_a_case_that_kills_its_worker_fails_alone(tmp_path):
     axes = {"model.k": [0.5, 1.0, 2.0, 3.0, 4.0, 5.0]}
     res = sweep(POC, axes, workers=2, batch_size=2, reduce=_die_for_k2, checkpoint=tmp_path / "ck")
