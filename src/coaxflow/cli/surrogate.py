@@ -1,0 +1,113 @@
+"""``coaxflow surrogate train | evaluate | models``: surrogates of the lower-disk velocity (Chapter 7)."""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+from typing import Annotated, Optional
+
+import typer
+
+from coaxflow.cli._app import _InputError, _guard, _out, app
+
+surrogate_app = typer.Typer(help="Surrogate models of the lower-disk velocity V_L(r, d, sigma, gamma) (Chapter 7).",
+                            no_args_is_help=True)
+app.add_typer(surrogate_app, name="surrogate")
+
+
+def _clean(v):
+    if isinstance(v, float):
+        return v if math.isfinite(v) else None
+    if isinstance(v, dict):
+        return {k: _clean(x) for k, x in v.items()}
+    return v
+
+
+def _params(pairs: list[str] | None) -> dict:
+    out = {}
+    for item in pairs or []:
+        key, sep, value = item.partition("=")
+        key = key.strip().replace("-", "_")
+        if not sep or not key:
+            raise _InputError(f"--param: expected NAME=VALUE, got {item!r}")
+        if key in out:
+            raise _InputError(f"--param: {key} given twice")
+        out[key] = value.strip()
+    return out
+
+
+@surrogate_app.command("train")
+@_guard
+def train(
+    data: Annotated[Path, typer.Argument(help="Dataset (parquet; .csv also read) with r, spacing, sigma, lock_number, V_L.")],
+    model: Annotated[str, typer.Option("--model", "-m", help="Model name (see `coaxflow surrogate models`).")],
+    out: Annotated[Path, typer.Option("--out", "-o", help="Where to write the trained model.")],
+    split: Annotated[str, typer.Option("--split", help="random:F (hold out a fraction F) or intermediate:DR (train on r multiples of DR).")] = "random:0.2",
+    seed: Annotated[int, typer.Option("--seed", help="Seed of the random split and the model (integer >= 0).")] = 0,
+    max_depth: Annotated[Optional[int], typer.Option("--max-depth", help="xgboost: maximum tree depth (MD).")] = None,
+    learning_rate: Annotated[Optional[float], typer.Option("--learning-rate", help="xgboost: learning rate (LR).")] = None,
+    trees: Annotated[Optional[int], typer.Option("--trees", help="xgboost: number of trees (NT).")] = None,
+    param: Annotated[Optional[list[str]], typer.Option("--param", "-p", help="Any hyperparameter as NAME=VALUE (repeatable).")] = None,
+    features: Annotated[Optional[str], typer.Option("--features", help="Comma-separated feature columns (default r,spacing,sigma,lock_number).")] = None,
+):
+    """Train a model on one split of a dataset; print its test metrics as one line of JSON."""
+    from coaxflow import surrogate as sg
+
+    hyper = _params(param)
+    for flag, key, value in (("--max-depth", "max_depth", max_depth), ("--learning-rate", "learning_rate", learning_rate),
+                             ("--trees", "trees", trees)):
+        if value is None:
+            continue
+        if key in hyper:
+            raise _InputError(f"{flag}: also given as --param {key}")
+        hyper[key] = value
+    feats = None if features is None else [f.strip() for f in features.split(",") if f.strip()]
+    try:
+        sp = sg.parse_split(split)
+        cls = sg.model_class(model)
+        for key in hyper:  # name the CLI flag when a flag does not apply to the model
+            if key not in cls.PARAMS:
+                flag = {"max_depth": "--max-depth", "learning_rate": "--learning-rate", "trees": "--trees"}.get(key, f"--param {key}")
+                raise _InputError(f"{flag}: model {model!r} has no hyperparameter {key} "
+                                  f"(it has {', '.join(cls.PARAMS)})")
+        out = _out(out)
+        if out.exists() and data.exists() and out.resolve() == data.resolve():
+            raise _InputError("--out: must not be the dataset itself")
+        frame = sg.read_table(data)
+        est, scores = sg.train(frame, model, sp, seed=seed, features=feats, **hyper)
+        sg.save(est, out)
+    except sg.SurrogateError as err:
+        raise _InputError(str(err)) from None
+    typer.echo(json.dumps(_clean({"model": model, "split": str(sp), "seed": seed, **scores, "out": str(out)})))
+
+
+@surrogate_app.command("evaluate")
+@_guard
+def evaluate(
+    model_file: Annotated[Path, typer.Argument(metavar="MODEL", help="A model written by `coaxflow surrogate train`.")],
+    data: Annotated[Path, typer.Argument(help="Dataset with the model's feature columns and V_L.")],
+    held_out: Annotated[bool, typer.Option("--held-out", help="Only the rows the model's training split held out.")] = False,
+):
+    """Measure a trained model on a dataset; print the metrics as one line of JSON."""
+    from coaxflow import surrogate as sg
+
+    try:
+        est = sg.load(model_file, features=None)
+        frame = sg.read_table(data)
+        scores = sg.evaluate(est, frame, held_out=held_out)
+    except sg.SurrogateError as err:
+        raise _InputError(str(err)) from None
+    info = {"model": est.name, "split": est.info.get("split") if held_out else "all", "seed": est.seed}
+    typer.echo(json.dumps(_clean({**info, **scores})))
+
+
+@surrogate_app.command("models")
+@_guard
+def models():
+    """List the models: one per line, its name then its one-line description."""
+    from coaxflow.surrogate.registry import MODELS
+
+    width = max(len(n) for n in MODELS)
+    for name, info in MODELS.items():
+        typer.echo(f"{name:<{width}}  {info.description}")
