@@ -9,5 +9,6 @@ from coaxflow.cli._app import app
 from coaxflow.cli import core  # noqa: F401  (registers run, trim, plot, reproduce, bench)
 from coaxflow.cli import sweep  # noqa: F401  (registers sweep)
 from coaxflow.cli import analysis  # noqa: F401  (registers stability, response, fmu)
+from coaxflow.cli import surrogate  # noqa: F401  (registers surrogate train, evaluate, models)
 
 __all__ = ["app"]
