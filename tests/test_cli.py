@@ -118,6 +118,8 @@ def test_reproduce_rejects_unknown_chapter(tmp_path):
 
 def test_examples_run(tmp_path):
     for path in sorted(EXAMPLES.glob("*.toml")):
+        if path.name.startswith("sweep_"):
+            continue  # sweep files (a run config plus [sweep]) are run by tests/test_sweep.py
         res = _cli("run", path, "--out", tmp_path / f"{path.stem}.nc")
         assert res.returncode == 0, (path, res.stderr)
 

@@ -61,8 +61,14 @@ def test_defaults_and_lambda_alias():
 def test_examples_load(tmp_path):
     from pathlib import Path
 
+    from coaxflow.sweep import load_sweep, plan_sweep
+
     for path in sorted(Path(__file__).parents[1].joinpath("examples").glob("*.toml")):
-        load_config(path)
+        if path.name.startswith("sweep_"):
+            base, axes = load_sweep(path)
+            assert len(plan_sweep(base, axes)) > 1  # every case validates
+        else:
+            load_config(path)
 
 
 def test_unreadable_and_malformed_files(tmp_path):
