@@ -296,3 +296,28 @@ def test_cli_as_a_process(table, tmp_path):
     bad = subprocess.run([sys.executable, "-m", "coaxflow.cli", "surrogate", "train", str(table), "--model", "nope",
                           "--out", str(tmp_path / "x.npz")], capture_output=True, text=True)
     assert bad.returncode == 2 and len(bad.stderr.strip().splitlines()) == 1 and not (tmp_path / "x.npz").exists()
+
+
+# ------------------------------------------------------------------------------------------- study
+def test_chapter7_study_quick(standin, tmp_path):
+    """The Chapter 7 study on the stand-in (quick grids): every figure family, Table 7-1, the comparison."""
+    from coaxflow.studies.chapter7 import reproduce_chapter7
+
+    off = standin_dataset(cases=OFF_GRID[:2], radii=R)
+    written = reproduce_chapter7(tmp_path, data=standin, quick=True, shape_options={"harmonics": 0}, off_grid=off)
+    names = {p.name for p in written}
+    figs = {n.split("_")[1] for n in names if n.startswith("fig7_")}
+    assert figs == {f"{k:02d}" for k in range(1, 37)}  # Figs. 7-1 to 7-36
+    assert {"models_pred_vs_actual.png", "models_profiles_d0.2.png", "models_error_maps.png",
+            "models_off_grid.png", "chapter7_summary.json"} <= names
+    s = json.loads((tmp_path / "chapter7_summary.json").read_text())
+    rows = s["table_7_1"]["rows"]
+    assert [r["set"] for r in rows] == [1, 2, 3, 4] and all(len(r["l2_ours"]) == 3 for r in rows)
+    assert rows[0]["l2_printed"] == [8.28, 8.04, 8.95]
+    inter = s["intermediate"]
+    assert set(inter) == {"0.02", "0.05"} and "grid" in inter["0.02"]
+    for step in ("0.02", "0.05"):
+        xgb_best = min(v["intermediate"]["l2_norm"] for v in inter[step]["sets"].values())
+        assert xgb_best > 10 * s["models"]["shape-gp"][f"intermediate:{step}"]["l2_norm"]
+    assert s["better_than_xgboost"]["intermediate:0.05"]["shape-rbf"] > 1e3
+    assert s["dataset"]["cases"] == 42 and s["off_grid"]["n_cases"] == 2
