@@ -175,6 +175,19 @@ def test_the_shape_basis_keeps_the_harmonics_that_are_multiples_of_q():
     assert np.allclose(sh.design([0.0], 0.5)[0, 2:4], 0.0)  # P̄ₙ³ ∝ r̄³ vanishes on the axis
 
 
+def test_cases_whose_radii_leave_a_gap_are_not_extrapolated():
+    from coaxflow.surrogate._shapes import largest_gap
+
+    assert largest_gap([0.1, 0.5, 0.6]) == pytest.approx(0.4) and largest_gap(R) == pytest.approx(0.01)
+    data = _synthetic(spacings=(0.2, 0.4, 0.6, 0.8, 1.0))
+    target = (data.spacing == 0.6) & (data.sigma == 0.1) & (data.lock_number == 6.5)
+    train = data[~(target & (data.r > 0.7))]  # this case has no radius beyond 0.7
+    m = sg.create("shape-rbf").fit(train)
+    assert m.info["cases_skipped"] == 1 and m.info["cases_used"] == 44
+    rel = np.linalg.norm(m.predict(data[target]) - data.V_L[target]) / np.linalg.norm(data.V_L[target])
+    assert rel < 1e-3  # rebuilt from the neighbouring cases, not extrapolated from r̄ ≤ 0.7
+
+
 def test_structured_model_beats_xgboost_on_intermediate_values(standin):
     """On intermediate:0.05 the shape models' L2 is far below the best Table 7-1 set's (issue 12 asks ≥ 10×)."""
     xgb = min(sg.train(standin, "xgboost", "intermediate:0.05", max_depth=md, learning_rate=lr, trees=nt)[1]["l2_norm"]

@@ -133,6 +133,7 @@ class ShapeSurrogate(Surrogate):
         "states": Param(int, "auto", "states per harmonic N (n = m+1..m+N), or 'auto' (cross-validation in r)",
                         low=1, high=20, auto=True),
         "max_states": Param(int, 8, "largest N tried by states = auto", low=1, high=20),
+        "max_gap": Param(float, 0.15, "cases whose training radii leave a wider gap in r are not used", low=0.01, high=1.0),
         "rcond": Param(float, 1e-13, "relative singular-value cut of the per-case least squares", low=0.0, high=0.1),
         "reference_radii": Param(int, 48, "radii at which case profiles are interpolated across cases", low=8, high=1000),
         "spacing_transform": Param(str, "log", "how d enters the regressor", choices=("log", "sqrt", "none")),
@@ -157,7 +158,7 @@ class ShapeSurrogate(Surrogate):
         shapes = _shapes(h["harmonics"], h["blades"], states)
         rho = reference_radii(max(h["reference_radii"], shapes.size + 8))
         keep, profiles = [], []
-        for idx in _batches(X, cases, d_in_params, min_rows=shapes.size):
+        for idx in _batches(X, cases, d_in_params, min_rows=shapes.size, max_gap=h["max_gap"]):
             d = cases.params[idx[0], d_in_params]
             rr = X[cases.rows[idx[0]], r_col]
             Y = np.column_stack([y[cases.rows[i]] for i in idx])
@@ -166,7 +167,8 @@ class ShapeSurrogate(Surrogate):
             keep.extend(idx)
         if not keep:
             raise SurrogateError(f"training data: no case has the {shapes.size} radii that {states} states per "
-                                 f"harmonic need; use fewer states")
+                                 f"harmonic need, spread with no gap wider than max_gap = {h['max_gap']:g} in r; "
+                                 f"use fewer states, or a split that keeps more radii of each case")
         keep = np.asarray(keep)
         self._states = int(states)
         self._rho = rho
@@ -275,9 +277,11 @@ class ShapeSurrogate(Surrogate):
         r_col = cases.r_col
         rng = np.random.default_rng(self.seed)
         order = rng.permutation(len(cases))[:_AUTO_CASES]
-        chosen = [i for i in order if len(cases.rows[i]) >= 2 * _AUTO_FOLDS]
+        chosen = [i for i in order if len(cases.rows[i]) >= 2 * _AUTO_FOLDS
+                  and largest_gap(X[cases.rows[i], r_col]) <= h["max_gap"]]
         if not chosen:
-            raise SurrogateError(f"training data: states = auto needs cases with at least {2 * _AUTO_FOLDS} radii")
+            raise SurrogateError(f"training data: states = auto needs cases with at least {2 * _AUTO_FOLDS} radii and "
+                                 f"no gap wider than max_gap = {h['max_gap']:g} in r")
         n_min = min(len(cases.rows[i]) for i in chosen)
         scores = {}
         for N in range(1, h["max_states"] + 1):
@@ -337,11 +341,21 @@ class ShapeSurrogate(Surrogate):
         """Called before the regression is rebuilt from the stored profiles (fixes what fitting would tune)."""
 
 
-def _batches(X, cases: _Cases, d_in_params: int, *, min_rows: int):
-    """Groups of case indices that share d and the same training radii (one SVD each)."""
+def largest_gap(r: np.ndarray) -> float:
+    """The widest stretch of [0, 1] without a radius in ``r`` (the ends count)."""
+    r = np.sort(np.asarray(r, dtype=float))
+    return float(np.max(np.diff(np.concatenate([[0.0], r, [1.0]]))))
+
+
+def _batches(X, cases: _Cases, d_in_params: int, *, min_rows: int, max_gap: float = 1.0):
+    """Groups of case indices that share d and the same training radii (one SVD each).
+
+    Cases with fewer radii than shape functions, or whose radii leave a gap wider than
+    ``max_gap`` in r̄, are left out: their profile would be extrapolated, not interpolated.
+    """
     groups: dict[tuple, list[int]] = {}
     for i, rows in enumerate(cases.rows):
-        if len(rows) < min_rows:
+        if len(rows) < min_rows or largest_gap(X[rows, cases.r_col]) > max_gap:
             continue
         key = (float(cases.params[i, d_in_params]), X[rows, cases.r_col].tobytes())
         groups.setdefault(key, []).append(i)
