@@ -13,7 +13,7 @@ from coaxflow.models.infinite import InfiniteBladeCoaxial
 from coaxflow.models.poc import Flapping, PocCoaxialRotor
 from coaxflow.solvers import SOLVERS, solve
 from coaxflow.solvers import _fast_kernel as K
-from coaxflow.solvers.fast import build_plan, fast_trajectory, window_steps
+from coaxflow.solvers.fast import build_plan, fast_trajectory, step_grid, window_steps
 from coaxflow.system import DelaySystem, steady_state
 from coaxflow.trim import pitch_for_loads
 
@@ -175,14 +175,17 @@ def test_outputs_are_linear_in_the_pitch(a, b, u1, u2):
     assert np.max(np.abs(lhs - rhs)) <= 1e-12 * (1 + np.max(np.abs(rhs)))
 
 
-def test_dt_must_divide_the_delay():
+def test_any_step_up_to_a_quarter_delay_works():
+    # d̄/dt need not be whole (the fraction φ is handled); fewer than 4 steps per delay is refused
     s, pitch = _poc(1.0, None)
-    with pytest.raises(ValueError, match="whole number of steps"):
-        solve(s, inputs=Step(tuple(pitch)), terminal=np.zeros(1), method="fast", dt=0.03, t_end=3.0)
+    tr = solve(s, inputs=Step(tuple(pitch)), terminal=np.zeros(1), method="fast", dt=0.03, t_end=3.0)
+    assert np.all(np.isfinite(tr.x))
     with pytest.raises(ValueError, match="at least 4 steps"):
         solve(s, inputs=Step(tuple(pitch)), terminal=np.zeros(1), method="fast", dt=0.5, t_end=3.0)
     assert window_steps(1.0, 0.025) == 40
     assert window_steps(10.0, 0.05) == 200
+    g = step_grid(1.0, 0.03)
+    assert g.N == 33 and g.phi == pytest.approx(1.0 / 0.03 - 33, abs=1e-12)
 
 
 def test_non_finite_results_raise_with_the_time():

@@ -95,8 +95,8 @@ def test_step_into_does_not_allocate_outputs(system):
 
 
 def test_bad_inputs_raise(system):
-    with pytest.raises(ValueError, match="whole number"):
-        Stepper(system, dt=0.03)
+    with pytest.raises(ValueError, match="at least 4 steps"):
+        Stepper(system, dt=0.3)  # d̄ = 1: fewer than 4 steps per delay
     with pytest.raises(ValueError, match="steady_input"):
         Stepper(system, dt=0.05, terminal="steady")
     with pytest.raises(ValueError, match="terminal"):
@@ -109,7 +109,18 @@ def test_bad_inputs_raise(system):
     st.step(*PITCH)
     with pytest.raises(ValueError, match="non-finite"):
         st.step(np.nan, 1.0)
+    with pytest.raises(TypeError, match="numbers"):
+        st.step("1.0", 1.0)
+    with pytest.raises(TypeError, match="numbers"):
+        st.step(True, 1.0)
+    with pytest.raises(ValueError, match="beyond"):
+        st.step(1e306, 1.0)
     assert st.n == 1  # a rejected input does not advance
+    snap = st.snapshot()
+    bad = type(snap)(state=np.full_like(snap.state, np.nan), inputs=snap.inputs, step_index=snap.step_index,
+                     started=snap.started, u0=snap.u0, fingerprint=snap.fingerprint)  # fmt: skip
+    with pytest.raises(ValueError, match="non-finite"):
+        st.restore(bad)
 
 
 def test_infinite_blade_stepper_matches_solve():

@@ -190,7 +190,11 @@ class Config(_Strict):
         try:
             solver.check_step(dt=self.solver.dt, delay=self.delay, period=m.period)
         except StepSizeError as err:
-            raise ValueError(f"solver.dt: {err}") from None
+            hint = ""
+            if err.suggested:  # the grid must still reach t_end in whole steps
+                steps = math.ceil(self.solver.t_end / err.suggested - 1e-9)
+                hint = f"; with it, t_end = {steps * err.suggested:.10g} ({steps} steps)"
+            raise ValueError(f"solver.dt: {err}{hint}") from None
         if self.output.profile_times and max(self.output.profile_times) > self.solver.t_end:
             raise ValueError("output.profile_times: every time must be <= solver.t_end")
         return self

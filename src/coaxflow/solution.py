@@ -61,12 +61,24 @@ def _describe(name: str, roles) -> tuple[str, str]:
     return name, "1"
 
 
-def _history_from(traj: Trajectory) -> History:
-    if traj.xdot is None:
-        raise ValueError("co-state profiles need a trajectory with state derivatives (march or convolution)")
+def state_derivatives(system: DelaySystem, traj: Trajectory, chunk: int = 2048) -> np.ndarray:
+    """ẋ at the nodes (right limits) from the state equation: A x + A_d x(t−d̄) + E c + E_T δ_T + B u."""
+    if traj.xdot is not None:
+        return traj.xdot
+    out = np.empty_like(traj.x)
+    for a in range(0, traj.t.size, chunk):
+        sl = slice(a, a + chunk)
+        t = traj.t[sl]
+        mv = lambda name, v: np.einsum("tij,tj->ti", system.block(name, t), v) if system.periodic.get(name) else v @ system._block_mean(name).T  # noqa: E731
+        out[sl] = (mv("A", traj.x[sl]) + mv("A_delay", traj.x_delay[sl]) + mv("E_costate", traj.costate[sl])
+                   + mv("E_terminal", np.broadcast_to(traj.terminal, (t.size, traj.terminal.size))) + mv("B", traj.u[sl]))  # fmt: skip
+    return out
+
+
+def _history_from(system: DelaySystem, traj: Trajectory) -> History:
     h = History(traj.x.shape[1], traj.t[1] - traj.t[0], traj.t.size)
     h.x[:] = traj.x
-    h.xdot[:] = traj.xdot
+    h.xdot[:] = state_derivatives(system, traj)
     h.known = h.derivs = traj.t.size
     return h
 
@@ -81,7 +93,7 @@ def costate_profile(system: DelaySystem, traj: Trajectory, inputs, t: float, spa
     dt = traj.t[1] - traj.t[0]
     span = max(t, system.delay) if span is None else span
     bm = BackwardMarch(system, traj.terminal, inputs, dt)
-    return bm.profile(t, _history_from(traj), span)
+    return bm.profile(t, _history_from(system, traj), span)
 
 
 def _attr(v):

@@ -38,17 +38,39 @@ import numpy as np
 
 from coaxflow.solvers import _fast_kernel as K
 from coaxflow.solvers._fast_plan import build_plan
-from coaxflow.system import DelaySystem, steady_state
+from coaxflow.system import DelaySystem
+from coaxflow.trim import operating_point
 
-__all__ = ["Stepper", "StepperSnapshot", "default_outputs"]
+__all__ = ["Stepper", "StepperSnapshot", "default_outputs", "MAX_PITCH"]
 
-_FLAPPING = ("b_U", "b_L")
+#: Largest control input magnitude a step accepts (the config's limit on pitch, rad or model units).
+MAX_PITCH = 100.0
+
+
+def _controls(u, labels, t) -> np.ndarray:
+    """Validate one step's control inputs: real numbers, one per control, finite, |u| ≤ MAX_PITCH."""
+    if isinstance(u, np.ndarray) and u.dtype.kind == "f":
+        arr = u.reshape(-1)
+    else:
+        vals = list(u) if isinstance(u, (list, tuple, np.ndarray)) else [u]
+        if any(isinstance(v, (bool, np.bool_)) or not isinstance(v, (int, float, np.integer, np.floating)) for v in vals):
+            raise TypeError(f"inputs {labels} must be numbers (pitch in rad), got {u!r}")
+        arr = np.asarray(vals, dtype=float)
+    if arr.size != len(labels):  # no broadcasting: one value per control (θ_U, θ_L)
+        raise ValueError(f"expected {len(labels)} inputs {labels}, got {arr.size}")
+    if not np.all(np.isfinite(arr)):
+        raise ValueError(f"non-finite input {arr} at t = {t:.6g}")
+    if np.abs(arr).max() > MAX_PITCH:
+        raise ValueError(f"input {arr} at t = {t:.6g} is beyond ±{MAX_PITCH:g} (pitch in rad)")
+    return arr
 
 
 def default_outputs(system: DelaySystem) -> tuple[str, ...]:
-    """``V_U``, ``V_L`` (whichever exist) and the flapping angles ``b_U``, ``b_L`` if the model flaps."""
-    names = tuple(n for n in ("V_U", "V_L") if n in system.outputs)
-    names += tuple(n for n in _FLAPPING if n in system.state_labels)
+    """The total disk velocities (``V_U``, ``V_L``, or ``V_F``, ``V_T``) and the flapping angles
+    (``b_U``, ``b_L``; per blade for finite blades) if the model flaps."""
+    names = tuple(n for n in system.outputs if n.startswith("V_") and len(n) == 3)
+    names += tuple(n for n in system.state_labels if n.startswith("b_") and len(n) == 3)
+    names += tuple(n for n in system.outputs if n.startswith("b_") and len(n) == 3)
     if not names:
         names = tuple(system.outputs)
     return names
@@ -97,8 +119,10 @@ class Stepper:
                 delta_T = np.zeros(nc)
             elif terminal == "steady":
                 if steady_input is None:
-                    raise ValueError("terminal='steady' needs steady_input (the trim input, one value per input)")
-                delta_T = steady_state(system, steady_input, terminal="steady").terminal
+                    raise ValueError("terminal='steady' needs steady_input (the trim input, one value per control input)")
+                su = np.asarray(steady_input, dtype=float).reshape(-1)
+                full = system.full_input(su) if su.size == len(system.controls) else su
+                delta_T = operating_point(system, full, terminal="steady").terminal
             else:
                 raise ValueError(f"terminal must be 'zero', 'steady' or an array of {nc} values, got {terminal!r}")
         else:
@@ -111,14 +135,14 @@ class Stepper:
         self.system = system
         self.plan = build_plan(system, dt, delta_T, names)
         self.outputs = names
-        from coaxflow.solvers._fast_plan import _output_blocks
-
-        self.labels: tuple[str, ...] = tuple(_output_blocks(system, names, delta_T)[-1])
+        self.labels: tuple[str, ...] = tuple(self.plan.labels)
         self.delta_T = delta_T
         p = system.n_inputs
+        self._nctrl = len(system.controls)
         self._S = np.zeros(self.plan.state_len)
         self._U = np.zeros((4, p))
         self._u = np.zeros(p)
+        self._u[self._nctrl :] = system.fixed_values  # fixed inputs (e.g. the climb η), constant
         self._y = np.zeros(self.plan.ny)
         self._n = 0
         self._started = False
@@ -164,12 +188,11 @@ class Stepper:
         self._u0 = None if u0 is None else self._as_input(u0).copy()
 
     def _as_input(self, u) -> np.ndarray:
-        arr = np.asarray(u, dtype=float).reshape(-1)
-        if arr.shape != self._u.shape:
-            raise ValueError(f"expected {self._u.size} inputs {self.system.input_labels}, got {arr.size}")
-        if not np.all(np.isfinite(arr)):
-            raise ValueError(f"non-finite input {arr} at t = {self.t + self.dt:.6g}")
-        return arr
+        """The whole input vector from the control values ``u`` (numbers only, |u| ≤ 100)."""
+        arr = _controls(u, self.system.controls, self.t + self.dt)
+        full = self._u.copy()
+        full[: self._nctrl] = arr
+        return full
 
     def _begin(self, u: np.ndarray) -> None:
         K.stepper_start(self.plan.F, self.plan.I, self._S, self._U, self._u0 if self._u0 is not None else u)
@@ -178,12 +201,8 @@ class Stepper:
     def step_into(self, u, out: np.ndarray) -> np.ndarray:
         """Advance one step with input sample ``u`` (at the new time); write the outputs into ``out``."""
         uu = self._u
-        if np.size(u) != uu.size:  # no broadcasting: one value per input (θ_U, θ_L)
-            raise ValueError(f"expected {uu.size} inputs {self.system.input_labels}, got {np.size(u)}")
-        uu[:] = np.reshape(u, uu.shape) if np.ndim(u) != 1 else u
+        uu[: self._nctrl] = _controls(u, self.system.controls, self.t + self.dt)
         if not self._started:
-            if not np.all(np.isfinite(uu)):
-                raise ValueError(f"non-finite input {uu} at t = {self.t + self.dt:.6g}")
             self._begin(uu)
         st = K.stepper_step(self._F, self._I, self._S, self._U, self._n, uu, out)
         if st == K.BAD_INPUT:
@@ -206,13 +225,18 @@ class Stepper:
 
     def run(self, u_seq) -> np.ndarray:
         """Advance ``len(u_seq)`` steps in one compiled loop; return the outputs, shape (steps, ny)."""
-        useq = np.ascontiguousarray(u_seq, dtype=float)
-        if useq.ndim == 1 and self._u.size == 1:
+        raw = np.asarray(u_seq)
+        if raw.dtype.kind not in "fiu" or raw.dtype == bool:
+            raise TypeError(f"u_seq must hold numbers (pitch in rad), got dtype {raw.dtype}")
+        useq = np.ascontiguousarray(raw, dtype=float)
+        if useq.ndim == 1 and self._nctrl == 1:
             useq = useq[:, None]
-        if useq.ndim != 2 or useq.shape[1] != self._u.size:
-            raise ValueError(f"u_seq must have shape (steps, {self._u.size}), got {useq.shape}")
-        if not np.all(np.isfinite(useq)):
-            raise ValueError("u_seq contains non-finite inputs")
+        if useq.ndim != 2 or useq.shape[1] != self._nctrl:
+            raise ValueError(f"u_seq must have shape (steps, {self._nctrl}) for {self.system.controls}, got {useq.shape}")
+        if not np.all(np.isfinite(useq)) or np.abs(useq).max(initial=0.0) > MAX_PITCH:
+            raise ValueError(f"u_seq: inputs must be finite and within ±{MAX_PITCH:g}")
+        if self._nctrl < self._u.size:
+            useq = np.hstack([useq, np.tile(self._u[self._nctrl :], (useq.shape[0], 1))])
         Y = np.empty((useq.shape[0], self.plan.ny))
         if useq.shape[0] == 0:
             return Y
@@ -237,6 +261,10 @@ class Stepper:
             raise TypeError(f"expected a StepperSnapshot, got {type(snap).__name__}")
         if snap.fingerprint != self._fingerprint or snap.state.shape != self._S.shape:
             raise ValueError("snapshot was taken on a stepper with a different system, dt or terminal value")
+        if not (np.all(np.isfinite(snap.state)) and np.all(np.isfinite(snap.inputs))):
+            raise ValueError("snapshot holds non-finite values; it cannot be restored")
+        if not (isinstance(snap.step_index, int) and snap.step_index >= 0):
+            raise ValueError(f"snapshot step index must be a non-negative integer, got {snap.step_index!r}")
         self._S[:] = snap.state
         self._U[:] = snap.inputs
         self._n = snap.step_index

@@ -55,7 +55,7 @@ from coaxflow.periodic import Fourier, Harmonics, fundamental_divisor, sample_fo
 
 __all__ = [
     "CostateWindow", "LinearOutput", "DelaySystem", "LinearForm", "SignalSpace", "steady_state", "SteadyState",
-    "PeriodicSystemError", "DYNAMICS_BLOCKS",
+    "PeriodicSystemError", "DYNAMICS_BLOCKS", "SampledForm",
 ]
 
 #: Blocks that enter the dynamics (the state equation and the co-state load), by name.
@@ -137,16 +137,23 @@ class LinearForm:
         return LinearForm({k: fn(self.parts[k], other.parts[k]) for k in _PARTS})
 
     def __add__(self, other: "LinearForm") -> "LinearForm":
+        if isinstance(other, SampledForm):
+            return NotImplemented
         return self._map(lambda a, b: a + b, other)
 
     def __sub__(self, other: "LinearForm") -> "LinearForm":
+        if isinstance(other, SampledForm):
+            return NotImplemented
         return self._map(lambda a, b: a - b, other)
 
     def __neg__(self) -> "LinearForm":
         return self._map(lambda a: -a)
 
     def __rmul__(self, scalar) -> "LinearForm":
-        """``scalar * form``: a number, or a scalar :class:`Fourier` (harmonic product)."""
+        """``scalar * form``: a number, a scalar :class:`Fourier` (harmonic product), or an array of
+        one number per sample time (a :class:`SampledForm`)."""
+        if isinstance(scalar, np.ndarray) and scalar.ndim == 1:
+            return SampledForm.lift(self, scalar.size) * scalar
         if isinstance(scalar, Fourier):
             if scalar.shape != ():
                 raise ValueError("use `matrix @ form` for a matrix-valued Fourier coefficient")
@@ -157,6 +164,8 @@ class LinearForm:
     __mul__ = __rmul__
 
     def __rmatmul__(self, matrix) -> "LinearForm":
+        if isinstance(matrix, np.ndarray) and matrix.ndim == 3:  # one matrix per sample time
+            return matrix @ SampledForm.lift(self, matrix.shape[0])
         if isinstance(matrix, Fourier):
             return self._map(lambda a: matrix @ a)
         m = np.atleast_2d(np.asarray(matrix, dtype=float))
@@ -177,8 +186,10 @@ class LinearForm:
     @staticmethod
     def sampled(samples, *, check: float = 1e-12) -> "LinearForm":
         """The periodic form whose values at ``L = 2K + 3`` equispaced times over one period are
-        the constant forms ``samples`` (exact for harmonics ≤ K; see
-        :func:`coaxflow.periodic.sample_fourier`, which also checks the degree)."""
+        ``samples`` (a :class:`SampledForm`, or a list of constant forms): exact for harmonics
+        ≤ K; see :func:`coaxflow.periodic.sample_fourier`, which also checks the degree."""
+        if isinstance(samples, SampledForm):
+            return LinearForm({k: sample_fourier(samples.parts[k], check=check) for k in _PARTS})
         samples = list(samples)
         return LinearForm(
             {k: sample_fourier(np.stack([f.parts[k].coef[f.parts[k].K] for f in samples]), check=check) for k in _PARTS}
@@ -200,6 +211,72 @@ def _pad_fourier(f: Fourier, K: int) -> np.ndarray:
     out = np.zeros((2 * K + 1,) + f.shape, dtype=complex)
     out[K - f.K : K + f.K + 1] = f.coef
     return out
+
+
+@dataclass(frozen=True, eq=False)
+class SampledForm:
+    """A linear form at ``L`` sample times: blocks of shape ``(L, rows, cols)`` (real).
+
+    Models with periodic coefficients write their equations at all sample times at once (numbers
+    per sample as arrays of shape ``(L,)``, matrices as ``(L, r, c)``); constant forms broadcast.
+    :meth:`LinearForm.sampled` turns the result into harmonics.
+    """
+
+    parts: dict
+
+    __array_ufunc__ = None
+
+    @staticmethod
+    def lift(form: "LinearForm | SampledForm", L: int) -> "SampledForm":
+        if isinstance(form, SampledForm):
+            return form
+        return SampledForm({k: np.broadcast_to(form.parts[k].mean, (L,) + form.parts[k].shape) for k in _PARTS})
+
+    @property
+    def samples(self) -> int:
+        return self.parts["x"].shape[0]
+
+    @property
+    def rows(self) -> int:
+        return self.parts["x"].shape[1]
+
+    def _other(self, other) -> "SampledForm":
+        return SampledForm.lift(other, self.samples)
+
+    def __add__(self, other):
+        o = self._other(other)
+        return SampledForm({k: self.parts[k] + o.parts[k] for k in _PARTS})
+
+    __radd__ = __add__
+
+    def __sub__(self, other):
+        o = self._other(other)
+        return SampledForm({k: self.parts[k] - o.parts[k] for k in _PARTS})
+
+    def __rsub__(self, other):
+        o = self._other(other)
+        return SampledForm({k: o.parts[k] - self.parts[k] for k in _PARTS})
+
+    def __neg__(self):
+        return SampledForm({k: -v for k, v in self.parts.items()})
+
+    def __mul__(self, scalar):
+        s = np.asarray(scalar, dtype=float)
+        s = s[:, None, None] if s.ndim == 1 else s
+        return SampledForm({k: v * s for k, v in self.parts.items()})
+
+    __rmul__ = __mul__
+
+    def __rmatmul__(self, matrix):
+        m = np.asarray(matrix, dtype=float)
+        return SampledForm({k: m @ v for k, v in self.parts.items()})
+
+    @staticmethod
+    def stack(forms) -> "SampledForm":
+        forms = list(forms)
+        L = max(f.samples for f in forms if isinstance(f, SampledForm))
+        forms = [SampledForm.lift(f, L) for f in forms]
+        return SampledForm({k: np.concatenate([f.parts[k] for f in forms], axis=1) for k in _PARTS})
 
 
 @dataclass(frozen=True)

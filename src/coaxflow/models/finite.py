@@ -57,7 +57,7 @@ from coaxflow.coupling import coupling, off_disk_shapes, on_disk_shapes
 from coaxflow.matrices import galerkin
 from coaxflow.models.infinite import Stations
 from coaxflow.models.poc import Flapping
-from coaxflow.system import DelaySystem, LinearForm, SignalSpace
+from coaxflow.system import DelaySystem, LinearForm, SampledForm, SignalSpace
 
 __all__ = ["FiniteBladeCoaxial", "FiniteBladeModel", "SkewedWakeWarning", "mbc_modes", "DEFAULT_FREESTREAM", "MAX_COND_M"]
 
@@ -139,26 +139,28 @@ def mbc_modes(blades: int) -> tuple[str, ...]:
     return tuple(out)
 
 
-def _mbc(modes, blades: int, q: int, psi: float, direction: int):
+def _mbc(modes, blades: int, q: int, psi: np.ndarray, direction: int):
     """Rows T(ψ_q), Ṫ, T̈ of b_q = Σ_j T_j z_j and the weights W_j with z_j = Σ_q W_j b_q.
 
-    ``direction`` = ±1 is dψ/dt (the lower rotor counter-rotates).  The differential mode uses
-    (−1)^(q−1), constant in time.
+    ``psi`` holds blade q's azimuth at each sample time (shape (L,)); the results have shape
+    (L, modes).  ``direction`` = ±1 is dψ/dt (the lower rotor counter-rotates).  The
+    differential mode uses (−1)^(q−1), constant in time.
     """
-    T, Td, Tdd, W = (np.zeros(len(modes)) for _ in range(4))
+    L = psi.shape[0]
+    T, Td, Tdd, W = (np.zeros((L, len(modes))) for _ in range(4))
     for j, mode in enumerate(modes):
         if mode == "0":
-            T[j], W[j] = 1.0, 1.0 / blades
+            T[:, j], W[:, j] = 1.0, 1.0 / blades
         elif mode == "d":
-            T[j] = (-1.0) ** (q - 1)
-            W[j] = T[j] / blades
+            T[:, j] = (-1.0) ** (q - 1)
+            W[:, j] = T[:, j] / blades
         else:
             k = int(mode[:-1])
-            c, s = math.cos(k * psi), math.sin(k * psi)
+            c, s = np.cos(k * psi), np.sin(k * psi)
             if mode.endswith("c"):
-                T[j], Td[j], Tdd[j], W[j] = c, -k * direction * s, -k * k * c, 2.0 * c / blades
+                T[:, j], Td[:, j], Tdd[:, j], W[:, j] = c, -k * direction * s, -k * k * c, 2.0 * c / blades
             else:
-                T[j], Td[j], Tdd[j], W[j] = s, k * direction * c, -k * k * s, 2.0 * s / blades
+                T[:, j], Td[:, j], Tdd[:, j], W[:, j] = s, k * direction * c, -k * k * s, 2.0 * s / blades
     return T, Td, Tdd, W
 
 
@@ -363,15 +365,20 @@ class FiniteBladeCoaxial:
         A, A2, A3 = cp.A[:, None], cp.A2[:, None], cp.A3[:, None]
         Bt, Bt2, Ct, Ct2 = cp.Bt[None, :], cp.Bt2[None, :], cp.Ct[None, :], cp.Ct2[None, :]
 
-        def azimuth(psi: float) -> np.ndarray:
-            """(n_shapes, S): the azimuthal factor of each state at blade azimuth ψ, in its shape's row."""
-            fac = np.where(basis.is_cos, np.cos(basis.m * psi), np.sin(basis.m * psi))
-            Az = np.zeros((n_sh, S))
-            Az[si, np.arange(S)] = fac
+        def azimuth(psi: np.ndarray) -> np.ndarray:
+            """(L, n_shapes, S): each state's azimuthal factor at blade azimuth ψ, in its shape's row."""
+            mpsi = psi[:, None] * basis.m[None, :]
+            fac = np.where(basis.is_cos[None, :], np.cos(mpsi), np.sin(mpsi))
+            Az = np.zeros((psi.size, n_sh, S))
+            Az[:, si, np.arange(S)] = fac
             return Az
 
-        def at(t: float):
-            """Loads (5.31-5.32), MBC flapping accelerations (5.47-5.48) and per-blade outputs at time t."""
+        def col(v):  # one coefficient per sample time, as (L, 1, 1) for matrix sums
+            return v[:, None, None]
+
+        def at(t: np.ndarray):
+            """Loads (5.31-5.32), MBC flapping accelerations (5.47-5.48) and per-blade outputs at
+            the sample times ``t`` (all at once)."""
             loads, flaps, b_out, bd_out = {}, {}, {}, {}
             for X in (U, L):
                 tau = sp.zero(S)
@@ -379,53 +386,54 @@ class FiniteBladeCoaxial:
                 bq_rows, bdq_rows = [], []
                 for q in range(1, Q + 1):
                     psi = direction[X] * (t + 2.0 * math.pi * (q - 1) / Q)
-                    s, co = math.sin(psi), math.cos(psi)
+                    s, co = np.sin(psi), np.cos(psi)
                     Az = azimuth(psi)
                     w_own, w_off = Az @ own[X], Az @ off[X]
                     if flap:
                         Tq, Tdq, Tddq, Wq = _mbc(modes, Q, q, psi, direction[X])
-                        bq = Tq[None, :] @ z[X]
-                        bdq = Tq[None, :] @ zd[X] + Tdq[None, :] @ z[X]
+                        bq = Tq[:, None, :] @ z[X]
+                        bdq = Tq[:, None, :] @ zd[X] + Tdq[:, None, :] @ z[X]
                         bq_rows.append(bq)
                         bdq_rows.append(bdq)
                     else:
                         bq = bdq = sp.zero(1)
                     bracket = (  # Eqs. (5.31), (5.32)
-                        (A + 2 * mu * s * A2 + mu * mu * s * s * A3) @ theta[X]
-                        - (A2 + mu * s * A3) @ eta_in
-                        - (cp.B + mu * s * cp.B2) @ w_own
-                        - (cp.C + mu * s * cp.C2) @ w_off
-                        - (A + mu * s * A2) @ bdq
-                        - (mu * co * A2 + mu * mu * co * s * A3) @ bq
+                        (A + col(2 * mu * s) * A2 + col(mu * mu * s * s) * A3) @ theta[X]
+                        - (A2 + col(mu * s) * A3) @ eta_in
+                        - (cp.B + col(mu * s) * cp.B2) @ w_own
+                        - (cp.C + col(mu * s) * cp.C2) @ w_off
+                        - (A + col(mu * s) * A2) @ bdq
+                        - (col(mu * co) * A2 + col(mu * mu * co * s) * A3) @ bq
                     )
-                    tau = tau + rowscale @ (Az.T @ bracket)
+                    tau = tau + rowscale @ (Az.transpose(0, 2, 1) @ bracket)
                     if flap:
                         g2, p2 = flap.lock_number / 2.0, flap.p_squared
                         rhs = (  # Eqs. (5.47), (5.48) with ψ_{q,L} and b (errata)
                             (0.25 + 2.0 / 3.0 * mu * s + 0.5 * mu * mu * s * s) * theta[X]
                             - (1.0 / 3.0 + 0.5 * mu * s) * eta_in
-                            - (Bt + mu * s * Bt2) @ w_own
-                            - (Ct + mu * s * Ct2) @ w_off
+                            - (Bt + col(mu * s) * Bt2) @ w_own
+                            - (Ct + col(mu * s) * Ct2) @ w_off
                             - (0.25 + mu * s / 3.0) * bdq
                             - (mu * co / 3.0 + 0.5 * mu * mu * co * s) * bq
                         )
                         bdd = -p2 * bq + g2 * rhs  # Eq. (5.40) in the form (5.47)
                         # MBC: z̈_j = Σ_q W_j b̈_q − 2(Σ_q W_j Ṫ) ż − (Σ_q W_j T̈) z
-                        zdd = zdd + Wq[:, None] @ bdd - (2.0 * np.outer(Wq, Tdq)) @ zd[X] - np.outer(Wq, Tddq) @ z[X]
+                        zdd = (zdd + Wq[:, :, None] @ bdd - (2.0 * np.einsum("li,lj->lij", Wq, Tdq)) @ zd[X]
+                               - np.einsum("li,lj->lij", Wq, Tddq) @ z[X])  # fmt: skip
                 loads[X] = tau
                 if flap:
                     flaps[X] = zdd
-                    b_out[X] = LinearForm.stack(bq_rows)
-                    bd_out[X] = LinearForm.stack(bdq_rows)
+                    b_out[X] = SampledForm.stack(bq_rows)
+                    bd_out[X] = SampledForm.stack(bdq_rows)
             return loads, flaps, b_out, bd_out
 
         K = self.harmonic_bound()
         L_s = 2 * K + 3
-        samples = [at(2.0 * math.pi * l / L_s) for l in range(L_s)]
+        sample = at(2.0 * math.pi * np.arange(L_s) / L_s)
         period_harmonic = self.dynamics_harmonic
 
         def periodic(pick, *, blade_sum: bool) -> LinearForm:
-            form = LinearForm.sampled([pick(smp) for smp in samples])
+            form = LinearForm.sampled(SampledForm.lift(pick(sample), L_s))
             return form.keep_multiples(period_harmonic, check=_SYMMETRY_CHECK * _scale(form)) if blade_sum else form
 
         tau = {X: periodic(lambda smp, X=X: smp[0][X], blade_sum=True) for X in (U, L)}

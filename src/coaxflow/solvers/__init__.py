@@ -32,7 +32,12 @@ __all__ = ["solve", "SOLVERS", "Solver", "Trajectory", "grid_steps", "StepSizeEr
 
 
 class StepSizeError(ValueError):
-    """The step ``dt`` is unusable for the chosen method (stability or grid)."""
+    """The step ``dt`` is unusable for the chosen method (stability or grid); ``suggested`` is a
+    step that works, when one is known."""
+
+    def __init__(self, message: str, suggested: float | None = None):
+        super().__init__(message)
+        self.suggested = suggested
 
 
 def _rk4_amplification(z: np.ndarray) -> np.ndarray:

@@ -4,10 +4,12 @@ Everything a step needs lives in three flat arrays, so that a compiled call take
 arguments (numba's per-call dispatch cost grows with the argument count, which matters for the
 real-time stepper):
 
-* ``F`` (float64): every precomputed matrix, row-major, at the offsets stored in ``I``;
-* ``I`` (int64): sizes, the offsets into ``F`` and into the state ``S``, the transient variants;
-* ``S`` (float64): the mutable state: ring buffers of ``x``, ``ẋ`` and the load ``f``, the current
-  co-state ``c`` and scratch vectors.
+* ``F`` (float64): every precomputed matrix, row-major, at the offsets stored in ``I``; matrices
+  that depend on the azimuth phase are stored once per phase, ``stride`` apart;
+* ``I`` (int64): sizes, the offsets into ``F`` and into the state ``S``, the delayed-state
+  columns, the transient variants;
+* ``S`` (float64): the mutable state: ring buffers of ``x``, ``ẋ`` (delayed columns), the load
+  ``f`` and the window's sliding sums, the current co-state ``c`` and scratch vectors.
 
 The layout is written by :mod:`coaxflow.solvers._fast_plan`; the scheme is documented in
 :mod:`coaxflow.solvers.fast`.  No function here allocates: all vectors are slices of ``S`` by
@@ -19,61 +21,114 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-# ---- header of I: sizes --------------------------------------------------------------------
-I_N = 0  # window nodes per delay, N = d̄/h
+# ---- header of I: sizes ----------------------------------------------------------------------
+I_N = 0  # whole steps per delay, d̄ = (N + φ) h
 I_NX = 1  # states n
 I_P = 2  # inputs p
 I_NC = 3  # co-states nc
-I_R = 4  # ring length (N + 4)
-I_NV = 5  # number of implicit-coupling variants (variant 0 is the standard one)
+I_R = 4  # ring length of x, ẋ, f
+I_NV = 5  # implicit-coupling variants (variant 0 is the standard one of each phase)
 I_NY = 6  # stepper outputs
 I_VMAX = 7  # largest node that has a non-standard variant
-# ---- offsets into F ---------------------------------------------------------------------------
-O_PHIA = 8  # e^{Ah}                                   (n, n)
-O_QAD0 = 9  # Q00 A_d                                  (n, n)
-O_QAD0D = 10  # Q10 A_d  (Hermite slope weight ×h)      (n, n)
-O_QAD1 = 11  # Q01 A_d                                 (n, n)
-O_QAD1D = 12  # Q11 A_d                                (n, n)
-O_QC0 = 13  # Q00 E + Q10 E Λ                          (n, nc)
-O_QF0 = 14  # Q10 E Φ_d K                              (n, nc)
-O_QFD0 = 15  # −Q10 E K                                (n, nc)
-O_QFD1 = 16  # −Q11 E K                                (n, nc)
-O_Y = 17  # Q01 E + Q11 E Λ                            (n, nc)
-O_KCONST = 18  # terminal-value part of the step       (n,)
-O_QU = 19  # input-hold weights, 6 stencil types × 4   (6, 4, n, p)
-O_WK = 20  # window weights of the known nodes         (nc, N·nc)
-O_PDT = 21  # Φ_d δ_T                                  (nc,)
-O_PA = 22  # e^{−Λ a h}, a = 0..N−1                    (N, nc, nc)
-O_MOMK = 23  # interval moments × K, 6 types × 4       (6, 4, nc, nc)
-O_ZV = 24  # implicit coupling per variant             (nv, n, nc)
-O_MINV = 25  # (I − G Z_v)⁻¹ per variant               (nv, nc, nc)
-O_WNEW = 26  # weight of the newest load node          (nv, nc, nc)
-O_G = 27  # load map G                                 (nc, n)
-O_H = 28  # load map H                                 (nc, p)
-O_A = 29  # A                                          (n, n)
-O_AD = 30  # A_d                                       (n, n)
-O_E = 31  # E                                          (n, nc)
-O_B = 32  # B                                          (n, p)
-O_ETD = 33  # E_T δ_T                                  (n,)
-O_OC = 34  # stepper outputs: C                        (ny, n)
-O_OCD = 35  # C_d                                      (ny, n)
-O_OE = 36  # E_c                                       (ny, nc)
-O_OD = 37  # D                                         (ny, p)
-O_OT = 38  # E_T,out δ_T                               (ny,)
-O_PHID = 39  # Φ_d = e^{−Λ d̄}                          (nc, nc)
-O_START = 50  # first-interval Hermite correction D_1    (nc, nc)
-O_STEP = 51  # the step h                               (1,)
+I_ND = 8  # delayed-state columns n_d
+I_PH = 9  # azimuth phases P of the step matrices (1: constant coefficients)
+I_PHO = 10  # phases of the stepper's output matrices
+I_FRAC = 11  # 1 if the delay has a fractional part φ > 0
+I_E = 12  # nodes before t_m − N h that the standard window stencils use (0, or 2 if φ > 0)
+I_WMODE = 13  # 0: window as one dot product; 1: sliding block sums
+I_KLO = 14  # interior window indices k_lo..k_hi (node m − N − e + k) of the sliding sum
+I_KHI = 15
+I_BK = 16  # block length of the sliding sums
+I_RG = 17  # ring length of g and the suffix sums
+I_DCOL = 18  # offset in I of the n_d delayed-state column indices
+I_SPLIT = 19  # segment boundary at d̄ for the load stencils (1 if φ = 0, i.e. d̄ is a node)
+# ---- offsets into F (per-phase blocks carry a stride) -----------------------------------------
+O_PHIA = 20  # Φ_p, transition over the step from phase p          (n, n) per phase
+O_JAD = 21  # ∫Φ A_d H_i, i = 0..3 (x_d, ẋ_d at both ends)        (4, n, n_d) per phase
+O_JE = 22  # ∫Φ E H_i, i = 0..3 (c, ċ at both ends)               (4, n, nc) per phase
+O_QU = 23  # input-hold weights, 6 stencil types × 4               (6, 4, n, p) per phase
+O_JT = 24  # ∫Φ E_T δ_T                                           (n,) per phase
+O_ZV = 25  # implicit coupling Z per phase, then per variant        (n, nc)
+O_MINV = 26  # (I − G Z)⁻¹ per phase, then per variant              (nc, nc)
+O_WNEW = 27  # weight of the newest load node per variant (0: standard)  (nc, nc)
+O_G = 28  # load map G at the node's phase                          (nc, n) per phase
+O_H = 29  # load map H                                              (nc, p) per phase
+O_AS = 30  # rows dcols of A at the node's phase                   (n_d, n) per phase
+O_ADS = 31  # rows dcols of A_d, columns dcols                     (n_d, n_d) per phase
+O_ES = 32  # rows dcols of E                                        (n_d, nc) per phase
+O_BS = 33  # rows dcols of B                                        (n_d, p) per phase
+O_ETS = 34  # rows dcols of E_T δ_T                                 (n_d,) per phase
+O_LAM = 35  # Λ                                                     (nc, nc)
+O_KF = 36  # K                                                      (nc, nc)
+O_PHIDK = 37  # Φ_d K                                               (nc, nc)
+O_PDT = 38  # Φ_d δ_T                                               (nc,)
+O_LPDT = 39  # Λ Φ_d δ_T                                            (nc,)
+O_PA = 40  # e^{−Λ a h}, a = 0..N                                   (N+1, nc, nc)
+O_MOMK = 41  # full-interval moments × Φ_φ K, 6 types × 4           (6, 4, nc, nc)
+O_MOMP = 42  # partial far-end interval moments × K, 6 types × 4    (6, 4, nc, nc)
+O_WK = 43  # standard weights of the known nodes, direct mode       (nc, (N+e)·nc)
+O_WLO = 44  # sliding mode: standard weights of nodes k < k_lo       (nc, k_lo·nc)
+O_WHI = 45  # sliding mode: standard weights of nodes k_hi < k < N+e (nc, ·)
+O_X = 46  # sliding mode: the interior weight pattern W_k = P^{k−k_lo} X    (nc, nc)
+O_START = 47  # first-interval quadratic upgrade D_1                (nc, nc)
+O_STEP = 48  # the step h, the fraction φ                           (2,)
+O_HERM = 49  # Hermite weights at σ = 1 − φ: values and derivatives (8,)
+O_LAGF = 50  # Lagrange weights of the load at σ = 1 − φ, 6 types × 4 (24,)
+O_SG0 = 51  # G(0)B(0) and G(0)(E(0)Φ_d + E_T(0))δ_T: ẋ₀ seen by the load  (nc, p), (nc,)
+O_SGN = 52  # node-N derivative of the load (φ = 0): G A + Ġ, G E, G E_T δ_T, G B, Ḣ at t_N
+O_SPX = 53  # special step (φ > 0): ∫_{d̄} Φ A_d H_i(·−d̄), i = 1..3    (3, n, n_d)
+O_SPK = 54  # special step (φ > 0): ∫_{d̄} Φ E (τ−d̄)^k/k!, k = 1, 2     (2, n, nc)
+O_OC = 55  # stepper outputs, per output phase: C                   (ny, n)
+O_OCD = 56  # C_d (columns dcols)                                   (ny, n_d)
+O_OE = 57  # E_c                                                    (ny, nc)
+O_OD = 58  # D                                                      (ny, p)
+O_OT = 59  # E_T,out δ_T                                            (ny,)
+O_HD0 = 60  # Ḣ(0)                                                  (nc, p)
+# per-phase strides
+T_PHIA = 61
+T_JAD = 62
+T_JE = 63
+T_QU = 64
+T_JT = 65
+T_ZV = 66
+T_MINV = 67
+T_G = 68
+T_H = 69
+T_AS = 70
+T_ADS = 71
+T_ES = 72
+T_BS = 73
+T_ETS = 74
+T_O = 75  # stride of one output phase (OC, OCD, OE, OD, OT together)
+# ---- the second-derivative jump at d̄ (fractional delays) --------------------------------------
+I_XI0 = 76  # first node m whose window carries the load's kink at d̄ (−1: none)
+I_XI1 = 77  # last such node
+I_N2 = 78  # the step that contains 2d̄ (−1: none)
+O_KD = 79  # A_d(d̄) (dcols rows), E(d̄)K (dcols rows), G A_d(d̄), G E K at d̄: ẍ and f'' jumps at d̄
+O_XI = 101  # Ξ_m, m = XI0..XI1: c_m += Ξ_m Δf''(d̄)                        (count, nc, nc)
+O_CXD = 102  # x_d(t_{2N+1}) += cx Δẍ, ẋ_d += cd Δẍ; then L₂ = t_{N2+1} − 2d̄   (3,)
+O_SPX2 = 103  # ∫_{2d̄} Φ A_d (τ − 2d̄)²/2 (delayed columns)                  (n, n_d)
 # ---- offsets into S ---------------------------------------------------------------------------
-S_X = 40  # ring of x, R × n
-S_XD = 41  # ring of ẋ (right limits), R × n
-S_F = 42  # doubled ring of f (right limits), 2R × nc
-S_C = 43  # current co-state c_n (nc)
-S_R = 44  # scratch (n)
-S_CK = 45  # scratch (nc)
-S_TMP = 46  # scratch (nc)
-S_RHS = 47  # scratch (nc)
-S_LEN = 48  # length of S
-I_VBASE = 52  # variant k's node m at I[I_VBASE + k] (k = 0 is the standard variant, node −1)
+S_X = 80  # ring of x, R × n
+S_XD = 81  # ring of ẋ (dcols, right limits), R × n_d
+S_F = 82  # doubled ring of f (right limits), 2R × nc
+S_C = 83  # current co-state c_n (nc)
+S_R = 84  # scratch (n)
+S_CK = 85  # scratch (nc)
+S_TMP = 86  # scratch (nc)
+S_RHS = 87  # scratch (nc)
+S_DX = 88  # x_d, ẋ_d at t_n and t_{n+1} (4 × n_d); x_d(t_n) also feeds the outputs
+S_CD = 89  # ċ_n, ċ_{n+1} (2 × nc)
+S_G = 90  # ring of g_j = X f_j (sliding), Rg × nc
+S_SUF = 91  # ring of suffix sums (sliding), Rg × nc
+S_PRE = 92  # forward prefix of the newest block (nc)
+S_AGG = 93  # aggregates of the last 4 blocks (4 × nc)
+S_FP0 = 94  # f'(0⁺) (nc), kept for the special step at d̄
+S_TMP2 = 95  # scratch (nc)
+S_LEN = 96  # length of S
+S_DXX = 97  # Δẍ(d̄), delayed columns (n_d)
+S_DFF = 98  # Δf''(d̄) (nc)
+I_VBASE = 110  # variant k's node m at I[I_VBASE + k] (k = 0 is the standard variant, node −1)
 
 STENCIL_TYPES = 6  # (offset, degree) = (0,1), (−1,2), (0,2), (−2,3), (−1,3), (0,3)
 
@@ -90,29 +145,33 @@ def stencil_type(offset: int, deg: int) -> int:
 
 
 @njit(cache=True)
-def load_stencil(j: int, m: int, N: int):
+def load_stencil_general(j: int, m: int, N: int, e: int, split: int):
     """Interpolation stencil of the load on interval ``[t_j, t_{j+1}]`` in the window at ``t_m``.
 
     Returns ``(start, deg)``: the nodes ``start … start+deg``, or ``deg = −1`` for an interval
     before ``t = 0`` (no load there, the rotors were at rest).  The load is smooth on the
-    segments ``[0, d̄]`` and ``[d̄, ∞)`` (it jumps at 0 and its second derivative jumps at d̄), so
-    a stencil never crosses ``t = d̄``.  Inside a segment it is the cubic centred on the interval,
-    shifted inward at the ends of the window; where the part of a segment inside the window
-    holds fewer than four nodes, the stencil reaches up to two nodes before the window (the
-    ring keeps them), and only where even that is impossible (the first steps after ``t = 0``
-    and ``t = d̄``) is the degree lowered.
+    segments ``[0, d̄]`` and ``[d̄, ∞)`` when d̄ is a node (``split = 1``; it jumps at 0 and its
+    second derivative jumps at d̄), on ``[0, ∞)`` otherwise, so a stencil never crosses a
+    segment boundary.  Inside a segment it is the cubic centred on the interval, shifted inward
+    at the ends of the window (whose standard stencils reach ``e`` nodes before ``t_m − N h``);
+    where the part of a segment inside the window holds fewer than four nodes, the stencil
+    reaches up to two more nodes back (the ring keeps them), and only where even that is
+    impossible (the first steps after ``t = 0`` and ``t = d̄``) is the degree lowered.
     """
     if j < 0:
         return 0, -1
-    if j >= N:
+    if split == 1 and j >= N:
         lo = N
         hi = m
     else:
         lo = 0
-        hi = N if N < m else m
-    left = lo if lo > m - N else m - N
+        hi = m
+        if split == 1 and N < m:
+            hi = N
+    wlo = m - N - e
+    left = lo if lo > wlo else wlo
     if hi - left < 3:
-        left = m - N - 2
+        left = wlo - 2
         if left < hi - 3:
             left = hi - 3
         if left < lo:
@@ -128,12 +187,18 @@ def load_stencil(j: int, m: int, N: int):
     return start, deg
 
 
+@njit(cache=True)
+def load_stencil(j: int, m: int, N: int):
+    """:func:`load_stencil_general` for a delay of whole steps (e = 0, split at d̄)."""
+    return load_stencil_general(j, m, N, 0, 1)
+
+
 @njit(cache=True, inline="always")
-def standard_start(j: int, m: int, N: int) -> int:
+def standard_start(j: int, m: int, N: int, e: int) -> int:
     """First node of the standard (breakpoint-free) cubic stencil of interval ``j`` at ``t_m``."""
     s = j - 1
-    if s < m - N:
-        s = m - N
+    if s < m - N - e:
+        s = m - N - e
     if s > m - 3:
         s = m - 3
     return s
@@ -146,11 +211,7 @@ _FM = {"reassoc", "contract"}
 
 @njit(cache=True, fastmath=_FM)
 def _mv(F, off, rows, cols, x, xo, y, yo, scale):
-    """``y[yo:yo+rows] += scale · M @ x[xo:xo+cols]`` with ``M`` row-major at ``F[off:]``.
-
-    Slices are views (no allocation); indexing them from ``range`` keeps the indices provably
-    non-negative, so LLVM drops the wraparound checks and vectorizes the reduction.
-    """
+    """``y[yo:yo+rows] += scale · M @ x[xo:xo+cols]`` with ``M`` row-major at ``F[off:]``."""
     xv = x[xo : xo + cols]
     for i in range(rows):
         row = F[off + i * cols : off + (i + 1) * cols]
@@ -184,32 +245,54 @@ def _slot(j, R):
     return s
 
 
+@njit(cache=True, inline="always")
+def _ph(I, j):
+    """Azimuth phase of node ``j`` (0 for constant coefficients)."""
+    P = I[I_PH]
+    return j % P if P > 1 else 0
+
+
+@njit(cache=True)
+def _zero(S, o, k):
+    for i in range(k):
+        S[o + i] = 0.0
+
 
 @njit(cache=True)
 def _load_contrib(F, I, S, m, j, start, deg, scale, oo):
-    """``S[oo:oo+nc] += scale · P_a Σ_k MomK[type, k] f_{start+k}`` for interval ``j`` at ``t_m``."""
+    """``S[oo:oo+nc] += scale · (kernel) Σ_k Mom[type, k] f_{start+k}`` for interval ``j`` at ``t_m``.
+
+    Full intervals (j ≥ m − N) carry ``e^{−Λ a h}`` with a = j − (m − N) (and Φ_φ folded into the
+    moments); the partial interval at the far end (j = m − N − 1, φ > 0) has its own moments.
+    """
     N = I[I_N]
     nc = I[I_NC]
     R = I[I_R]
-    a = j - (m - N)
     t = stencil_type(start - j, deg)
-    tmp = I[S_TMP]
-    for i in range(nc):
-        S[tmp + i] = 0.0
+    tmp = I[S_TMP2]
+    _zero(S, tmp, nc)
+    partial = j < m - N
+    base = I[O_MOMP] if partial else I[O_MOMK]
     for k in range(deg + 1):
         node = start + k
         if node < 0:
             continue  # no load before t = 0
         fo = I[S_F] + _slot(node, R) * nc
-        _mv(F, I[O_MOMK] + ((t * 4 + k) * nc) * nc, nc, nc, S, fo, S, tmp, 1.0)
-    _mv(F, I[O_PA] + a * nc * nc, nc, nc, S, tmp, S, oo, scale)
+        _mv(F, base + ((t * 4 + k) * nc) * nc, nc, nc, S, fo, S, tmp, 1.0)
+    if partial:
+        for i in range(nc):
+            S[oo + i] += scale * S[tmp + i]
+    else:
+        a = j - (m - N)
+        _mv(F, I[O_PA] + a * nc * nc, nc, nc, S, tmp, S, oo, scale)
 
 
 @njit(cache=True)
 def _correct_one(F, I, S, m, j, oo):
     N = I[I_N]
-    s_std = standard_start(j, m, N)
-    start, deg = load_stencil(j, m, N)
+    e = I[I_E]
+    s_std = standard_start(j, m, N, e)
+    start, deg = load_stencil_general(j, m, N, e, I[I_SPLIT])
     if deg == 3 and start == s_std:
         return
     if deg > 0:
@@ -221,52 +304,155 @@ def _correct_one(F, I, S, m, j, oo):
 def _corrections(F, I, S, m, oo):
     """Add the difference between the actual and the standard stencils near the breakpoints.
 
-    Only intervals within three nodes of ``t = 0`` or ``t = d̄`` can differ, so this is empty once
-    the window has passed ``t = d̄`` (``t_m > 2d̄ + 4h``): the steady cost is the dot product alone.
+    Only intervals within three nodes of ``t = 0`` (or of ``t = d̄`` when it is a node) can differ,
+    so this is empty once the window has passed them: the steady cost is the standard sum alone.
     """
     N = I[I_N]
-    lo1 = m - N if m - N > -3 else -3
+    first = m - N - I[I_FRAC]  # oldest interval: the partial one when φ > 0
+    lo1 = first if first > -3 else -3
     hi1 = m - 1 if m - 1 < 3 else 3
     for j in range(lo1, hi1 + 1):
         _correct_one(F, I, S, m, j, oo)
-    lo2 = m - N
-    if lo2 < N - 3:
-        lo2 = N - 3
-    if lo2 < hi1 + 1:
-        lo2 = hi1 + 1
-    hi2 = m - 1 if m - 1 < N + 3 else N + 3
-    for j in range(lo2, hi2 + 1):
-        _correct_one(F, I, S, m, j, oo)
+    if I[I_SPLIT] == 1:
+        lo2 = first
+        if lo2 < N - 3:
+            lo2 = N - 3
+        if lo2 < hi1 + 1:
+            lo2 = hi1 + 1
+        hi2 = m - 1 if m - 1 < N + 3 else N + 3
+        for j in range(lo2, hi2 + 1):
+            _correct_one(F, I, S, m, j, oo)
+
+
+@njit(cache=True)
+def _transient_until(I):
+    """Last node whose window still holds a breakpoint that its standard stencils mishandle."""
+    if I[I_SPLIT] == 1:
+        return 2 * I[I_N] + 4
+    return I[I_N] + 6
+
+
+@njit(cache=True)
+def _sliding(F, I, S, m, oo):
+    """Interior part of the standard window by block sums: Σ_{j=a}^{b} P^{j−a} g_j, g_j = X f_j.
+
+    Blocks of ``Bk`` nodes: the newest (partial) block keeps a forward prefix referenced to its
+    first node, each completed block its aggregate, and the oldest (partial) block the suffix
+    sums ``Σ_{j=i}^{end} P^{j−i} g_j`` of every node i, computed by backward Horner one node per
+    step while the block waits to enter the window's far end.  Only contracting powers P^k
+    (k ≤ N) appear, so round-off never grows; the cost per step is a fixed handful of products.
+    """
+    N = I[I_N]
+    nc = I[I_NC]
+    e = I[I_E]
+    Bk = I[I_BK]
+    Rg = I[I_RG]
+    R = I[I_R]
+    a = m - N - e + I[I_KLO]
+    b = m - N - e + I[I_KHI]
+    if b < 0:
+        return
+    nn = nc * nc
+    # g_b = X f_b (the newest interior node), into the g ring
+    go = I[S_G] + _slot(b, Rg) * nc
+    _zero(S, go, nc)
+    _mv(F, I[O_X], nc, nc, S, I[S_F] + _slot(b, R) * nc, S, go, 1.0)
+    # forward prefix of the newest block
+    beta_b = b // Bk
+    sb = beta_b * Bk
+    pre = I[S_PRE]
+    if b == sb:
+        _zero(S, pre, nc)
+    _mv(F, I[O_PA] + (b - sb) * nn, nc, nc, S, go, S, pre, 1.0)
+    if b == sb + Bk - 1:  # block complete: keep its aggregate
+        ag = I[S_AGG] + (beta_b % 4) * nc
+        for i in range(nc):
+            S[ag + i] = S[pre + i]
+    # one backward Horner step of the previous block's suffix sums
+    beta_h = beta_b - 1
+    if beta_h >= 0:
+        pos = b - sb
+        node = beta_h * Bk + Bk - 1 - pos
+        so = I[S_SUF] + _slot(node, Rg) * nc
+        g_node = I[S_G] + _slot(node, Rg) * nc
+        for i in range(nc):
+            S[so + i] = S[g_node + i]
+        if pos > 0:
+            _mv(F, I[O_PA] + nn, nc, nc, S, I[S_SUF] + _slot(node + 1, Rg) * nc, S, so, 1.0)
+    # combine: suffix of the oldest block, aggregates of the full blocks between, the prefix
+    if sb <= a:  # a and b in one block: the plan's Bk ≤ (b − a + 1)/2 rules this out
+        return
+    _mv(F, I[O_PA] + (sb - a) * nn, nc, nc, S, pre, S, oo, 1.0)
+    if a >= 0:
+        beta_a = a // Bk
+        so = I[S_SUF] + _slot(a, Rg) * nc
+        for i in range(nc):
+            S[oo + i] += S[so + i]
+        first_mid = beta_a + 1
+    else:
+        first_mid = 0
+    for beta in range(first_mid, beta_b):
+        ag = I[S_AGG] + (beta % 4) * nc
+        _mv(F, I[O_PA] + (beta * Bk - a) * nn, nc, nc, S, ag, S, oo, 1.0)
 
 
 @njit(cache=True)
 def _window_known(F, I, S, m, oo):
-    """``S[oo:oo+nc] = Φ_d δ_T + Σ_{k=m−N}^{m−1} W_k f_k`` (+ breakpoint corrections).
+    """``S[oo:oo+nc] = Φ_d δ_T + Σ_{known nodes} W_k f_k`` (+ breakpoint corrections).
 
     Eqs. 3.35-3.36 in matrix form: the exact finite-window convolution of the interpolated load
-    history with the kernel e^{−Λu}K, as one contiguous matrix-vector product over the doubled
-    ring buffer.  The newest node ``m`` is excluded (its slot is zero): it is coupled implicitly.
+    history with the kernel e^{−Λu}K.  The newest node ``m`` is excluded (its slot is zero): it is
+    coupled implicitly.  Direct mode: one contiguous matrix-vector product over the doubled ring;
+    sliding mode: the few end nodes directly and the interior by :func:`_sliding`.
     """
     N = I[I_N]
     nc = I[I_NC]
     R = I[I_R]
+    e = I[I_E]
     for i in range(nc):
         S[oo + i] = F[I[O_PDT] + i]
-    fo = I[S_F] + _slot(m - N, R) * nc
-    _mv(F, I[O_WK], nc, N * nc, S, fo, S, oo, 1.0)
-    if m <= 2 * N + 4:
+    if I[I_WMODE] == 0:
+        fo = I[S_F] + _slot(m - N - e, R) * nc
+        _mv(F, I[O_WK], nc, (N + e) * nc, S, fo, S, oo, 1.0)
+    else:
+        klo = I[I_KLO]
+        khi = I[I_KHI]
+        if klo > 0:
+            fo = I[S_F] + _slot(m - N - e, R) * nc
+            _mv(F, I[O_WLO], nc, klo * nc, S, fo, S, oo, 1.0)
+        nhi = N + e - 1 - khi
+        if nhi > 0:
+            fo = I[S_F] + _slot(m - N - e + khi + 1, R) * nc
+            _mv(F, I[O_WHI], nc, nhi * nc, S, fo, S, oo, 1.0)
+        _sliding(F, I, S, m, oo)
+    if m <= _transient_until(I):
         _corrections(F, I, S, m, oo)
+    if I[I_XI0] <= m <= I[I_XI1]:  # the load's kink at d̄: cubic stencils across it, corrected exactly
+        _mv(F, I[O_XI] + (m - I[I_XI0]) * nc * nc, nc, nc, S, I[S_DFF], S, oo, 1.0)
+
+
+@njit(cache=True)
+def _du_at(U, umod, u_hi, node, k):
+    """u'(t_node⁺)·h from the available input samples (one-sided at t = 0)."""
+    if node == 0:
+        r0, r1, r2, r3 = _urow(0, umod), _urow(1, umod), _urow(2, umod), _urow(3, umod)
+        if u_hi >= 3:
+            return (-11.0 * U[r0, k] + 18.0 * U[r1, k] - 9.0 * U[r2, k] + 2.0 * U[r3, k]) / 6.0
+        if u_hi == 2:
+            return (-3.0 * U[r0, k] + 4.0 * U[r1, k] - U[r2, k]) / 2.0
+        return U[r1, k] - U[r0, k]
+    rm2, rm1 = _urow(node - 2, umod), _urow(node - 1, umod)
+    r0, r1 = _urow(node, umod), _urow(node + 1, umod)
+    return (U[rm2, k] - 6.0 * U[rm1, k] + 3.0 * U[r0, k] + 2.0 * U[r1, k]) / 6.0
 
 
 @njit(cache=True)
 def _segment_start(F, I, S, U, umod, u_hi, node, oo):
-    """Upgrade the newest interval ``[t_b, t_b + h]`` of a segment (``b = 0`` or ``d̄``) in ``c(t_b + h)``
-    from linear to the quadratic through ``f_b``, ``f'(t_b⁺)`` and ``f_{b+1}``:
-    ``S[oo:] += D_1 (f_b + h f'(t_b⁺))`` (the ``f_{b+1}`` part is in the implicit variant).
-
-    ``f' = G ẋ + H u'`` with ``ẋ(t_b⁺)`` from the ring and ``u'`` from the available input samples
-    (one-sided at ``t = 0``).  Without this the co-state — and every output that contains it —
-    would be third-order accurate at these two nodes.
+    """Upgrade the newest interval ``[t_b, t_b + h]`` of a segment (``b = 0``, or ``d̄`` when it is
+    a node) in ``c(t_b + h)`` from linear to the quadratic through ``f_b``, ``f'(t_b⁺)`` and
+    ``f_{b+1}``: ``S[oo:] += D_1 (f_b + h f'(t_b⁺))`` (the ``f_{b+1}`` part is in the implicit
+    variant).  ``f' = d/dt [G(t)x + H(t)u]`` at ``t_b⁺`` from the state equation; at ``t = 0``
+    (x = 0) it is kept in ``S`` for the special step at ``d̄``.
     """
     n = I[I_NX]
     nc = I[I_NC]
@@ -275,25 +461,28 @@ def _segment_start(F, I, S, U, umod, u_hi, node, oo):
     tmp = I[S_TMP]
     h = F[I[O_STEP]]
     sb = _slot(node, R)
-    for i in range(nc):
-        S[tmp + i] = S[I[S_F] + sb * nc + i]  # f_b
-    _mv(F, I[O_G], nc, n, S, I[S_XD] + sb * n, S, tmp, h)  # + h G ẋ_b
-    hop = F[I[O_H] :]
-    for k in range(p):
-        if node == 0:
-            r0, r1, r2, r3 = _urow(0, umod), _urow(1, umod), _urow(2, umod), _urow(3, umod)
-            if u_hi >= 3:
-                du = (-11.0 * U[r0, k] + 18.0 * U[r1, k] - 9.0 * U[r2, k] + 2.0 * U[r3, k]) / 6.0
-            elif u_hi == 2:
-                du = (-3.0 * U[r0, k] + 4.0 * U[r1, k] - U[r2, k]) / 2.0
-            else:
-                du = U[r1, k] - U[r0, k]
-        else:  # cubic through t_{b−2} … t_{b+1}, differentiated at t_b
-            rm2, rm1 = _urow(node - 2, umod), _urow(node - 1, umod)
-            r0, r1 = _urow(node, umod), _urow(node + 1, umod)
-            du = (U[rm2, k] - 6.0 * U[rm1, k] + 3.0 * U[r0, k] + 2.0 * U[r1, k]) / 6.0
+    fp = I[S_FP0]
+    if node == 0:  # f'(0⁺) = G(0)ẋ₀ + Ḣ(0)u₀ + H(0)u'(0⁺), ẋ₀ = E Φ_d δ_T + E_T δ_T + B u₀
         for i in range(nc):
-            S[tmp + i] += hop[i * p + k] * du
+            S[fp + i] = F[I[O_SG0] + nc * p + i]
+        _mv_u(F, I[O_SG0], nc, p, U, _urow(0, umod), S, fp)
+        _mv_u(F, I[O_HD0], nc, p, U, _urow(0, umod), S, fp)
+    else:  # f'(t_N⁺) = (G A + Ġ) x_N + G E c_N + G E_T δ_T + G B u_N + Ḣ u_N + H u'
+        o = I[O_SGN]
+        for i in range(nc):
+            S[fp + i] = F[o + nc * n + nc * nc + i]
+        _mv(F, o, nc, n, S, I[S_X] + sb * n, S, fp, 1.0)
+        _mv(F, o + nc * n, nc, nc, S, I[S_C], S, fp, 1.0)
+        _mv_u(F, o + nc * n + nc * nc + nc, nc, p, U, _urow(node, umod), S, fp)
+        _mv_u(F, o + nc * n + nc * nc + nc + nc * p, nc, p, U, _urow(node, umod), S, fp)
+    hop = F[I[O_H] + _ph(I, node) * I[T_H] :]
+    for i in range(nc):
+        acc = 0.0
+        for k in range(p):
+            acc += hop[i * p + k] * _du_at(U, umod, u_hi, node, k)
+        S[fp + i] += acc / h
+    for i in range(nc):
+        S[tmp + i] = S[I[S_F] + sb * nc + i] + h * S[fp + i]  # f_b + h f'(t_b⁺)
     _mv(F, I[O_START], nc, nc, S, tmp, S, oo, 1.0)
 
 
@@ -322,22 +511,119 @@ def _write_f(I, S, node, src):
 
 
 @njit(cache=True)
+def _x_delayed(F, I, S, t_node, out_x, out_d):
+    """x(t − d̄) and ẋ(t − d̄) (delayed columns) at ``t = t_node`` into ``S[out_x]``, ``S[out_d]``.
+
+    With d̄ = N h the values are the ring's (right limits); with a fraction φ they are the cubic
+    Hermite interpolant of the history on ``[t_j, t_{j+1}]``, j = node − N − 1, at σ = 1 − φ
+    (zero before t = 0, where the rotors are at rest: ẋ(0⁻) = 0).
+    """
+    nd = I[I_ND]
+    n = I[I_NX]
+    R = I[I_R]
+    N = I[I_N]
+    dc = I[I_DCOL]
+    if I[I_FRAC] == 0:
+        j = t_node - N
+        if j < 0:
+            _zero(S, out_x, nd)
+            _zero(S, out_d, nd)
+            return
+        xo = I[S_X] + _slot(j, R) * n
+        do = I[S_XD] + _slot(j, R) * nd
+        for i in range(nd):
+            S[out_x + i] = S[xo + I[dc + i]]
+            S[out_d + i] = S[do + i]
+        return
+    j = t_node - N - 1
+    if j < 0:
+        _zero(S, out_x, nd)
+        _zero(S, out_d, nd)
+        return
+    h = F[I[O_STEP]]
+    hw = I[O_HERM]
+    x0 = I[S_X] + _slot(j, R) * n
+    x1 = I[S_X] + _slot(j + 1, R) * n
+    d0 = I[S_XD] + _slot(j, R) * nd
+    d1 = I[S_XD] + _slot(j + 1, R) * nd
+    for i in range(nd):
+        c = I[dc + i]
+        a0, a1, b0, b1 = S[x0 + c], S[x1 + c], h * S[d0 + i], h * S[d1 + i]
+        S[out_x + i] = F[hw] * a0 + F[hw + 1] * b0 + F[hw + 2] * a1 + F[hw + 3] * b1
+        S[out_d + i] = (F[hw + 4] * a0 + F[hw + 5] * b0 + F[hw + 6] * a1 + F[hw + 7] * b1) / h
+    if j == N:  # the interval holds d̄, where ẍ jumps: interpolate x − ½Δẍ(t−d̄)₊² and add it back
+        cx = F[I[O_CXD]]
+        cd = F[I[O_CXD] + 1]
+        for i in range(nd):
+            S[out_x + i] += cx * S[I[S_DXX] + i]
+            S[out_d + i] += cd * S[I[S_DXX] + i]
+
+
+@njit(cache=True)
+def _f_delayed(F, I, S, t_node, left, out):
+    """f(t − d̄) at ``t = t_node`` into ``S[out]`` (``left``: the left limit when d̄ is a node)."""
+    nc = I[I_NC]
+    R = I[I_R]
+    N = I[I_N]
+    _zero(S, out, nc)
+    if I[I_FRAC] == 0:
+        j = t_node - N
+        if j < 0 or (left and j == 0):
+            return  # f(0⁻) = 0: the rotors were at rest
+        fo = I[S_F] + _slot(j, R) * nc
+        for i in range(nc):
+            S[out + i] = S[fo + i]
+        return
+    j = t_node - N - 1  # interval [t_j, t_{j+1}] at σ = 1 − φ
+    if j < 0:
+        return
+    start = j - 1
+    if start < 0:
+        start = 0
+    top = t_node - 1  # newest node known when this is needed
+    deg = top - start
+    if deg > 3:
+        deg = 3
+    if start > top - deg:
+        start = top - deg
+    t = stencil_type(start - j, deg)
+    lw = I[O_LAGF] + t * 4
+    for k in range(deg + 1):
+        w = F[lw + k]
+        fo = I[S_F] + _slot(start + k, R) * nc
+        for i in range(nc):
+            S[out + i] += w * S[fo + i]
+
+
+@njit(cache=True)
+def _cdot(F, I, S, c_off, fnow_off, fdel_off, out):
+    """ċ = Φ_d K f(t) − K f(t − d̄) + Λ (c − Φ_d δ_T), the co-state equation along the window."""
+    nc = I[I_NC]
+    for i in range(nc):
+        S[out + i] = -F[I[O_LPDT] + i]
+    if fnow_off >= 0:
+        _mv(F, I[O_PHIDK], nc, nc, S, fnow_off, S, out, 1.0)
+    _mv(F, I[O_KF], nc, nc, S, fdel_off, S, out, -1.0)
+    _mv(F, I[O_LAM], nc, nc, S, c_off, S, out, 1.0)
+
+
+@njit(cache=True)
 def _xdot(F, I, S, m, U, urow):
-    """``ẋ_m = A x_m + A_d x_{m−N} + E c_m + E_T δ_T + B u_m`` (right limit), into the ring."""
+    """``ẋ_m`` (delayed columns, right limit) ``= A x_m + A_d x(t_m − d̄) + E c_m + E_T δ_T + B u_m``."""
     n = I[I_NX]
     nc = I[I_NC]
     p = I[I_P]
-    N = I[I_N]
+    nd = I[I_ND]
     R = I[I_R]
+    q = _ph(I, m)
     xo = I[S_X] + _slot(m, R) * n
-    xdo = I[S_XD] + _slot(m, R) * n
-    for i in range(n):
-        S[xdo + i] = F[I[O_ETD] + i]
-    _mv(F, I[O_A], n, n, S, xo, S, xdo, 1.0)
-    if m - N >= 0:
-        _mv(F, I[O_AD], n, n, S, I[S_X] + _slot(m - N, R) * n, S, xdo, 1.0)
-    _mv(F, I[O_E], n, nc, S, I[S_C], S, xdo, 1.0)
-    _mv_u(F, I[O_B], n, p, U, urow, S, xdo)
+    xdo = I[S_XD] + _slot(m, R) * nd
+    for i in range(nd):
+        S[xdo + i] = F[I[O_ETS] + q * I[T_ETS] + i]
+    _mv(F, I[O_AS] + q * I[T_AS], nd, n, S, xo, S, xdo, 1.0)
+    _mv(F, I[O_ADS] + q * I[T_ADS], nd, nd, S, I[S_DX] + 2 * nd, S, xdo, 1.0)  # x_d(t_m) (right limit)
+    _mv(F, I[O_ES] + q * I[T_ES], nd, nc, S, I[S_C], S, xdo, 1.0)
+    _mv_u(F, I[O_BS] + q * I[T_BS], nd, p, U, urow, S, xdo)
 
 
 @njit(cache=True)
@@ -359,6 +645,14 @@ def start(F, I, S, U, umod):
     _mv_u(F, I[O_H], nc, p, U, _urow(0, umod), S, rhs)
     _write_f(I, S, 0, rhs)
     _xdot(F, I, S, 0, U, _urow(0, umod))
+    if I[I_FRAC] == 1:  # the jumps at d̄ of ẍ and f'' follow from ẋ(0⁺) and f(0⁺)
+        nd = I[I_ND]
+        o = I[O_KD]
+        xd0 = I[S_XD]  # ẋ_0 (delayed columns), slot 0
+        _mv(F, o, nd, nd, S, xd0, S, I[S_DXX], 1.0)
+        _mv(F, o + nd * nd, nd, nc, S, rhs, S, I[S_DXX], -1.0)
+        _mv(F, o + nd * nd + nd * nc, nc, nd, S, xd0, S, I[S_DFF], 1.0)
+        _mv(F, o + nd * nd + 2 * nd * nc, nc, nc, S, rhs, S, I[S_DFF], -1.0)
 
 
 @njit(cache=True)
@@ -374,27 +668,65 @@ def advance(F, I, S, nstep, U, umod, u_hi):
     p = I[I_P]
     N = I[I_N]
     R = I[I_R]
+    nd = I[I_ND]
     m = nstep + 1
+    q = _ph(I, nstep)  # phase of the step
+    qm = _ph(I, m)  # phase of the new node
     r = I[S_R]
     ck = I[S_CK]
     rhs = I[S_RHS]
+    tmp = I[S_TMP]
+    dx = I[S_DX]
+    cd = I[S_CD]
     sn = _slot(nstep, R)
-    # ---- explicit part of the exponential step with the Hermite hold on g --------------------
+    # ---- delayed states at both ends of the step (x_d(t_n) was kept from the last step) -------
+    for i in range(2 * nd):
+        S[dx + i] = S[dx + 2 * nd + i]
+    if nstep == 0 or I[I_FRAC] == 0:
+        _x_delayed(F, I, S, nstep, dx, dx + nd)
+    _x_delayed(F, I, S, m, dx + 2 * nd, dx + 3 * nd)
+    if I[I_FRAC] == 0 and m - N == 0:  # left limit at t_m − d̄ = 0: ẋ(0⁻) = 0
+        _zero(S, dx + 3 * nd, nd)
+    special = I[I_FRAC] == 1 and nstep == N  # the step that contains d̄ (φ > 0)
+    # ---- the state step: x_{m} = Φ x_n + holds of x_d, c, u, E_T δ_T -------------------------------
     for i in range(n):
-        S[r + i] = F[I[O_KCONST] + i]
-    _mv(F, I[O_PHIA], n, n, S, I[S_X] + sn * n, S, r, 1.0)
-    _mv(F, I[O_QC0], n, nc, S, I[S_C], S, r, 1.0)
-    _mv(F, I[O_QF0], n, nc, S, I[S_F] + sn * nc, S, r, 1.0)
-    if nstep - N >= 0:  # x(t_n − d̄), and the right limits of ẋ and f there
-        s0 = _slot(nstep - N, R)
-        _mv(F, I[O_QAD0], n, n, S, I[S_X] + s0 * n, S, r, 1.0)
-        _mv(F, I[O_QAD0D], n, n, S, I[S_XD] + s0 * n, S, r, 1.0)
-        _mv(F, I[O_QFD0], n, nc, S, I[S_F] + s0 * nc, S, r, 1.0)
-    if m - N > 0:  # left limits at t_m − d̄ (zero at and before t = 0)
-        s1 = _slot(m - N, R)
-        _mv(F, I[O_QAD1], n, n, S, I[S_X] + s1 * n, S, r, 1.0)
-        _mv(F, I[O_QAD1D], n, n, S, I[S_XD] + s1 * n, S, r, 1.0)
-        _mv(F, I[O_QFD1], n, nc, S, I[S_F] + s1 * nc, S, r, 1.0)
+        S[r + i] = F[I[O_JT] + q * I[T_JT] + i]
+    _mv(F, I[O_PHIA] + q * I[T_PHIA], n, n, S, I[S_X] + sn * n, S, r, 1.0)
+    jad = I[O_JAD] + q * I[T_JAD]
+    if special:  # x_d = 0 before d̄, the shifted Hermite piece of [0, h] after (exact)
+        h = F[I[O_STEP]]
+        x1 = I[S_X] + _slot(1, R) * n
+        d0 = I[S_XD] + _slot(0, R) * nd
+        d1 = I[S_XD] + _slot(1, R) * nd
+        spx = I[O_SPX]
+        for i in range(nd):  # data h ẋ_0, x_1, then h ẋ_1 (delayed columns), in the start slots
+            S[dx + i] = h * S[d0 + i]
+            S[dx + nd + i] = S[x1 + I[I[I_DCOL] + i]]
+        _mv(F, spx, n, nd, S, dx, S, r, 1.0)
+        _mv(F, spx + n * nd, n, nd, S, dx + nd, S, r, 1.0)
+        for i in range(nd):
+            S[dx + i] = h * S[d1 + i]
+        _mv(F, spx + 2 * n * nd, n, nd, S, dx, S, r, 1.0)
+        _zero(S, dx, 2 * nd)  # x_d(t_N) = ẋ_d(t_N) = 0
+    else:
+        for i in range(4):
+            _mv(F, jad + i * n * nd, n, nd, S, dx + i * nd, S, r, 1.0)
+        if nstep == I[I_N2]:  # x_d's ẍ jumps at 2d̄ inside this step: hold x_d − ½Δẍ(τ−2d̄)₊², add it exactly
+            L2 = F[I[O_CXD] + 2]
+            tm = I[S_TMP2]
+            _mv(F, I[O_SPX2], n, nd, S, I[S_DXX], S, r, 1.0)
+            for i in range(nd):
+                S[tm + i] = 0.5 * L2 * L2 * S[I[S_DXX] + i]
+            _mv(F, jad + 2 * n * nd, n, nd, S, tm, S, r, -1.0)
+            for i in range(nd):
+                S[tm + i] = L2 * S[I[S_DXX] + i]
+            _mv(F, jad + 3 * n * nd, n, nd, S, tm, S, r, -1.0)
+    # ċ_n, then the co-state hold at the start of the step
+    _f_delayed(F, I, S, nstep, False, tmp)
+    _cdot(F, I, S, I[S_C], I[S_F] + sn * nc, tmp, cd)
+    je = I[O_JE] + q * I[T_JE]
+    _mv(F, je, n, nc, S, I[S_C], S, r, 1.0)
+    _mv(F, je + n * nc, n, nc, S, cd, S, r, 1.0)
     # input hold: the Lagrange polynomial through up to four samples around [t_n, t_m]
     deg = u_hi if u_hi < 3 else 3
     us = nstep - 1
@@ -403,8 +735,9 @@ def advance(F, I, S, nstep, U, umod, u_hi):
     if us < 0:
         us = 0
     t = stencil_type(us - nstep, deg)
+    qu = I[O_QU] + q * I[T_QU]
     for k in range(deg + 1):
-        _mv_u(F, I[O_QU] + ((t * 4 + k) * n) * p, n, p, U, _urow(us + k, umod), S, r)
+        _mv_u(F, qu + ((t * 4 + k) * n) * p, n, p, U, _urow(us + k, umod), S, r)
     # ---- co-state window at t_m from the stored loads (newest node zeroed) ---------------------
     sm = _slot(m, R)
     fa = I[S_F] + sm * nc
@@ -413,24 +746,33 @@ def advance(F, I, S, nstep, U, umod, u_hi):
         S[fa + i] = 0.0
         S[fb + i] = 0.0
     _window_known(F, I, S, m, ck)
-    if m == 1 or m == N + 1:
+    if m == 1 or (I[I_SPLIT] == 1 and m == N + 1):
         _segment_start(F, I, S, U, umod, u_hi, m - 1, ck)
+    # ċ_m without the newest load: −K f(t_m − d̄) + Λ (ck − Φ_d δ_T)
+    _f_delayed(F, I, S, m, True, tmp)
+    _cdot(F, I, S, ck, -1, tmp, cd + nc)
+    _mv(F, je + 2 * n * nc, n, nc, S, ck, S, r, 1.0)
+    _mv(F, je + 3 * n * nc, n, nc, S, cd + nc, S, r, 1.0)
+    if special:  # the kink of c at d̄: c = ĉ + κ, κ = [Δ₁(τ−d̄) + Δ₂(τ−d̄)²/2]₊ (exact moments)
+        _kink(F, I, S, je, r)
     # ---- implicit coupling through the newest load f_m, solved exactly ---------------------------
-    # q = r + Y ck;  f_m = (I − G Z_v)⁻¹ (G q + H u_m);  x_m = q + Z_v f_m;  c_m = ck + W_v f_m
+    # q = r;  f_m = (I − G Z_v)⁻¹ (G q + H u_m);  x_m = q + Z_v f_m;  c_m = ck + W_v f_m
     v = _variant(I, m)
-    _mv(F, I[O_Y], n, nc, S, ck, S, r, 1.0)
-    tmp = I[S_TMP]
-    for i in range(nc):
-        S[tmp + i] = 0.0
-    _mv(F, I[O_G], nc, n, S, r, S, tmp, 1.0)
-    _mv_u(F, I[O_H], nc, p, U, _urow(m, umod), S, tmp)
-    for i in range(nc):
-        S[rhs + i] = 0.0
-    _mv(F, I[O_MINV] + v * nc * nc, nc, nc, S, tmp, S, rhs, 1.0)  # rhs = f_m
+    if v == 0:
+        zo = I[O_ZV] + q * I[T_ZV]
+        mo = I[O_MINV] + q * I[T_MINV]
+    else:
+        zo = I[O_ZV] + I[I_PH] * I[T_ZV] + (v - 1) * n * nc
+        mo = I[O_MINV] + I[I_PH] * I[T_MINV] + (v - 1) * nc * nc
+    _zero(S, tmp, nc)
+    _mv(F, I[O_G] + qm * I[T_G], nc, n, S, r, S, tmp, 1.0)
+    _mv_u(F, I[O_H] + qm * I[T_H], nc, p, U, _urow(m, umod), S, tmp)
+    _zero(S, rhs, nc)
+    _mv(F, mo, nc, nc, S, tmp, S, rhs, 1.0)  # rhs = f_m
     xo = I[S_X] + sm * n
     for i in range(n):
         S[xo + i] = S[r + i]
-    _mv(F, I[O_ZV] + v * n * nc, n, nc, S, rhs, S, xo, 1.0)
+    _mv(F, zo, n, nc, S, rhs, S, xo, 1.0)
     c = I[S_C]
     for i in range(nc):
         S[c + i] = S[ck + i]
@@ -448,23 +790,60 @@ def advance(F, I, S, nstep, U, umod, u_hi):
 
 
 @njit(cache=True)
-def solve_loop(F, I, S, U, n_steps, X, XD, C):
-    """Whole-trajectory loop: fills ``X`` (x), ``XD`` (ẋ) and ``C`` (c) on nodes 0..n_steps.
+def _kink(F, I, S, je, r):
+    """Correct the co-state hold of the step that contains d̄ for the kink of c there.
+
+    ``ċ`` jumps at d̄ by Δ₁ = −K f₀ and ``c̈`` by Δ₂ = −K f'(0⁺) + Λ Δ₁ (the window's far end
+    crosses the load's jump at t = 0).  The hold interpolates ĉ = c − κ, κ = [Δ₁(τ−d̄) +
+    Δ₂(τ−d̄)²/2]₊, and κ is integrated exactly: ``r += Jκ₁Δ₁ + Jκ₂Δ₂ − JE₂ κ(t_m) − JE₃ κ'(t_m)``.
+    """
+    n = I[I_NX]
+    nc = I[I_NC]
+    R = I[I_R]
+    h = F[I[O_STEP]]
+    phi = F[I[O_STEP] + 1]
+    L = (1.0 - phi) * h  # t_m − d̄
+    d1 = I[S_TMP]
+    d2 = I[S_RHS]
+    _zero(S, d1, nc)
+    _mv(F, I[O_KF], nc, nc, S, I[S_F] + _slot(0, R) * nc, S, d1, -1.0)  # Δ₁ = −K f₀
+    _zero(S, d2, nc)
+    _mv(F, I[O_KF], nc, nc, S, I[S_FP0], S, d2, -1.0)
+    _mv(F, I[O_LAM], nc, nc, S, d1, S, d2, 1.0)  # Δ₂ = −K f'(0⁺) + Λ Δ₁
+    spk = I[O_SPK]
+    _mv(F, spk, n, nc, S, d1, S, r, 1.0)
+    _mv(F, spk + n * nc, n, nc, S, d2, S, r, 1.0)
+    tm = I[S_TMP2]
+    for i in range(nc):  # κ(t_m)
+        S[tm + i] = S[d1 + i] * L + 0.5 * S[d2 + i] * L * L
+    _mv(F, je + 2 * n * nc, n, nc, S, tm, S, r, -1.0)
+    for i in range(nc):  # κ'(t_m)
+        S[tm + i] = S[d1 + i] + S[d2 + i] * L
+    _mv(F, je + 3 * n * nc, n, nc, S, tm, S, r, -1.0)
+
+
+@njit(cache=True)
+def solve_loop(F, I, S, U, k0, k1, X, XDL, C):
+    """Whole-trajectory loop over nodes ``k0..k1−1``: fills ``X`` (x), ``XDL`` (x(t − d̄), delayed
+    columns) and ``C`` (c).  ``k0 = 0`` starts from rest; later calls continue (chunked runs).
 
     Returns 0 on success, else the node at which a non-finite value appeared.
     """
     n = I[I_NX]
     nc = I[I_NC]
+    nd = I[I_ND]
     R = I[I_R]
-    start(F, I, S, U, 0)
-    for k in range(n_steps + 1):
-        if k > 0:
-            if advance(F, I, S, k - 1, U, 0, n_steps) != OK:
-                return k
+    n_steps = U.shape[0] - 1
+    for k in range(k0, k1):
+        if k == 0:
+            start(F, I, S, U, 0)
+        elif advance(F, I, S, k - 1, U, 0, n_steps) != OK:
+            return k
         s = _slot(k, R)
         for i in range(n):
             X[k, i] = S[I[S_X] + s * n + i]
-            XD[k, i] = S[I[S_XD] + s * n + i]
+        for i in range(nd):
+            XDL[k, i] = S[I[S_DX] + 2 * nd + i]
         for i in range(nc):
             C[k, i] = S[I[S_C] + i]
     return 0
@@ -472,20 +851,27 @@ def solve_loop(F, I, S, U, n_steps, X, XD, C):
 
 @njit(cache=True)
 def outputs(F, I, S, m, U, umod, y):
-    """Stepper outputs at node ``m``: ``y = C x + C_d x(t−d̄) + E c + E_T δ_T + D u``."""
+    """Stepper outputs at node ``m``: ``y = C x + C_d x(t−d̄) + E c + E_T δ_T + D u`` (phase of m)."""
     n = I[I_NX]
     nc = I[I_NC]
     p = I[I_P]
-    N = I[I_N]
+    nd = I[I_ND]
     R = I[I_R]
     ny = I[I_NY]
+    PO = I[I_PHO]
+    q = m % PO if PO > 1 else 0
+    base = q * I[T_O]
+    oc = I[O_OC] + base
+    ocd = oc + ny * n
+    oe = ocd + ny * nd
+    od = oe + ny * nc
+    ot = od + ny * p
     for i in range(ny):
-        y[i] = F[I[O_OT] + i]
-    _mv(F, I[O_OC], ny, n, S, I[S_X] + _slot(m, R) * n, y, 0, 1.0)
-    if m - N >= 0:
-        _mv(F, I[O_OCD], ny, n, S, I[S_X] + _slot(m - N, R) * n, y, 0, 1.0)
-    _mv(F, I[O_OE], ny, nc, S, I[S_C], y, 0, 1.0)
-    _mv_u(F, I[O_OD], ny, p, U, _urow(m, umod), y, 0)
+        y[i] = F[ot + i]
+    _mv(F, oc, ny, n, S, I[S_X] + _slot(m, R) * n, y, 0, 1.0)
+    _mv(F, ocd, ny, nd, S, I[S_DX] + 2 * nd, y, 0, 1.0)
+    _mv(F, oe, ny, nc, S, I[S_C], y, 0, 1.0)
+    _mv_u(F, od, ny, p, U, _urow(m, umod), y, 0)
 
 
 @njit(cache=True)

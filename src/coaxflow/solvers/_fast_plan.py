@@ -1,15 +1,22 @@
 """Precomputation of the ``fast`` solver: exact step matrices and window weights, flat-packed.
 
 See :mod:`coaxflow.solvers.fast` for the scheme.  This module computes, once per
-(system, dt, δ_T):
+(system, dt, δ_T[, outputs]):
 
-* the moments ``J^A_q = ∫₀ʰ e^{A(h−τ)} (τ/h)^q dτ`` (q = 0..3) and ``e^{Ah}`` from one Van Loan block
-  exponential, hence the Hermite-hold weights of the state step and the Lagrange-hold weights of
-  the inputs;
-* the window moments ``J^Λ_q = h ∫₀¹ e^{−Λhσ} σ^q dσ`` and propagators ``P_a = e^{−Λah}``, hence the
-  weight of every stored load node in the exact convolution (eqs. 3.35-3.36 in matrix form);
-* the implicit-coupling matrices (the newest load node enters the co-state at the new time) for
-  the standard stencil and the few transient ones near ``t = 0`` and ``t = d̄``;
+* the grid: ``h`` (``dt``, or the divisor of the dynamics period nearest to it), the delay
+  ``d̄ = (N + φ) h`` with ``N`` whole steps and a fraction ``φ ∈ [0, 1)``, the ``P`` azimuth
+  phases of periodic coefficients;
+* per phase ``p``: the transition ``Φ_p`` over the step and the exact integrals of the transition
+  against each held signal — the delayed states, the co-state (cubic Hermite in value and
+  slope), the inputs (Lagrange cubics), ``E_T δ_T`` — by one Van Loan block exponential for
+  constant coefficients, or by integrating the variational equations (DOP853 at 1e-13) over the
+  step for periodic ones;
+* the window: moments ``h ∫ e^{−Λhσ} σ^q dσ`` over full and partial intervals, propagators
+  ``e^{−Λ a h}`` (contracting), the standard weight of every stored load node, the interior
+  pattern ``W_k = e^{−Λ(k−k_lo)h} X`` that the sliding block sums use, the transient variants of
+  the implicit newest-load coupling near ``t = 0`` (and ``t = d̄`` when it is a node);
+* with a fractional delay, the exact treatment of the step that contains ``d̄`` (the delayed
+  states kink there and the co-state's slope jumps);
 
 and packs them into the flat arrays read by :mod:`coaxflow.solvers._fast_kernel`.
 """
@@ -17,47 +24,91 @@ and packs them into the flat arrays read by :mod:`coaxflow.solvers._fast_kernel`
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
+import scipy.integrate
 import scipy.linalg
 
 from coaxflow.solvers import _fast_kernel as K
 from coaxflow.system import DelaySystem
 
-__all__ = ["FastPlan", "build_plan", "window_steps", "MIN_WINDOW_STEPS"]
+__all__ = ["FastPlan", "build_plan", "step_grid", "window_steps", "MIN_WINDOW_STEPS", "StepGrid", "SLIDING_MIN"]
 
-#: The window must hold at least this many steps (a cubic needs four nodes per segment).
+#: The delay must span at least this many steps (a cubic needs four nodes per segment).
 MIN_WINDOW_STEPS = 4
+#: Interior windows shorter than this are summed directly (cheaper than the block sums).
+SLIDING_MIN = 16
 
 _TYPES = [(0, 1), (-1, 2), (0, 2), (-2, 3), (-1, 3), (0, 3)]  # (offset, degree), see stencil_type
+_HERMITE = np.array([  # h00, h10, h01, h11 in powers σ⁰..σ³ (the h factors of h10, h11 applied apart)
+    [1.0, 0.0, -3.0, 2.0],
+    [0.0, 1.0, -2.0, 1.0],
+    [0.0, 0.0, 3.0, -2.0],
+    [0.0, 0.0, -1.0, 1.0],
+])
+
+
+class _StepError(ValueError):
+    """A step fast cannot use; ``suggested`` is a step that works (or None)."""
+
+    def __init__(self, message: str, suggested: float | None = None):
+        super().__init__(message)
+        self.suggested = suggested
+
+
+@dataclass(frozen=True)
+class StepGrid:
+    """The grid ``fast`` uses: step ``h``, delay ``d̄ = (N + φ) h``, ``P`` phases of the period."""
+
+    h: float
+    N: int
+    phi: float
+    P: int
+    period: float | None
+
+
+def step_grid(delay: float, dt: float, period: float | None = None) -> StepGrid:
+    """The grid for a step ``dt`` (see :class:`StepGrid`); ``ValueError`` naming a dt that works.
+
+    Rules: the delay must span at least :data:`MIN_WINDOW_STEPS` steps (any ``dt ≤ d̄/4``; its
+    fractional part is handled); with periodic coefficients ``dt`` must divide the period
+    ``T`` of the dynamics (2π/Q for Q blades), so that each step sees one of ``P = T/dt`` phases.
+    """
+    if not (math.isfinite(dt) and dt > 0.0):
+        raise _StepError(f"dt must be a positive finite step, got {dt}")
+    P = 1
+    h = float(dt)
+    if period is not None:
+        P = round(period / dt)
+        if P < 1 or abs(P * dt - period) > 1e-9 * period:
+            P2 = max(1, math.ceil(period / dt))
+            raise _StepError(
+                f"method 'fast' needs dt to divide the period of the periodic coefficients, T = {period:.10g} "
+                f"(T/dt = {period / dt:.6g}); use dt = T/P, e.g. dt = {period / P2:.10g} (P = {P2})",
+                period / P2,
+            )
+        h = period / P
+    ratio = delay / h
+    N = math.floor(ratio + 1e-9)
+    phi = ratio - N
+    if phi < 1e-9:
+        phi = 0.0
+    if N < MIN_WINDOW_STEPS:
+        hint = delay / MIN_WINDOW_STEPS
+        if period is not None:
+            hint = period / math.ceil(period / hint)
+        raise _StepError(
+            f"method 'fast' needs at least {MIN_WINDOW_STEPS} steps per delay: d̄/dt = {ratio:.6g} "
+            f"(d̄ = {delay:g}, dt = {h:g}); use dt ≤ {delay / MIN_WINDOW_STEPS:.6g}" + (f", e.g. dt = {hint:.10g}" if period is not None else ""),
+            hint,
+        )
+    return StepGrid(h=h, N=int(N), phi=float(phi), P=int(P), period=period)
 
 
 def window_steps(delay: float, dt: float) -> int:
-    """``N = d̄/dt``, which ``fast`` requires to be an integer ≥ :data:`MIN_WINDOW_STEPS`.
-
-    With ``d̄`` a whole number of steps, the delayed states ``x(t_n − d̄) = x_{n−N}`` are grid
-    values and the breakpoints of the solution (``t = 0, d̄, 2d̄``) fall on nodes, which keeps the
-    scheme fourth order; a fractional part would need interpolation of the delayed states.
-    """
-    if not (math.isfinite(dt) and dt > 0.0):
-        raise ValueError(f"dt must be a positive finite step, got {dt}")
-    ratio = delay / dt
-    N = round(ratio)
-    if N < 1 or abs(ratio - N) > 1e-9 * max(1.0, ratio):
-        lo = max(MIN_WINDOW_STEPS, math.floor(ratio))
-        hi = max(MIN_WINDOW_STEPS, math.ceil(ratio))
-        options = f"dt = {delay / hi:.6g} (N = {hi})" + (f" or dt = {delay / lo:.6g} (N = {lo})" if lo != hi else "")
-        raise ValueError(
-            f"method 'fast' needs the delay to be a whole number of steps: d̄/dt = {delay:g}/{dt:g} = {ratio:.6g}; "
-            f"use dt = d̄/N, e.g. {options}"
-        )
-    if N < MIN_WINDOW_STEPS:
-        raise ValueError(
-            f"method 'fast' needs at least {MIN_WINDOW_STEPS} steps per delay: d̄/dt = {N} "
-            f"(d̄ = {delay:g}, dt = {dt:g}); use dt ≤ {delay / MIN_WINDOW_STEPS:.6g}"
-        )
-    return N
+    """Whole steps ``N`` in the delay for step ``dt`` (``ValueError`` if ``d̄/dt < 4``)."""
+    return step_grid(delay, dt).N
 
 
 def _lagrange(offset: int, deg: int) -> np.ndarray:
@@ -90,83 +141,186 @@ def _chain_moments(Z: np.ndarray) -> tuple[np.ndarray, list[np.ndarray]]:
     return ex[:n, :n], moments
 
 
+def _decay_moments(Z: np.ndarray) -> list[np.ndarray]:
+    """``∫₀¹ e^{−Zu} u^q du`` for q = 0..3 (σ = 1 − s in the chain moments of −Z)."""
+    _, m = _chain_moments(-Z)
+    return [sum(math.comb(q, k) * (-1) ** k * m[k] for k in range(q + 1)) for q in range(4)]
+
+
+def _step_moments_constant(A, cols_list, L: float, h: float, polys) -> list[np.ndarray]:
+    """``∫₀ᴸ e^{A(L−τ)} F ℓ(τ) dτ`` for constant ``F`` (each of ``cols_list``) and polynomials ℓ.
+
+    ``polys[i]`` holds the coefficients of ℓ_i in powers of ``τ/h`` (degree ≤ 3).  Returns the
+    list of ``Σ_q polys[i][q] (L/h)^q · L M_q(AL) @ F_i``.
+    """
+    _, M = _chain_moments(A * L)
+    r = L / h
+    out = []
+    for F, poly in zip(cols_list, polys):
+        Jm = sum(poly[q] * r**q * L * M[q] for q in range(4) if poly[q] != 0.0)
+        out.append(Jm @ F if not np.isscalar(Jm) else np.zeros((A.shape[0], F.shape[1])))
+    return out
+
+
+class _TrigMatrix:
+    """A matrix trigonometric polynomial ``M̄ + Σ_k [C_k cos(kωt) + S_k sin(kωt)]`` evaluated fast."""
+
+    def __init__(self, mean, harmonics, omega):
+        self.mean = np.ascontiguousarray(mean, dtype=float)
+        self.ks = np.asarray(harmonics.ks, dtype=float)
+        self.cs = np.concatenate([harmonics.cos, harmonics.sin]) if harmonics.ks else None
+        self.omega = omega
+
+    def __call__(self, t):
+        if self.cs is None:
+            return self.mean
+        arg = self.omega * t * self.ks
+        w = np.concatenate([np.cos(arg), np.sin(arg)])
+        return self.mean + np.tensordot(w, self.cs, axes=1)
+
+
+def _step_moments_periodic(system: DelaySystem, t0: float, L: float, h: float, blocks, cache) -> tuple[np.ndarray, list[np.ndarray]]:
+    """Transition ``Φ(t0+L, t0)`` and ``∫_{t0}^{t0+L} Φ(t0+L, τ) F_i(τ) ℓ_i((τ−t0)/h) dτ``.
+
+    ``blocks`` lists ``(F, poly)``: a key of ``cache`` (a :class:`_TrigMatrix` of a block at the
+    needed columns) and a polynomial ℓ in powers of ``(τ − t0)/h``.  The variational equations
+    ``Ẇ = A(τ)W + [0, F(τ)ℓ(τ)]``, ``W(t0) = [I, 0]`` are integrated with DOP853 (rtol 1e-13): the
+    moments are exact to ~1e-13.
+    """
+    n = system.n_states
+    A = cache["A"]
+    Fs = [cache[key] for key, _ in blocks]
+    widths = [F.mean.shape[1] for F in Fs]
+    ncol = n + sum(widths)
+    polys = [np.asarray(pl, dtype=float) for _, pl in blocks]
+    # group the blocks by their trig matrix, so each matrix is evaluated once per call
+    groups: dict[str, list[tuple[int, int, np.ndarray]]] = {}
+    o = n
+    for (key, _), wd, pl in zip(blocks, widths, polys):
+        groups.setdefault(key, []).append((o, wd, pl))
+        o += wd
+
+    def rhs(tau, w):
+        W = w.reshape(n, ncol)
+        out = A(tau) @ W
+        s = (tau - t0) / h
+        pw = np.array([1.0, s, s * s, s * s * s])
+        for key, items in groups.items():
+            Fm = cache[key](tau)
+            for o_, wd, pl in items:
+                lv = float(pl @ pw)
+                if lv != 0.0:
+                    out[:, o_ : o_ + wd] += lv * Fm
+        return out.ravel()
+
+    w0 = np.zeros((n, ncol))
+    w0[:, :n] = np.eye(n)
+    sol = scipy.integrate.solve_ivp(rhs, (t0, t0 + L), w0.ravel(), method="DOP853", rtol=1e-13, atol=1e-15)
+    if not sol.success:
+        raise ArithmeticError(f"fast: step matrices could not be integrated ({sol.message})")
+    W = sol.y[:, -1].reshape(n, ncol)
+    out, o = [], n
+    for wd in widths:
+        out.append(W[:, o : o + wd].copy())
+        o += wd
+    return W[:, :n].copy(), out
+
+
 @dataclass
 class FastPlan:
     """Flat-packed precomputation of the ``fast`` scheme for one (system, dt, δ_T[, outputs])."""
 
     F: np.ndarray
     I: np.ndarray
-    N: int
-    dt: float
+    grid: StepGrid
     n: int
     p: int
     nc: int
+    nd: int
     ny: int
     state_len: int
-    weights: np.ndarray  # (N+1, nc, nc): standard weight of node m−N+k in c(t_m)
-    variants: dict  # node m -> (W_new, Z, Minv) for the transient implicit couplings
+    weights: np.ndarray  # (N+e+1, nc, nc): standard weight of node m−N−e+k in c(t_m)
     system: DelaySystem
     delta_T: np.ndarray
-    # pieces kept for diagnostics and tests
-    mom_k: np.ndarray  # (6, 4, nc, nc)
-    prop: np.ndarray  # (N, nc, nc)
+    dcols: np.ndarray  # state columns whose delayed values the scheme keeps
+    window: str  # "direct" or "sliding"
+    e: int
+    mom_k: np.ndarray  # (6, 4, nc, nc) full-interval moments × Φ_φ K
+    mom_p: np.ndarray  # (6, 4, nc, nc) partial-interval moments × K
+    prop: np.ndarray  # (N+1, nc, nc)
     phi_d: np.ndarray
+    variants: dict = field(default_factory=dict)
+    labels: tuple = ()
+
+    @property
+    def N(self) -> int:
+        return self.grid.N
+
+    @property
+    def dt(self) -> float:
+        return self.grid.h
+
+    @property
+    def split(self) -> int:
+        return 1 if self.grid.phi == 0.0 else 0
+
+    def _interval(self, m: int, j: int, node: int) -> np.ndarray | None:
+        N, e = self.N, self.e
+        start, deg = K.load_stencil_general(j, m, N, e, self.split)
+        if deg < 0 or not (start <= node <= start + deg):
+            return None
+        t = K.stencil_type(start - j, deg)
+        if j < m - N:
+            return self.mom_p[t, node - start]
+        return self.prop[j - (m - N)] @ self.mom_k[t, node - start]
 
     def node_weight(self, m: int, node: int) -> np.ndarray:
         """Weight matrix of load node ``node`` in ``c(t_m)`` with the actual (transient) stencils."""
-        N = self.N
         W = np.zeros((self.nc, self.nc))
-        for j in range(max(m - N, node - 4), min(m - 1, node + 3) + 1):
-            start, deg = K.load_stencil(j, m, N)
-            if deg < 0 or not (start <= node <= start + deg):
-                continue
-            t = K.stencil_type(start - j, deg)
-            a = j - (m - N)
-            W += self.prop[a] @ self.mom_k[t, node - start]
+        first = m - self.N - (0 if self.split else 1)
+        for j in range(max(first, node - 4), min(m - 1, node + 3) + 1):
+            w = self._interval(m, j, node)
+            if w is not None:
+                W += w
         return W
 
     def window_weights(self, m: int) -> np.ndarray:
-        """Weights of the load nodes ``m−N−2 … m`` in ``c(t_m)`` (shape (N+3, nc, nc)).
+        """Weights of the load nodes ``m−N−e−2 … m`` in ``c(t_m)`` (shape (N+e+3, nc, nc)).
 
         The direct per-interval sum with the actual stencils, for checks; it leaves out the
-        segment-start upgrade at ``m = 1`` and ``m = N + 1`` (which also uses ``f'``).
+        segment-start upgrade at ``m = 1`` (and ``m = N + 1`` when d̄ is a node), which also
+        uses ``f'``.
         """
-        N = self.N
-        out = np.zeros((N + 3, self.nc, self.nc))
-        for j in range(m - N, m):
-            start, deg = K.load_stencil(j, m, N)
-            if deg < 0:
-                continue
-            t = K.stencil_type(start - j, deg)
-            a = j - (m - N)
-            for k in range(deg + 1):
-                node = start + k
-                if node >= 0:
-                    out[node - (m - N - 2)] += self.prop[a] @ self.mom_k[t, k]
+        N, e = self.N, self.e
+        lo = m - N - e - 2
+        out = np.zeros((N + e + 3, self.nc, self.nc))
+        for node in range(lo, m + 1):
+            if node >= 0:
+                out[node - lo] = self.node_weight(m, node)
         return out
 
 
-def _output_blocks(system: DelaySystem, names, delta_T):
-    """Stack the rows of the requested outputs; state labels are accepted as outputs too."""
+def _output_blocks(system: DelaySystem, names, delta_T, dcols, t=0.0):
+    """Stack the rows of the requested outputs at time ``t``; state labels are outputs too."""
     n, p, nc = system.n_states, system.n_inputs, system.n_costates
     C, Cd, Ec, D, T, labels = [], [], [], [], [], []
     for name in names:
         if name in system.outputs:
-            o = system.outputs[name]
-            C.append(o.C)
-            Cd.append(o.C_delay)
-            Ec.append(o.E_costate)
-            D.append(o.D)
-            T.append(o.E_terminal @ delta_T)
+            blk = {part: system.block(f"{name}.{part}", t) for part in ("C", "C_delay", "E_costate", "E_terminal", "D")}
+            C.append(blk["C"])
+            Cd.append(blk["C_delay"][:, dcols])
+            Ec.append(blk["E_costate"])
+            D.append(blk["D"])
+            T.append(blk["E_terminal"] @ delta_T)
             coords = system.output_coords.get(name, ())
-            rows = o.C.shape[0]
+            rows = blk["C"].shape[0]
             labels += [name if rows == 1 else f"{name}[{c}]" for c in (coords or range(rows))]
         elif name in system.state_labels:
             i = system.state_labels.index(name)
             row = np.zeros((1, n))
             row[0, i] = 1.0
             C.append(row)
-            Cd.append(np.zeros((1, n)))
+            Cd.append(np.zeros((1, len(dcols))))
             Ec.append(np.zeros((1, nc)))
             D.append(np.zeros((1, p)))
             T.append(np.zeros(1))
@@ -178,154 +332,399 @@ def _output_blocks(system: DelaySystem, names, delta_T):
             )
     if not names:
         z = lambda c: np.zeros((0, c))  # noqa: E731
-        return z(n), z(n), z(nc), z(p), np.zeros(0), []
+        return z(n), z(len(dcols)), z(nc), z(p), np.zeros(0), []
     return np.vstack(C), np.vstack(Cd), np.vstack(Ec), np.vstack(D), np.concatenate(T), labels
 
 
-def build_plan(system: DelaySystem, dt: float, delta_T, outputs=()) -> FastPlan:
-    """Precompute and pack the ``fast`` scheme for ``system`` on step ``dt`` (see module doc)."""
-    N = window_steps(system.delay, dt)
-    h = float(system.delay) / N  # the exact step on which d̄ = N h
+def delayed_columns(system: DelaySystem) -> np.ndarray:
+    """State columns that enter delayed: those of ``A_d`` and of every output's ``C_delay``."""
+    used = np.zeros(system.n_states, dtype=bool)
+    mats = [system.A_delay] + [o.C_delay for o in system.outputs.values()]
+    for name in ["A_delay"] + [f"{k}.C_delay" for k in system.outputs]:
+        h = system.harmonics(name)
+        mats += list(h.cos) + list(h.sin)
+    for M in mats:
+        used |= np.any(M != 0.0, axis=0)
+    return np.flatnonzero(used).astype(np.int64)
+
+
+def build_plan(system: DelaySystem, dt: float, delta_T, outputs=(), *, window: str = "auto") -> FastPlan:
+    """Precompute and pack the ``fast`` scheme for ``system`` on step ``dt`` (see module doc).
+
+    ``window``: ``"direct"`` (one dot product over the stored loads, cost ∝ d̄/dt), ``"sliding"``
+    (block sums, cost independent of d̄/dt) or ``"auto"`` (sliding for long windows).
+    """
+    grid = step_grid(system.delay, dt, system.dynamics_period)
+    N, phi, P, h = grid.N, grid.phi, grid.P, grid.h
+    frac = 1 if phi > 0.0 else 0
+    e = 2 if frac else 0
+    split = 1 - frac
     n, p, nc = system.n_states, system.n_inputs, system.n_costates
     delta_T = np.asarray(delta_T, dtype=float).reshape(nc)
     if not np.all(np.isfinite(delta_T)):
         raise ValueError("terminal value δ_T contains non-finite entries")
-    A, Ad, B, E, ET = system.A, system.A_delay, system.B, system.E_costate, system.E_terminal
+    dcols = delayed_columns(system)
+    nd = dcols.size
     w = system.window
-    Lam, Kf, G, H = w.generator, w.forcing, w.state_map, w.input_map
+    Lam, Kf = w.generator, w.forcing
+    periodic = P > 1 or system.is_periodic
 
-    # ---- state step: e^{Ah} and J^A_q = h ∫₀¹ e^{Ah(1−s)} s^q ds ---------------------------------
-    PhiA, mA = _chain_moments(A * h)
-    JA = [h * M for M in mA]
-    Q00 = 2 * JA[3] - 3 * JA[2] + JA[0]  # Hermite basis h00 = 2σ³ − 3σ² + 1
-    Q10 = h * (JA[3] - 2 * JA[2] + JA[1])  # h·h10, h10 = σ³ − 2σ² + σ
-    Q01 = -2 * JA[3] + 3 * JA[2]  # h01 = −2σ³ + 3σ²
-    Q11 = h * (JA[3] - JA[2])  # h·h11, h11 = σ³ − σ²
+    # ---- per-phase step matrices -------------------------------------------------------------
+    herm = [_HERMITE[0], h * _HERMITE[1], _HERMITE[2], h * _HERMITE[3]]  # data: value, slope·h→slope
+    mono = [np.eye(4)[q] for q in range(4)]
+    phases = []
+    cache = {}
+    if periodic:
+        om = system.omega
+        sub = lambda name, cols: (system._block_mean(name)[:, cols],  # noqa: E731
+                                  type(system.harmonics(name))(system.harmonics(name).ks, system.harmonics(name).cos[:, :, cols], system.harmonics(name).sin[:, :, cols]))
+        cache["A"] = _TrigMatrix(system.A, system.harmonics("A"), om)
+        cache["Ad"] = _TrigMatrix(*sub("A_delay", dcols), om)
+        cache["E"] = _TrigMatrix(system.E_costate, system.harmonics("E_costate"), om)
+        cache["B"] = _TrigMatrix(system.B, system.harmonics("B"), om)
+        hT = system.harmonics("E_terminal")
+        cache["T"] = _TrigMatrix((system.E_terminal @ delta_T)[:, None],
+                                 type(hT)(hT.ks, (hT.cos @ delta_T)[..., None], (hT.sin @ delta_T)[..., None]), om)
+    for ph in range(P):
+        t0 = ph * h
+        if not periodic:
+            Phi, _ = _chain_moments(system.A * h)
+            Ad = system.A_delay[:, dcols]
+            jad = _step_moments_constant(system.A, [Ad] * 4, h, h, herm)
+            je = _step_moments_constant(system.A, [system.E_costate] * 4, h, h, herm)
+            jb = _step_moments_constant(system.A, [system.B] * 4, h, h, mono)
+            jt = _step_moments_constant(system.A, [(system.E_terminal @ delta_T)[:, None]], h, h, [mono[0]])[0][:, 0]
+        else:
+            blocks = ([("Ad", herm[i]) for i in range(4)] + [("E", herm[i]) for i in range(4)]
+                      + [("B", mono[q]) for q in range(4)] + [("T", mono[0])])  # fmt: skip
+            Phi, mats = _step_moments_periodic(system, t0, h, h, blocks, cache)
+            jad, je, jb, jt = mats[0:4], mats[4:8], mats[8:12], mats[12][:, 0]
+        qu = np.zeros((len(_TYPES), 4, n, p))
+        for t, (off, deg) in enumerate(_TYPES):
+            coef = _lagrange(off, deg)
+            for k in range(deg + 1):
+                qu[t, k] = sum(coef[k, q] * jb[q] for q in range(4))
+        phases.append(dict(Phi=Phi, jad=np.stack(jad), je=np.stack(je), qu=qu, jt=jt))
 
-    # ---- window: J^Λ_q = h ∫₀¹ e^{−Λhσ} σ^q dσ, P_a = e^{−Λ a h}, Φ_d = e^{−Λ d̄} ---------------------
-    P1, mL = _chain_moments(-Lam * h)  # mL[k] = ∫₀¹ e^{−Λh(1−s)} s^k ds
-    JL = []
-    for q in range(4):  # σ = 1 − s: ∫ e^{−Λhσ} σ^q dσ = Σ_k C(q,k) (−1)^k mL[k]
-        JL.append(h * sum(math.comb(q, k) * (-1) ** k * mL[k] for k in range(q + 1)))
-    prop = np.empty((N, nc, nc))
+    # ---- window ------------------------------------------------------------------------------
+    P1, _ = _chain_moments(-Lam * h)  # e^{−Λh}
+    JL = [h * M for M in _decay_moments(Lam * h)]  # h ∫₀¹ e^{−Λhσ} σ^q dσ
+    prop = np.empty((N + 1, nc, nc))
     prop[0] = np.eye(nc)
-    for a in range(1, N):
+    for a in range(1, N + 1):
         prop[a] = prop[a - 1] @ P1  # contracting products: no growth of round-off
     phi_d = scipy.linalg.expm(-Lam * float(system.delay))
-
+    phi_frac = scipy.linalg.expm(-Lam * (phi * h)) if frac else np.eye(nc)
     mom_k = np.zeros((len(_TYPES), 4, nc, nc))
-    qu = np.zeros((len(_TYPES), 4, n, p))
+    mom_p = np.zeros((len(_TYPES), 4, nc, nc))
+    if frac:  # partial interval [1−φ, 1] of σ: h∫ e^{−Λ(σ−1+φ)h} σ^q dσ, σ = 1 − φ + φu
+        D = _decay_moments(Lam * (phi * h))
+        JP = [h * phi * sum(math.comb(q, i) * (1 - phi) ** (q - i) * phi**i * D[i] for i in range(q + 1)) for q in range(4)]
     for t, (off, deg) in enumerate(_TYPES):
-        assert K.stencil_type(off, deg) == t
         coef = _lagrange(off, deg)
         for k in range(deg + 1):
-            mom_k[t, k] = sum(coef[k, q] * JL[q] for q in range(4)) @ Kf
-            qu[t, k] = sum(coef[k, q] * JA[q] for q in range(4)) @ B
-
-    # standard weights of the window nodes m−N+k (k = 0..N)
-    weights = np.zeros((N + 1, nc, nc))
-    for a in range(N):  # interval a of the window: [t_{m−N+a}, t_{m−N+a+1}]
-        s = min(max(a - 1, 0), N - 3)
-        t = K.stencil_type(s - a, 3)
+            mom_k[t, k] = phi_frac @ sum(coef[k, q] * JL[q] for q in range(4)) @ Kf
+            if frac:
+                mom_p[t, k] = sum(coef[k, q] * JP[q] for q in range(4)) @ Kf
+    # standard weights of the window nodes m−N−e+k (k = 0..N+e)
+    weights = np.zeros((N + e + 1, nc, nc))
+    for a in range(N):  # full interval a: [t_{m−N+a}, t_{m−N+a+1}]
+        s_w = min(max(a + e - 1, 0), N + e - 3)
+        t = K.stencil_type(s_w - (a + e), 3)
         for k in range(4):
-            weights[s + k] += prop[a] @ mom_k[t, k]
+            weights[s_w + k] += prop[a] @ mom_k[t, k]
+    if frac:  # the partial far-end interval, centred stencil m−N−2 … m−N+1
+        t = K.stencil_type(-1, 3)
+        for k in range(4):
+            weights[k] += mom_p[t, k]
+
+    plan = FastPlan(F=np.zeros(0), I=np.zeros(0, dtype=np.int64), grid=grid, n=n, p=p, nc=nc, nd=nd, ny=0, state_len=0,
+                    weights=weights, system=system, delta_T=delta_T, dcols=dcols, window="direct", e=e,
+                    mom_k=mom_k, mom_p=mom_p, prop=prop, phi_d=phi_d)  # fmt: skip
+
+    # sliding block sums: the interior nodes whose weight is e^{−Λ(k−k_lo)h} X
+    klo, khi = _interior(weights[: N + e], prop)
+    L_w = khi - klo + 1 if khi >= klo else 0
+    mode = window
+    if window == "auto":
+        mode = "sliding" if L_w >= SLIDING_MIN else "direct"
+    if mode == "sliding" and L_w < 4:
+        raise ValueError(f"window = 'sliding' needs a longer window (interior of {L_w} nodes)")
+    if mode not in ("direct", "sliding"):
+        raise ValueError(f"window must be 'auto', 'direct' or 'sliding', got {window!r}")
+    plan.window = mode
+    Bk = max(1, L_w // 2)
 
     # ---- implicit coupling: c_m = ck + W f_m, x_m = q + Z f_m, f_m = (I − G Z)⁻¹ (G q + H u_m) -----
-    Y = Q01 @ E + Q11 @ E @ Lam
+    G_at = [system.block("state_map", ph * h) for ph in range(P)]
+    H_at = [system.block("input_map", ph * h) for ph in range(P)]
+    PhidK = phi_d @ Kf
 
-    def coupling(Wn):
-        Z = Y @ Wn + Q11 @ E @ phi_d @ Kf
+    def coupling(je, Wn, G):
+        Z = je[2] @ Wn + je[3] @ (PhidK + Lam @ Wn)
         Mi = np.eye(nc) - G @ Z
         cond = np.linalg.cond(Mi)
         if not np.isfinite(cond) or cond > 1e12:
             raise np.linalg.LinAlgError(f"fast: implicit load coupling is singular (cond = {cond:.3g}); reduce dt")
         return Z, np.linalg.inv(Mi)
 
-    plan_stub = FastPlan(
-        F=np.zeros(0), I=np.zeros(0, dtype=np.int64), N=N, dt=h, n=n, p=p, nc=nc, ny=0, state_len=0,
-        weights=weights, variants={}, system=system, delta_T=delta_T, mom_k=mom_k, prop=prop, phi_d=phi_d,
-    )  # fmt: skip
-    std_new = weights[N]
+    std_new = weights[N + e]
     variants = {}
     scale = max(1.0, float(np.abs(std_new).max()))
-    for m in range(1, 2 * N + 8):
-        Wn = plan_stub.node_weight(m, m)
+    last = 2 * N + 4 if split else N + 6
+    for m in range(1, last + 1):
+        Wn = plan.node_weight(m, m)
         if np.abs(Wn - std_new).max() > 1e-14 * scale:
             variants[m] = Wn
-    # newest interval [t_b, t_b + h] of a segment (b = 0, d̄) at t_b + h: quadratic through f_b,
-    # f'(t_b⁺), f_{b+1} instead of linear (weights f_b: J0 − J2, h f'_b: J1 − J2, f_{b+1}: J2
-    # against linear f_b: J0 − J1, f_{b+1}: J1)
-    D1 = prop[N - 1] @ (JL[1] - JL[2]) @ Kf
-    for m in (1, N + 1):
-        variants[m] = plan_stub.node_weight(m, m) - D1
-    Z0, M0 = coupling(std_new)
+    # newest interval [t_b, t_b + h] of a segment (b = 0, and d̄ when it is a node) at t_b + h:
+    # quadratic through f_b, f'(t_b⁺), f_{b+1} instead of linear (weights f_b: J0 − J2, h f'_b:
+    # J1 − J2, f_{b+1}: J2 against linear f_b: J0 − J1, f_{b+1}: J1)
+    D1 = phi_frac @ prop[N - 1] @ (JL[1] - JL[2]) @ Kf
+    for m in (1, N + 1) if split else (1,):
+        variants[m] = plan.node_weight(m, m) - D1
+    std = [coupling(phases[ph]["je"], std_new, G_at[(ph + 1) % P]) for ph in range(P)]
     var_nodes = sorted(variants)
-    var_list = [(std_new, Z0, M0)] + [(variants[m], *coupling(variants[m])) for m in var_nodes]
-    plan_stub.variants = {m: var_list[i + 1] for i, m in enumerate(var_nodes)}
+    var_list = [(variants[m], *coupling(phases[(m - 1) % P]["je"], variants[m], G_at[m % P])) for m in var_nodes]
+    plan.variants = {m: var_list[i] for i, m in enumerate(var_nodes)}
 
-    Cy, Cdy, Ey, Dy, Ty, _ = _output_blocks(system, tuple(outputs), delta_T)
-    ny = Cy.shape[0]
+    # ---- the step that contains d̄ (φ > 0): exact delayed-state piece and co-state kink -----------
+    spx = np.zeros((3, n, nd))
+    spk = np.zeros((2, n, nc))
+    if frac:
+        L = (1.0 - phi) * h
+        t0 = N * h + phi * h  # = d̄
+        shifted = [_HERMITE[1], _HERMITE[2], _HERMITE[3]]  # data h ẋ_0, x_1, h ẋ_1
+        kinks = [np.array([0.0, h, 0.0, 0.0]), np.array([0.0, 0.0, 0.5 * h * h, 0.0])]  # (τ−d̄), (τ−d̄)²/2
+        if not periodic:
+            spx = np.stack(_step_moments_constant(system.A, [system.A_delay[:, dcols]] * 3, L, h, shifted))
+            spk = np.stack(_step_moments_constant(system.A, [system.E_costate] * 2, L, h, kinks))
+        else:
+            blocks = [("Ad", pl) for pl in shifted] + [("E", pl) for pl in kinks]
+            _, mats = _step_moments_periodic(system, t0, L, h, blocks, cache)
+            spx, spk = np.stack(mats[:3]), np.stack(mats[3:])
 
-    kconst = (Q00 + Q01) @ ET @ delta_T - (Q10 + Q11) @ E @ Lam @ phi_d @ delta_T
-    blocks = {
-        K.O_PHIA: PhiA,
-        K.O_QAD0: Q00 @ Ad,
-        K.O_QAD0D: Q10 @ Ad,
-        K.O_QAD1: Q01 @ Ad,
-        K.O_QAD1D: Q11 @ Ad,
-        K.O_QC0: Q00 @ E + Q10 @ E @ Lam,
-        K.O_QF0: Q10 @ E @ phi_d @ Kf,
-        K.O_QFD0: -Q10 @ E @ Kf,
-        K.O_QFD1: -Q11 @ E @ Kf,
-        K.O_Y: Y,
-        K.O_KCONST: kconst,
-        K.O_QU: qu,
-        K.O_WK: weights[:N].transpose(1, 0, 2).reshape(nc, N * nc),
+    # ---- the second-derivative jump at d̄ (φ > 0): ẍ and f'' jump by Δẍ = A_d(d̄)ẋ(0⁺) − E(d̄)K f(0⁺) --
+    xi0, xi1, n2 = -1, -2, -1
+    kd = np.zeros(0)
+    xi = np.zeros(0)
+    cxd = np.zeros(3)
+    spx2 = np.zeros((n, nd))
+    if frac:
+        db = float(system.delay)
+        Ad_b = system.block("A_delay", db)[:, dcols]
+        E_b = system.block("E_costate", db)
+        G_b = system.block("state_map", db)
+        kd = np.concatenate([Ad_b[dcols].ravel(), (E_b[dcols] @ Kf).ravel(), (G_b @ Ad_b).ravel(), (G_b @ E_b @ Kf).ravel()])
+        xi0, xi1 = N + 1, 2 * N + 6
+        xi = np.stack([_kink_window(plan, m, Lam, Kf, h, phi) for m in range(xi0, xi1 + 1)])
+        sg = 1.0 - phi  # x_d(t_{2N+1}) interpolates interval [t_N, t_{N+1}], which holds d̄ at σ = φ
+        Hs = _HERMITE @ np.array([1.0, sg, sg**2, sg**3])
+        dHs = _HERMITE @ np.array([0.0, 1.0, 2 * sg, 3 * sg**2])
+        k1, k1d = 0.5 * h * h * (1 - phi) ** 2, h * (1 - phi)  # κ(t_{N+1})/Δ and κ'(t_{N+1})/Δ
+        cx = -Hs[2] * k1 - Hs[3] * h * k1d + 0.5 * h * h * max(sg - phi, 0.0) ** 2
+        cd = (-dHs[2] * k1 - dHs[3] * h * k1d) / h + h * max(sg - phi, 0.0)
+        two = 2.0 * phi
+        if abs(two - round(two)) > 1e-12:  # 2d̄ falls inside a step
+            n2 = 2 * N + int(math.floor(two))
+            L2 = (n2 + 1) * h - 2.0 * db
+            poly2 = [np.array([0.0, 0.0, 0.5 * h * h, 0.0])]  # (τ − 2d̄)²/2 in powers of (τ − 2d̄)/h
+            if not periodic:
+                spx2 = _step_moments_constant(system.A, [system.A_delay[:, dcols]], L2, h, poly2)[0]
+            else:
+                _, mats = _step_moments_periodic(system, 2.0 * db, L2, h, [("Ad", poly2[0])], cache)
+                spx2 = mats[0]
+            cxd = np.array([cx, cd, L2])
+        else:
+            cxd = np.array([cx, cd, 0.0])
+
+    # ---- derivative of the load at the segment starts ------------------------------------------
+    G0, E0, ET0, B0 = (system.block(nm, 0.0) for nm in ("state_map", "E_costate", "E_terminal", "B"))
+    sg0 = np.concatenate([(G0 @ B0).ravel(), G0 @ (E0 @ phi_d + ET0) @ delta_T])
+    hd0 = system.block_rate("input_map", 0.0)
+    tN = N * h
+    GN = system.block("state_map", tN)
+    sgn = np.concatenate([
+        (GN @ system.block("A", tN) + system.block_rate("state_map", tN)).ravel(),
+        (GN @ system.block("E_costate", tN)).ravel(),
+        GN @ system.block("E_terminal", tN) @ delta_T,
+        (GN @ system.block("B", tN)).ravel(),
+        system.block_rate("input_map", tN).ravel(),
+    ])  # fmt: skip
+
+    # ---- fractional delay: Hermite and Lagrange weights at σ = 1 − φ ---------------------------
+    sig = 1.0 - phi
+    powers = np.array([1.0, sig, sig**2, sig**3])
+    dpowers = np.array([0.0, 1.0, 2 * sig, 3 * sig**2])
+    hermw = np.concatenate([_HERMITE @ powers, _HERMITE @ dpowers])
+    lagf = np.zeros((len(_TYPES), 4))
+    for t, (off, deg) in enumerate(_TYPES):
+        coef = _lagrange(off, deg)
+        lagf[t, : deg + 1] = coef[: deg + 1] @ powers
+
+    # ---- stepper outputs per output phase ---------------------------------------------------------
+    names = tuple(outputs)
+    out_periodic = any(system.harmonics(f"{nm}.{pt}") for nm in names if nm in system.outputs
+                       for pt in ("C", "C_delay", "E_costate", "E_terminal", "D"))  # fmt: skip
+    PO = 1
+    if out_periodic:
+        PO = round(system.period / h)
+        if abs(PO * h - system.period) > 1e-9 * system.period:
+            raise ValueError(f"outputs {names} are periodic over {system.period:.6g}: choose dt dividing it")
+    out_phase = [_output_blocks(system, names, delta_T, dcols, t=q * h) for q in range(PO)]
+    labels = out_phase[0][-1]
+    ny = out_phase[0][0].shape[0]
+
+    # ---- pack ---------------------------------------------------------------------------------------
+    def per_phase(key):
+        return np.concatenate([np.ascontiguousarray(ph_[key], dtype=float).ravel() for ph_ in phases])
+
+    Wstd = weights[: N + e]
+    blocks_f = {
+        K.O_PHIA: per_phase("Phi"),
+        K.O_JAD: per_phase("jad"),
+        K.O_JE: per_phase("je"),
+        K.O_QU: per_phase("qu"),
+        K.O_JT: per_phase("jt"),
+        K.O_ZV: np.concatenate([z.ravel() for z, _ in std] + [v[1].ravel() for v in var_list]),
+        K.O_MINV: np.concatenate([mi.ravel() for _, mi in std] + [v[2].ravel() for v in var_list]),
+        K.O_WNEW: np.concatenate([std_new.ravel()] + [v[0].ravel() for v in var_list]),
+        K.O_G: np.concatenate([g.ravel() for g in G_at]),
+        K.O_H: np.concatenate([hh.ravel() for hh in H_at]),
+        K.O_AS: np.concatenate([system.block("A", ph * h)[dcols].ravel() for ph in range(P)]),
+        K.O_ADS: np.concatenate([system.block("A_delay", ph * h)[np.ix_(dcols, dcols)].ravel() for ph in range(P)]),
+        K.O_ES: np.concatenate([system.block("E_costate", ph * h)[dcols].ravel() for ph in range(P)]),
+        K.O_BS: np.concatenate([system.block("B", ph * h)[dcols].ravel() for ph in range(P)]),
+        K.O_ETS: np.concatenate([(system.block("E_terminal", ph * h) @ delta_T)[dcols] for ph in range(P)]),
+        K.O_LAM: Lam,
+        K.O_KF: Kf,
+        K.O_PHIDK: PhidK,
         K.O_PDT: phi_d @ delta_T,
+        K.O_LPDT: Lam @ phi_d @ delta_T,
         K.O_PA: prop,
         K.O_MOMK: mom_k,
-        K.O_ZV: np.stack([v[1] for v in var_list]),
-        K.O_MINV: np.stack([v[2] for v in var_list]),
-        K.O_WNEW: np.stack([v[0] for v in var_list]),
-        K.O_G: G,
-        K.O_H: H,
-        K.O_A: A,
-        K.O_AD: Ad,
-        K.O_E: E,
-        K.O_B: B,
-        K.O_ETD: ET @ delta_T,
-        K.O_OC: Cy,
-        K.O_OCD: Cdy,
-        K.O_OE: Ey,
-        K.O_OD: Dy,
-        K.O_OT: Ty,
-        K.O_PHID: phi_d,
+        K.O_MOMP: mom_p,
+        K.O_WK: Wstd.transpose(1, 0, 2).reshape(nc, (N + e) * nc),
+        K.O_WLO: Wstd[:klo].transpose(1, 0, 2).reshape(nc, klo * nc) if mode == "sliding" else np.zeros(0),
+        K.O_WHI: Wstd[khi + 1 :].transpose(1, 0, 2).reshape(nc, (N + e - 1 - khi) * nc) if mode == "sliding" else np.zeros(0),
+        K.O_X: Wstd[klo] if mode == "sliding" else np.zeros(0),
         K.O_START: D1,
-        K.O_STEP: np.array([h]),
+        K.O_STEP: np.array([h, phi]),
+        K.O_HERM: hermw,
+        K.O_LAGF: lagf,
+        K.O_SG0: sg0,
+        K.O_SGN: sgn,
+        K.O_SPX: spx,
+        K.O_SPK: spk,
+        K.O_OC: np.concatenate([np.concatenate([b[0].ravel(), b[1].ravel(), b[2].ravel(), b[3].ravel(), b[4]]) for b in out_phase]),
+        K.O_HD0: hd0,
+        K.O_KD: kd,
+        K.O_XI: xi,
+        K.O_CXD: cxd,
+        K.O_SPX2: spx2,
     }
-    I = np.zeros(K.I_VBASE + len(var_list), dtype=np.int64)
-    I[K.I_N], I[K.I_NX], I[K.I_P], I[K.I_NC] = N, n, p, nc
-    R = N + 4  # the window's N + 1 nodes, two before it, and the slot being written
-    I[K.I_R], I[K.I_NV], I[K.I_NY] = R, len(var_list), ny
+    strides = {K.T_PHIA: n * n, K.T_JAD: 4 * n * nd, K.T_JE: 4 * n * nc, K.T_QU: len(_TYPES) * 4 * n * p, K.T_JT: n,
+               K.T_ZV: n * nc, K.T_MINV: nc * nc, K.T_G: nc * n, K.T_H: nc * p, K.T_AS: nd * n, K.T_ADS: nd * nd,
+               K.T_ES: nd * nc, K.T_BS: nd * p, K.T_ETS: nd, K.T_O: ny * (n + nd + nc + p + 1)}  # fmt: skip
+    Rg = L_w + 2 * Bk + 8
+    R = N + e + 6  # the window's N + e + 1 nodes, the transient stencils' extra ones, the new slot
+    I = np.zeros(K.I_VBASE + 1 + len(var_list) + nd, dtype=np.int64)
+    I[K.I_N], I[K.I_NX], I[K.I_P], I[K.I_NC], I[K.I_ND] = N, n, p, nc, nd
+    I[K.I_R], I[K.I_NV], I[K.I_NY] = R, 1 + len(var_list), ny
     I[K.I_VMAX] = max(var_nodes) if var_nodes else -1
+    I[K.I_PH], I[K.I_PHO], I[K.I_FRAC], I[K.I_E], I[K.I_SPLIT] = P, PO, frac, e, split
+    I[K.I_WMODE] = 1 if mode == "sliding" else 0
+    I[K.I_KLO], I[K.I_KHI], I[K.I_BK], I[K.I_RG] = klo, khi, Bk, Rg
+    I[K.I_XI0], I[K.I_XI1], I[K.I_N2] = xi0, xi1, n2
     I[K.I_VBASE] = -1
     for i, m in enumerate(var_nodes):
         I[K.I_VBASE + 1 + i] = m
+    I[K.I_DCOL] = K.I_VBASE + 1 + len(var_list)
+    I[I[K.I_DCOL] : I[K.I_DCOL] + nd] = dcols
+    for key, val in strides.items():
+        I[key] = val
     parts, off = [], 0
-    for key, arr in blocks.items():
+    for key, arr in blocks_f.items():
         a = np.ascontiguousarray(arr, dtype=float).ravel()
         I[key] = off
         parts.append(a)
         off += a.size
-    F = np.concatenate(parts)
-    F.setflags(write=False)
-    # state layout
+    Fv = np.concatenate(parts)
+    Fv.setflags(write=False)
     so = 0
-    for key, size in ((K.S_X, R * n), (K.S_XD, R * n), (K.S_F, 2 * R * nc), (K.S_C, nc), (K.S_R, n),
-                      (K.S_CK, nc), (K.S_TMP, nc), (K.S_RHS, nc)):  # fmt: skip
+    for key, size in ((K.S_X, R * n), (K.S_XD, R * nd), (K.S_F, 2 * R * nc), (K.S_C, nc), (K.S_R, n),
+                      (K.S_CK, nc), (K.S_TMP, nc), (K.S_RHS, nc), (K.S_DX, 4 * nd), (K.S_CD, 2 * nc),
+                      (K.S_G, Rg * nc), (K.S_SUF, Rg * nc), (K.S_PRE, nc), (K.S_AGG, 4 * nc), (K.S_FP0, nc),
+                      (K.S_TMP2, max(nc, nd)), (K.S_DXX, nd), (K.S_DFF, nc)):  # fmt: skip
         I[key] = so
         so += size
     I[K.S_LEN] = so
     I.setflags(write=False)
-    plan_stub.F, plan_stub.I, plan_stub.ny, plan_stub.state_len = F, I, ny, so
-    return plan_stub
+    plan.F, plan.I, plan.ny, plan.state_len = Fv, I, ny, so
+    plan.labels = tuple(labels)
+    return plan
+
+
+_GL_X, _GL_W = np.polynomial.legendre.leggauss(16)
+
+
+def _kink_window(plan: "FastPlan", m: int, Lam, Kf, h: float, phi: float) -> np.ndarray:
+    """Ξ_m: the error of the window's cubic stencils on the load's kink ½(t − d̄)₊² (times K).
+
+    The load's second derivative jumps at d̄ (which lies inside [t_N, t_{N+1}] when φ > 0).  With
+    the known jump Δf'', the window of the smooth part f − ½Δf''(t − d̄)₊² is fourth-order, and
+    the kink itself is integrated exactly: ``c_m += Ξ_m Δf''`` with Ξ_m = Σ_j ∫_j e^{−Λ(t − t_m + d̄)}
+    [q(t) − Σ_k ℓ_k(t) q(t_k)] dt K over the intervals j whose stencils reach across d̄ (16-point
+    Gauss–Legendre on each smooth piece; the integrands are entire).
+    """
+    N, e = plan.N, plan.e
+    db = (N + phi) * h
+    tw = m * h - db  # window start
+    out = np.zeros((plan.nc, plan.nc))
+    memo = plan.__dict__.setdefault("_kink_memo", {})
+
+    def decay(arg):  # e^{−Λ·arg}; the same lags recur from one m to the next
+        key = round(arg / h, 11)
+        if key not in memo:
+            memo[key] = scipy.linalg.expm(-Lam * arg)
+        return memo[key]
+
+    q = lambda t: 0.5 * np.maximum(t - db, 0.0) ** 2  # noqa: E731
+    for j in range(max(m - N - 1, N - 5), min(m - 1, N + 5) + 1):
+        start, deg = K.load_stencil_general(j, m, N, e, 0)
+        if deg < 0:
+            continue
+        lo = max(j * h, tw)
+        hi = (j + 1) * h
+        nodes = start + np.arange(deg + 1)
+        qk = q(nodes * h)
+        cuts = [lo] + ([db] if lo < db < hi else []) + [hi]
+        for a, b in zip(cuts[:-1], cuts[1:]):
+            tg = 0.5 * (b - a) * _GL_X + 0.5 * (b + a)
+            wg = 0.5 * (b - a) * _GL_W
+            sig = (tg - j * h) / h  # interval coordinate
+            lag = np.ones((deg + 1, tg.size))
+            for kk in range(deg + 1):  # Lagrange basis on the stencil nodes (in units of h)
+                for ii in range(deg + 1):
+                    if ii != kk:
+                        lag[kk] *= (sig + j - nodes[ii]) / (nodes[kk] - nodes[ii])
+            err = q(tg) - qk @ lag
+            for tt, ww, ee in zip(tg, wg, err):
+                if ee != 0.0:
+                    out += ww * ee * decay(tt - tw)
+    return out @ Kf
+
+
+def _interior(W: np.ndarray, prop: np.ndarray) -> tuple[int, int]:
+    """The longest run k_lo..k_hi of window nodes with ``W[k] = e^{−Λ(k−k_lo)h} W[k_lo]``."""
+    n = W.shape[0]
+    best = (0, -1)
+    scale = max(1e-300, float(np.abs(W).max()))
+    k = 0
+    while k < n:
+        j = k + 1
+        while j < n and j - k < prop.shape[0] and np.abs(W[j] - prop[j - k] @ W[k]).max() <= 1e-13 * scale:
+            j += 1
+        if j - 1 - k > best[1] - best[0]:
+            best = (k, j - 1)
+        k = j
+    return best

@@ -75,20 +75,28 @@ change.  Only constant coefficients are implemented now.
 
 from __future__ import annotations
 
+import time
+
 import numpy as np
+from tqdm.auto import tqdm
 
 from coaxflow.solvers import _fast_kernel as K
-from coaxflow.solvers._fast_plan import FastPlan, build_plan, window_steps
+from coaxflow.solvers._fast_plan import FastPlan, build_plan, step_grid, window_steps
 from coaxflow.solvers.trajectory import Trajectory
 from coaxflow.system import DelaySystem
 
-__all__ = ["FastSolver", "build_plan", "window_steps", "FastPlan", "fast_trajectory"]
+__all__ = ["FastSolver", "build_plan", "window_steps", "step_grid", "FastPlan", "fast_trajectory", "CHUNK_SECONDS"]
+
+#: A compiled run returns to Python about this often (interrupts, progress bar).
+CHUNK_SECONDS = 0.5
 
 
-def fast_trajectory(plan: FastPlan, u: np.ndarray) -> Trajectory:
+def fast_trajectory(plan: FastPlan, u: np.ndarray, *, progress: bool = False) -> Trajectory:
     """Run the compiled loop of ``plan`` on input samples ``u`` (shape (n_steps+1, p), node-wise).
 
-    Raises :class:`FloatingPointError` with the time at which a non-finite value appeared.
+    The loop runs in chunks of about :data:`CHUNK_SECONDS` so that Ctrl-C and a progress bar
+    work on long runs.  Raises :class:`FloatingPointError` with the time at which a non-finite
+    value appeared.
     """
     u = np.ascontiguousarray(u, dtype=float)
     if u.ndim != 2 or u.shape[1] != plan.p or u.shape[0] < 2:
@@ -98,60 +106,66 @@ def fast_trajectory(plan: FastPlan, u: np.ndarray) -> Trajectory:
         raise ValueError(f"inputs are non-finite at t = {bad * plan.dt:.6g}")
     n_steps = u.shape[0] - 1
     X = np.empty((n_steps + 1, plan.n))
-    XD = np.empty((n_steps + 1, plan.n))
+    XDL = np.empty((n_steps + 1, plan.nd))
     C = np.empty((n_steps + 1, plan.nc))
     S = np.zeros(plan.state_len)
-    bad = K.solve_loop(plan.F, plan.I, S, u, n_steps, X, XD, C)
-    if bad:
-        raise FloatingPointError(f"fast: non-finite state or co-state at t = {bad * plan.dt:.6g}; the system is unstable")
+    k, chunk = 0, 256
+    with tqdm(total=n_steps + 1, disable=not progress, desc="fast", unit="step", leave=False) as bar:
+        while k <= n_steps:
+            k1 = min(n_steps + 1, k + chunk)
+            t0 = time.perf_counter()
+            bad = K.solve_loop(plan.F, plan.I, S, u, k, k1, X, XDL, C)
+            if bad:
+                raise FloatingPointError(
+                    f"fast: non-finite state or co-state at t = {bad * plan.dt:.6g}; the system is unstable"
+                )
+            bar.update(k1 - k)
+            spent = time.perf_counter() - t0
+            chunk = int(min(max(chunk * 2 if spent < CHUNK_SECONDS / 2 else chunk, 256), 1 << 22))
+            k = k1
     t = plan.dt * np.arange(n_steps + 1)
-    N = plan.N
     x_delay = np.zeros_like(X)
-    if n_steps >= N:
-        x_delay[N:] = X[: n_steps + 1 - N]
-    return Trajectory(t=t, x=X, x_delay=x_delay, costate=C, terminal=plan.delta_T.copy(), u=u, method="fast", xdot=XD)
+    x_delay[:, plan.dcols] = XDL
+    return Trajectory(t=t, x=X, x_delay=x_delay, costate=C, terminal=plan.delta_T.copy(), u=u, method="fast")
 
 
 class FastSolver:
     """``SOLVERS["fast"]``: builds the plan, samples the inputs on the grid, runs the compiled loop.
 
-    Order 4; constant coefficients only for now; the delay must be a whole number ≥ 4 of steps.
-
-    The inputs are sampled at the nodes only (``u(0)`` is taken as the value just after the
-    start, ``u(0⁺)``); between nodes they are the Lagrange cubic through the surrounding samples
-    (the whole input history is known in advance here; the real-time
-    :class:`~coaxflow.stepper.Stepper` uses only past samples).  ``progress`` is ignored: the
-    loop is compiled.
+    Order 4; periodic coefficients (dt must divide their period); any dt ≤ d̄/4 (the fraction
+    of the delay is handled).  The inputs are sampled at the nodes only (``u(0)`` is taken as the
+    value just after the start, ``u(0⁺)``); between nodes they are the Lagrange cubic through the
+    surrounding samples (the whole input history is known in advance here; the real-time
+    :class:`~coaxflow.stepper.Stepper` uses only past samples).
     """
 
     name = "fast"
     order = 4
-    periodic = False
+    periodic = True
     needs_closed_form = False
 
     def check_step(self, *, dt: float, delay: float, period: float | None) -> None:
         from coaxflow.solvers import StepSizeError
 
         try:
-            window_steps(delay, dt)
+            step_grid(delay, dt, period)
         except ValueError as err:
-            raise StepSizeError(str(err)) from None
+            raise StepSizeError(str(err), getattr(err, "suggested", None)) from None
 
     def check_system(self, system: DelaySystem) -> None:
-        from coaxflow.solvers import StepSizeError
-
-        if system.is_periodic:
-            raise StepSizeError("method 'fast' does not integrate periodic systems yet; use 'march'")
+        return None
 
     def __repr__(self) -> str:
-        return "<solver 'fast': order 4, periodic False>"
+        return "<solver 'fast': order 4, periodic True>"
 
     def __call__(self, system: DelaySystem, inputs, delta_T, *, dt: float, n_steps: int, progress: bool = False, model=None):
         plan = build_plan(system, dt, delta_T)
-        if abs(plan.dt - dt) > 1e-12 * dt:  # pragma: no cover - window_steps guarantees this
-            raise ValueError("dt does not divide the delay")
+        if abs(plan.dt - dt) > 1e-9 * dt:
+            from coaxflow.solvers import StepSizeError
+
+            raise StepSizeError(f"fast: dt = {dt:g} does not divide the period; use dt = {plan.dt:.10g}")
         t = plan.dt * np.arange(n_steps + 1)
         u = np.asarray(inputs(t), dtype=float)
         if u.shape != (n_steps + 1, system.n_inputs):
             raise ValueError(f"inputs(t) must return shape ({n_steps + 1}, {system.n_inputs}), got {u.shape}")
-        return fast_trajectory(plan, u)
+        return fast_trajectory(plan, u, progress=progress)

@@ -1,0 +1,90 @@
+"""Independent references for the solver tests: delay problems solved by the method of steps.
+
+A scalar delay system with a co-state window,
+
+    ẋ = a(t) x + b x(t − τ) + e c(t) + u,     c(t) = e^{−λτ} δ_T + ∫₀^τ e^{−λ(τ−s)} k f(t − s) ds,
+    f = g(t) x,
+
+has, with ``c`` as a second state, the forward equations ``ċ = λ(c − e^{−λτ}δ_T) + e^{−λτ} k f(t) − k f(t − τ)``
+(the window differentiated), so on each interval ``[jτ, (j+1)τ]`` it is an ODE driven by the
+previous interval's solution: the method of steps.  Each interval is integrated with DOP853 at
+rtol 1e-13 (its own dense output is the history of the next), splitting exactly at the
+breakpoints ``jτ``.  Nothing here shares code with the solvers.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.integrate import solve_ivp
+
+from coaxflow.periodic import Harmonics
+from coaxflow.system import DelaySystem
+
+__all__ = ["ScalarDelayProblem"]
+
+
+class ScalarDelayProblem:
+    """``a(t) = a0 + a1 cos(ωt)``, ``g(t) = 1 + g1 sin(ωt)`` (periodic when a1 or g1 ≠ 0), step input u."""
+
+    def __init__(self, *, a0=-2.0, a1=0.0, b=-0.5, e=0.3, lam=2.0, k=2.0, g1=0.0, omega=3.0, tau=0.9, u=1.0, dT=0.25):
+        self.a0, self.a1, self.b, self.e, self.lam, self.k, self.g1 = a0, a1, b, e, lam, k, g1
+        self.omega, self.tau, self.u, self.dT = omega, tau, u, dT
+
+    @property
+    def periodic(self) -> bool:
+        return bool(self.a1 or self.g1)
+
+    @property
+    def period(self) -> float:
+        return 2 * np.pi / self.omega
+
+    def system(self) -> DelaySystem:
+        periodic = {}
+        if self.a1:
+            periodic["A"] = Harmonics.from_lists([1], [[[self.a1]]], [[[0.0]]], (1, 1))
+        if self.g1:
+            periodic["state_map"] = Harmonics.from_lists([1], [[[0.0]]], [[[self.g1]]], (1, 1))
+        return DelaySystem.build(
+            A=[[self.a0]], A_delay=[[self.b]], B=[[1.0]], E_costate=[[self.e]], delay=self.tau,
+            generator=[[self.lam]], forcing=[[self.k]], state_map=[[1.0]], input_map=[[0.0]],
+            state_labels=("x",), input_labels=("u",), costate_labels=("c",),
+            outputs={"y": {"C": [[1.0]], "C_delay": [[0.5]], "E_costate": [[0.2]]}}, output_coords={"y": ("y",)},
+            period=self.period if periodic else None, periodic=periodic,
+        )  # fmt: skip
+
+    def solve(self, t_end: float):
+        """Dense solution ``t ↦ (x, c, x(t − τ))`` on [0, t_end]."""
+        a = lambda t: self.a0 + self.a1 * np.cos(self.omega * t)  # noqa: E731
+        g = lambda t: 1.0 + self.g1 * np.sin(self.omega * t)  # noqa: E731
+        phi = np.exp(-self.lam * self.tau)
+        pieces = []
+        y0 = [0.0, phi * self.dT]
+        j = 0
+        while j * self.tau < t_end:
+            prev = pieces[-1] if pieces else None
+
+            def rhs(t, y, prev=prev):
+                xd = prev(t - self.tau)[0] if prev is not None else 0.0
+                f, fd = g(t) * y[0], (g(t - self.tau) * xd if prev is not None else 0.0)
+                return [a(t) * y[0] + self.b * xd + self.e * y[1] + self.u,
+                        self.lam * (y[1] - phi * self.dT) + phi * self.k * f - self.k * fd]
+
+            sol = solve_ivp(rhs, (j * self.tau, (j + 1) * self.tau), y0, method="DOP853", rtol=1e-13, atol=1e-15, dense_output=True)
+            pieces.append(sol.sol)
+            y0 = sol.y[:, -1]
+            j += 1
+
+        def at(t):
+            t = np.atleast_1d(np.asarray(t, dtype=float))
+            out = np.zeros((t.size, 3))
+            for i, ti in enumerate(t):
+                if ti <= 0:
+                    continue
+                jj = min(int(ti // self.tau), len(pieces) - 1)
+                x, c = pieces[jj](ti)
+                xd = pieces[jj - 1](ti - self.tau)[0] if jj >= 1 else 0.0
+                out[i] = (x, c, xd)
+            out[t <= 0, 1] = phi * self.dT
+            return out
+
+        return at
