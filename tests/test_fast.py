@@ -230,3 +230,56 @@ def test_fast_agrees_with_march_on_the_ten_state_flapping_model():
     fast, march = solve(s, method="fast", **kw), solve(s, method="march", **kw)
     assert _rel(fast.output(s, "V_L"), march.output(s, "V_L")) <= 1e-6
     assert _rel(fast.output(s, "V_U"), march.output(s, "V_U")) <= 1e-6
+
+
+def _ten_states(n_states=10, spacing=1.0):
+    class _Trim:
+        C_T = 0.01
+
+    m = InfiniteBladeCoaxial(states=n_states, spacing=spacing, flapping=FLAP)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        s = m.system()
+    return s, pitch_for_loads(s, m.load_targets(_Trim))
+
+
+@pytest.mark.parametrize("case", ["poc", "N=10", "N=20", "N=10, fractional delay"])
+def test_sliding_window_agrees_with_the_direct_dot_product(case):
+    """The block sums (cost independent of d̄/dt) against the one dot product over the ring, 10⁵ steps.
+
+    The two differ in the order of summation only.  Measured: ≤ 3e-14 relative for the proof of
+    concept and N = 10; 2.7e-10 for N = 20, where the window weights themselves reach 3.5e4 and
+    cancel to a co-state of order one (cond(M) = 3.4e11: round-off ε·Σ|W_k f_k| ≈ 1e-10 in any
+    order of summation), so that case is held to 1e-9.
+    """
+    if case == "poc":
+        s, pitch = _poc(1.0, FLAP)
+        dT, dt = steady_state(s, pitch).terminal, 0.01
+    else:
+        s, tr = _ten_states(20 if case == "N=20" else 10)
+        pitch, dT = tr.pitch, tr.steady.terminal
+        dt = 0.05 if "fractional" not in case else 0.0493
+    u = np.tile(pitch, (100_001, 1))
+    direct = fast_trajectory(build_plan(s, dt, dT, window="direct"), u)
+    plan = build_plan(s, dt, dT, window="sliding")
+    sliding = fast_trajectory(plan, u)
+    assert plan.window == "sliding"
+    assert (plan.grid.phi > 0) == ("fractional" in case)
+    tol = 1e-9 if case == "N=20" else 1e-12
+    for a, b in ((sliding.x, direct.x), (sliding.costate, direct.costate)):
+        assert np.max(np.abs(a - b)) <= tol * np.max(np.abs(b))
+
+
+def test_fractional_delay_keeps_fourth_order():
+    # d̄/dt = 80/3, 160/3, …: the breakpoints at d̄ and 2d̄ fall inside steps and are corrected
+    # exactly (kinks of x(t − d̄) and c, jumps of ẍ and f''); measured orders 3.98, 3.71, 3.85
+    s, pitch = _poc(1.0, FLAP)
+    dT = steady_state(s, pitch).terminal
+    run = lambda dt: solve(s, inputs=Step(tuple(pitch)), terminal=dT, method="fast", dt=dt, t_end=6.0).output(s, "V_L")[:, 0]  # noqa: E731
+    ref = run(1 / 1280)
+    errs = []
+    for dt in (3 / 80, 3 / 160, 3 / 320):
+        assert build_plan(s, dt, dT).grid.phi > 0.1
+        errs.append(_rel(run(dt), ref[:: round(dt * 1280)]))
+    orders = np.log2(np.array(errs[:-1]) / np.array(errs[1:]))
+    assert np.all(orders > 3.5), (errs, orders)

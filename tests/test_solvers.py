@@ -90,3 +90,68 @@ def test_unstable_system_is_reported_not_returned_as_nan():
 
 def test_registry_lists_the_reference_methods():
     assert set(REFERENCE) <= set(SOLVERS)
+
+
+# ---- every registered solver on analytic delay problems, constant and periodic -----------------
+from reference import ScalarDelayProblem  # noqa: E402
+
+_PROBLEMS = {
+    "constant": ScalarDelayProblem(),
+    "periodic": ScalarDelayProblem(a1=0.6, g1=0.4),  # a(t), g(t) with harmonics of ω = 3
+}
+
+
+def _step_for(solver, pb, P):
+    """A step of the solver's grid: dividing the period (fast, periodic) or the delay."""
+    if pb.periodic and solver.name == "fast":
+        return pb.period / (2 * P)
+    return pb.tau / (2 * P)
+
+
+@pytest.mark.parametrize("problem", sorted(_PROBLEMS))
+@pytest.mark.parametrize("name", sorted(k for k, v in SOLVERS.items() if not v.needs_closed_form))
+def test_every_solver_converges_at_its_declared_order(name, problem):
+    """Against the method of steps (tests/reference.py) in x and c, to 4 delays.
+
+    Measured: fast 3.7-4.1 (constant and periodic, the periodic steps leave a fractional delay),
+    march 4.0, convolution 2.0.
+    """
+    solver, pb = SOLVERS[name], _PROBLEMS[problem]
+    if pb.periodic and not solver.periodic:
+        pytest.skip(f"{name} does not integrate periodic systems")
+    s = pb.system()
+    T_end = 4.0 * pb.tau
+    ref = pb.solve(T_end)
+    errs = []
+    for P in (16, 32, 64):
+        dt = _step_for(solver, pb, P)
+        n = int(math.floor(T_end / dt))
+        tr = solve(s, inputs=Step((pb.u,)), terminal=[pb.dT], method=name, dt=dt, t_end=n * dt)
+        r = ref(tr.t)
+        errs.append(max(np.abs(tr.x[:, 0] - r[:, 0]).max(), np.abs(tr.costate[:, 0] - r[:, 1]).max()) / np.abs(r[:, 0]).max())
+    orders = np.log2(np.array(errs[:-1]) / np.array(errs[1:]))
+    assert np.all(orders > solver.order - 0.45), (errs, orders)
+    assert np.all(orders < solver.order + 0.8), (errs, orders)
+
+
+def test_the_reference_solves_its_own_equations():
+    # the method-of-steps reference: x(t − τ) it returns is its own x shifted, and c matches the
+    # window integral of its own load by quadrature (independent of the ODE form it integrates)
+    pb = _PROBLEMS["periodic"]
+    ref = pb.solve(3.0)
+    t = np.linspace(0.0, 3.0, 301)
+    r = ref(t)
+    np.testing.assert_allclose(r[90:, 2], ref(t[90:] - pb.tau)[:, 0], atol=1e-12)
+    s = np.linspace(0.0, pb.tau, 4001)
+    for t0 in (0.5, 1.7, 2.9):
+        f = np.where(t0 - s > 0, (1 + pb.g1 * np.sin(pb.omega * (t0 - s))) * ref(t0 - s)[:, 0], 0.0)
+        integrand = np.exp(-pb.lam * (pb.tau - s)) * pb.k * f
+        c = np.exp(-pb.lam * pb.tau) * pb.dT + np.trapezoid(integrand, s)
+        assert c == pytest.approx(ref(t0)[0, 1], abs=2e-7)  # trapezoid error at 4000 panels
+
+
+def test_solvers_declare_what_they_support():
+    assert SOLVERS["fast"].order == 4 and SOLVERS["fast"].periodic
+    assert SOLVERS["march"].order == 4 and SOLVERS["march"].periodic
+    assert SOLVERS["convolution"].order == 2
+    assert SOLVERS["closed-form"].needs_closed_form and not SOLVERS["closed-form"].periodic

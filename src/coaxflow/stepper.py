@@ -176,7 +176,8 @@ class Stepper:
     def costate(self) -> np.ndarray:
         """Current delayed co-state ``c = δ(t − d̄ | t)`` (copy)."""
         o = int(self.plan.I[K.S_C])
-        return self._S[o : o + self.plan.nc].copy()
+        c = self._S[o : o + self.plan.nc].copy()
+        return c if self.plan.costate_map is None else self.plan.costate_map @ c
 
     # ---- control ------------------------------------------------------------------------------
     def reset(self, u0=None) -> None:

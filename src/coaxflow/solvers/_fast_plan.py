@@ -251,6 +251,7 @@ class FastPlan:
     phi_d: np.ndarray
     variants: dict = field(default_factory=dict)
     labels: tuple = ()
+    costate_map: np.ndarray | None = None  # T⁻¹ when the kernel runs in modal co-state coordinates
 
     @property
     def N(self) -> int:
@@ -348,12 +349,74 @@ def delayed_columns(system: DelaySystem) -> np.ndarray:
     return np.flatnonzero(used).astype(np.int64)
 
 
-def build_plan(system: DelaySystem, dt: float, delta_T, outputs=(), *, window: str = "auto") -> FastPlan:
+#: Largest cond(V) of Λ's eigenvectors for which the co-states are taken in modal coordinates.
+MODAL_COND_MAX = 1e8
+
+
+def modal_transform(system: DelaySystem):
+    """``T`` with ``T Λ T⁻¹`` diagonal (real eigenvalues, cond(T) ≤ :data:`MODAL_COND_MAX`), or None.
+
+    Λ = vM⁻¹D of the Peters–He matrices is similar to the symmetric M^{−1/2} v D M^{−1/2}: real
+    eigenvalues, but its eigenvectors are far from orthogonal for many states (cond ≈ √cond(M),
+    5e5 at N = 20).  Powers e^{−Λah} formed by repeated products then lose digits to transient
+    growth (‖e^{−Λah}‖ reaches ~300 at N = 20, 8e-7 relative error after 10 products, measured),
+    and the window weights, large and of both signs, cancel.  In modal coordinates every
+    propagator is a diagonal of decaying exponentials: exact, truly contracting.
+    """
+    Lam = system.window.generator
+    mu, V = np.linalg.eig(Lam)
+    if np.abs(mu.imag).max(initial=0.0) > 1e-12 * max(1.0, np.abs(mu).max()):
+        return None
+    V = V.real
+    V /= np.linalg.norm(V, axis=0)
+    cond = np.linalg.cond(V)
+    if not np.isfinite(cond) or cond > MODAL_COND_MAX:
+        return None
+    Tinv = V
+    T = np.linalg.inv(V)
+    return T, Tinv
+
+
+def _in_modal_coordinates(system: DelaySystem, T: np.ndarray, Tinv: np.ndarray) -> DelaySystem:
+    """The same system with co-states c̃ = T c: Λ̃ = TΛT⁻¹ (diagonal), K̃ = TK, E → E T⁻¹."""
+    import dataclasses
+
+    from coaxflow.periodic import Harmonics
+    from coaxflow.system import CostateWindow, LinearOutput
+
+    w = system.window
+    Lt = T @ w.generator @ Tinv
+    Lt = np.diag(np.diag(Lt))  # drop the round-off off the diagonal
+    win = CostateWindow(generator=Lt, forcing=T @ w.forcing, state_map=w.state_map, input_map=w.input_map)
+    right = lambda M: M @ Tinv  # noqa: E731
+    periodic = dict(system.periodic)
+    names = ["E_costate", "E_terminal"] + [f"{o}.{p}" for o in system.outputs for p in ("E_costate", "E_terminal")]
+    for name in names:
+        h = system.periodic.get(name)
+        if h:
+            periodic[name] = Harmonics(h.ks, h.cos @ Tinv, h.sin @ Tinv)
+    outs = {k: LinearOutput(C=o.C, C_delay=o.C_delay, E_costate=right(o.E_costate), E_terminal=right(o.E_terminal), D=o.D)
+            for k, o in system.outputs.items()}  # fmt: skip
+    return dataclasses.replace(system, E_costate=right(system.E_costate), E_terminal=right(system.E_terminal),
+                               window=win, outputs=outs, periodic=periodic)  # fmt: skip
+
+
+def build_plan(system: DelaySystem, dt: float, delta_T, outputs=(), *, window: str = "auto", modal: bool | None = None) -> FastPlan:
     """Precompute and pack the ``fast`` scheme for ``system`` on step ``dt`` (see module doc).
 
     ``window``: ``"direct"`` (one dot product over the stored loads, cost ∝ d̄/dt), ``"sliding"``
     (block sums, cost independent of d̄/dt) or ``"auto"`` (sliding for long windows).
+    ``modal``: take the co-states in Λ's eigenvector coordinates (default: when Λ is
+    diagonalizable with real eigenvalues and well-conditioned eigenvectors; see
+    :func:`modal_transform`).  Trajectories and outputs are always in the original coordinates.
     """
+    original = system
+    tm = modal_transform(system) if modal in (None, True) else None
+    if modal is True and tm is None:
+        raise ValueError("modal = True needs Λ diagonalizable with real eigenvalues")
+    if tm is not None:
+        system = _in_modal_coordinates(system, *tm)
+        delta_T = tm[0] @ np.asarray(delta_T, dtype=float).reshape(system.n_costates)
     grid = step_grid(system.delay, dt, system.dynamics_period)
     N, phi, P, h = grid.N, grid.phi, grid.P, grid.h
     frac = 1 if phi > 0.0 else 0
@@ -661,6 +724,9 @@ def build_plan(system: DelaySystem, dt: float, delta_T, outputs=(), *, window: s
     I.setflags(write=False)
     plan.F, plan.I, plan.ny, plan.state_len = Fv, I, ny, so
     plan.labels = tuple(labels)
+    plan.system = original
+    plan.costate_map = tm[1] if tm is not None else None  # c = T⁻¹ c̃
+    plan.delta_T = tm[1] @ delta_T if tm is not None else delta_T
     return plan
 
 

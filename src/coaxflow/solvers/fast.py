@@ -126,6 +126,8 @@ def fast_trajectory(plan: FastPlan, u: np.ndarray, *, progress: bool = False) ->
     t = plan.dt * np.arange(n_steps + 1)
     x_delay = np.zeros_like(X)
     x_delay[:, plan.dcols] = XDL
+    if plan.costate_map is not None:  # back from modal co-state coordinates
+        C = C @ plan.costate_map.T
     return Trajectory(t=t, x=X, x_delay=x_delay, costate=C, terminal=plan.delta_T.copy(), u=u, method="fast")
 
 
