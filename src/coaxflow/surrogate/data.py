@@ -3,8 +3,12 @@
 from __future__ import annotations
 
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
+
+if TYPE_CHECKING:
+    import pandas as pd
 
 __all__ = ["FEATURES", "TARGET", "SurrogateError", "read_table", "check_frame"]
 
@@ -18,7 +22,7 @@ class SurrogateError(ValueError):
     """Bad input to the surrogate layer (a missing column, unknown model, bad split or file)."""
 
 
-def read_table(path) -> "pd.DataFrame":  # noqa: F821
+def read_table(path) -> "pd.DataFrame":
     """Read a dataset (parquet, or csv by suffix); raise :class:`SurrogateError` naming the file."""
     import pandas as pd
 
