@@ -26,9 +26,10 @@ from typing import Callable
 
 import numpy as np
 
-from coaxflow.inputs import Step
+from coaxflow.inputs import Step, WithFixed
 from coaxflow.solvers import SOLVERS, grid_steps
-from coaxflow.system import DelaySystem, steady_state
+from coaxflow.system import DelaySystem
+from coaxflow.trim import operating_point
 
 __all__ = ["OMEGA", "BenchCase", "default_cases", "run_benchmarks", "format_benchmarks", "print_benchmarks", "machine"]
 
@@ -47,6 +48,9 @@ class BenchCase:
     t_reference: float  # span of the march / convolution runs (Ωt), > delay
     pitch: tuple[float, ...]
     extra_fast_dts: tuple[float, ...] = ()  # further steps timed with fast only
+    methods: tuple[str, ...] | None = None  # None: every method asked for; else only these
+    terminal: str = "steady"  # co-state terminal value: the steady one of the pitch, or zero
+    group: str = ""  # cases of one scan (e.g. the window-length scan) share a group
 
 
 def machine() -> str:
@@ -110,6 +114,31 @@ def default_cases(*, quick: bool = False) -> tuple[list[BenchCase], list[str]]:
                 extra_fast_dts=(0.05,) if N == 20 else (),
             )
         )
+    # window-length scan: N = 10, flapping, dt = 0.05, d̄/dt = 100 … 1600 (d = 0.5 … 8, v = 0.1)
+    for ratio in (100, 200, 400, 800, 1600):
+        d = ratio * 0.05 * 0.1
+
+        def build(d=d):
+            return InfiniteBladeCoaxial(states=10, spacing=d, flapping=Flapping(5.0, 1.08)).system()
+
+        cases.append(BenchCase(f"window scan N=10 d̄/dt={ratio}", build, dt=0.05, t_fast=max(40.0, 4000.0 * scale),
+                               t_reference=0.0, pitch=(0.05, 0.05), methods=("fast",), group="window scan"))  # fmt: skip
+    # finite blades (Chapter 5): Q = 3, M = 3 and Q = 4, M = 16, flapping, d = 1, zero terminal values
+    from coaxflow.models.finite import FiniteBladeCoaxial
+
+    for Q, M, P, refs in ((3, 3, 40, True), (4, 16, 32, False)):
+
+        def build(Q=Q, M=M):
+            return FiniteBladeCoaxial(blades=Q, harmonics=M, states=2, spacing=1.0, climb=0.1,
+                                      flapping=Flapping(5.0, 1.08)).system()  # fmt: skip
+
+        period = 2 * math.pi / (Q // 2 if Q % 2 == 0 else Q)  # of the dynamics (flapping, even Q: 4π/Q)
+        dt = period / P
+        cases.append(BenchCase(
+            f"finite-blade Q={Q} M={M} flapping d=1", build, dt=dt, t_fast=max(20 * dt, 2000.0 * scale),
+            t_reference=10.0 + (5 * dt if quick else 2.0), pitch=(0.1605, 0.1605),
+            methods=None if (refs and not quick) else ("fast",), terminal="zero",
+        ))  # fmt: skip
     return cases, notes
 
 
@@ -146,7 +175,7 @@ def _time_fast(system, inputs, delta_T, dt, t_end, repeat) -> tuple[float, int, 
     t0 = time.perf_counter()
     plan = build_plan(system, dt, delta_T)
     plan_s = time.perf_counter() - t0
-    n = grid_steps(dt, t_end)
+    n = max(1, round(t_end / dt))
     u = inputs(dt * np.arange(n + 1))
     fast_trajectory(plan, u[: min(n + 1, 64)])  # compile, or load numba's cache
     best = math.inf
@@ -183,8 +212,11 @@ def run_benchmarks(
     for case in cases:
         system = case.build()
         pitch = np.asarray(case.pitch, dtype=float)
-        inputs = Step(tuple(pitch))
-        delta_T = steady_state(system, pitch, terminal="steady").terminal
+        inputs = Step(tuple(pitch)) if not system.fixed_inputs else WithFixed(Step(tuple(pitch)), tuple(system.fixed_values))
+        if case.terminal == "steady":
+            delta_T = operating_point(system, system.full_input(pitch), terminal="steady").terminal
+        else:
+            delta_T = np.zeros(system.n_costates)
         base = dict(
             case=case.name,
             n_states=system.n_states,
@@ -194,9 +226,10 @@ def run_benchmarks(
             window_steps=int(round(system.delay / case.dt)),
         )
         per_step: dict[str, float] = {}
-        runs = [(m, case.dt) for m in methods] + [("fast", dt) for dt in case.extra_fast_dts if "fast" in methods]
+        use = tuple(m for m in methods if case.methods is None or m in case.methods)
+        runs = [(m, case.dt) for m in use] + [("fast", dt) for dt in case.extra_fast_dts if "fast" in use]
         for method, dt in runs:
-            rec = dict(base, method=method, dt=dt, window_steps=int(round(system.delay / dt)))
+            rec = dict(base, method=method, dt=dt, window_steps=int(round(system.delay / dt)), group=case.group)
             try:
                 if method == "fast":
                     secs, steps, plan_s = _time_fast(system, inputs, delta_T, dt, case.t_fast, repeat)
@@ -221,6 +254,14 @@ def run_benchmarks(
     return records
 
 
+def window_scan_ratio(records: list[dict]) -> float | None:
+    """µs per step at the longest scanned window over that at d̄/dt = 200 (the cost model: 1)."""
+    scan = {r["window_steps"]: r["us_per_step"] for r in records if r.get("group") == "window scan" and r["method"] == "fast"}
+    if 200 not in scan or len(scan) < 2:
+        return None
+    return scan[max(scan)] / scan[200]
+
+
 def format_benchmarks(records: list[dict]) -> str:
     """A plain-text table of :func:`run_benchmarks` records (with the machine line)."""
     lines = [
@@ -238,6 +279,10 @@ def format_benchmarks(records: list[dict]) -> str:
             f"{r['case']:34s} {r['n_states']:4d} {r['n_costates']:4d} {r['dt']:6g} {r['window_steps']:6d} "
             f"{r['method']:12s} {r['us_per_step']:12.2f} {r['realtime_factor']:10.3g}  {sp}"
         )
+    ratio = window_scan_ratio(records)
+    if ratio is not None:
+        longest = max(r["window_steps"] for r in records if r.get("group") == "window scan")
+        lines += ["", f"window scan: µs/step at d̄/dt = {longest} over d̄/dt = 200: {ratio:.2f}× (1.00 = cost independent of the delay)"]
     return "\n".join(lines)
 
 

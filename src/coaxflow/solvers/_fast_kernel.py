@@ -108,6 +108,7 @@ O_KD = 79  # A_d(d̄) (dcols rows), E(d̄)K (dcols rows), G A_d(d̄), G E K at d
 O_XI = 101  # Ξ_m, m = XI0..XI1: c_m += Ξ_m Δf''(d̄)                        (count, nc, nc)
 O_CXD = 102  # x_d(t_{2N+1}) += cx Δẍ, ẋ_d += cd Δẍ; then L₂ = t_{N2+1} − 2d̄   (3,)
 O_SPX2 = 103  # ∫_{2d̄} Φ A_d (τ − 2d̄)²/2 (delayed columns)                  (n, n_d)
+I_DIAG = 104  # 1: modal co-states, e^{−Λah} stored as diagonals (N+1, nc)
 # ---- offsets into S ---------------------------------------------------------------------------
 S_X = 80  # ring of x, R × n
 S_XD = 81  # ring of ẋ (dcols, right limits), R × n_d
@@ -232,6 +233,18 @@ def _mv_u(F, off, rows, cols, U, row, y, yo):
         y[yo + i] += acc
 
 
+@njit(cache=True, fastmath=_FM)
+def _pmv(F, I, a, x, xo, y, yo, scale):
+    """``y[yo:] += scale · e^{−Λ a h} x[xo:]`` (a diagonal in modal coordinates)."""
+    nc = I[I_NC]
+    if I[I_DIAG] == 1:
+        d = F[I[O_PA] + a * nc : I[O_PA] + (a + 1) * nc]
+        for i in range(nc):
+            y[yo + i] += scale * d[i] * x[xo + i]
+    else:
+        _mv(F, I[O_PA] + a * nc * nc, nc, nc, x, xo, y, yo, scale)
+
+
 @njit(cache=True, inline="always")
 def _urow(j, umod):
     return j if umod == 0 else j % umod
@@ -284,7 +297,7 @@ def _load_contrib(F, I, S, m, j, start, deg, scale, oo):
             S[oo + i] += scale * S[tmp + i]
     else:
         a = j - (m - N)
-        _mv(F, I[O_PA] + a * nc * nc, nc, nc, S, tmp, S, oo, scale)
+        _pmv(F, I, a, S, tmp, S, oo, scale)
 
 
 @njit(cache=True)
@@ -352,7 +365,6 @@ def _sliding(F, I, S, m, oo):
     b = m - N - e + I[I_KHI]
     if b < 0:
         return
-    nn = nc * nc
     # g_b = X f_b (the newest interior node), into the g ring
     go = I[S_G] + _slot(b, Rg) * nc
     _zero(S, go, nc)
@@ -363,7 +375,7 @@ def _sliding(F, I, S, m, oo):
     pre = I[S_PRE]
     if b == sb:
         _zero(S, pre, nc)
-    _mv(F, I[O_PA] + (b - sb) * nn, nc, nc, S, go, S, pre, 1.0)
+    _pmv(F, I, b - sb, S, go, S, pre, 1.0)
     if b == sb + Bk - 1:  # block complete: keep its aggregate
         ag = I[S_AGG] + (beta_b % 4) * nc
         for i in range(nc):
@@ -378,11 +390,11 @@ def _sliding(F, I, S, m, oo):
         for i in range(nc):
             S[so + i] = S[g_node + i]
         if pos > 0:
-            _mv(F, I[O_PA] + nn, nc, nc, S, I[S_SUF] + _slot(node + 1, Rg) * nc, S, so, 1.0)
+            _pmv(F, I, 1, S, I[S_SUF] + _slot(node + 1, Rg) * nc, S, so, 1.0)
     # combine: suffix of the oldest block, aggregates of the full blocks between, the prefix
     if sb <= a:  # a and b in one block: the plan's Bk ≤ (b − a + 1)/2 rules this out
         return
-    _mv(F, I[O_PA] + (sb - a) * nn, nc, nc, S, pre, S, oo, 1.0)
+    _pmv(F, I, sb - a, S, pre, S, oo, 1.0)
     if a >= 0:
         beta_a = a // Bk
         so = I[S_SUF] + _slot(a, Rg) * nc
@@ -393,7 +405,7 @@ def _sliding(F, I, S, m, oo):
         first_mid = 0
     for beta in range(first_mid, beta_b):
         ag = I[S_AGG] + (beta % 4) * nc
-        _mv(F, I[O_PA] + (beta * Bk - a) * nn, nc, nc, S, ag, S, oo, 1.0)
+        _pmv(F, I, beta * Bk - a, S, ag, S, oo, 1.0)
 
 
 @njit(cache=True)

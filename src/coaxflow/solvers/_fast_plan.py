@@ -473,9 +473,14 @@ def build_plan(system: DelaySystem, dt: float, delta_T, outputs=(), *, window: s
     P1, _ = _chain_moments(-Lam * h)  # e^{−Λh}
     JL = [h * M for M in _decay_moments(Lam * h)]  # h ∫₀¹ e^{−Λhσ} σ^q dσ
     prop = np.empty((N + 1, nc, nc))
-    prop[0] = np.eye(nc)
-    for a in range(1, N + 1):
-        prop[a] = prop[a - 1] @ P1  # contracting products: no growth of round-off
+    if tm is not None:  # modal coordinates: Λ diagonal, e^{−Λah} exactly diagonal
+        mu = np.diag(Lam)
+        for a in range(N + 1):
+            prop[a] = np.diag(np.exp(-mu * (a * h)))
+    else:
+        prop[0] = np.eye(nc)
+        for a in range(1, N + 1):
+            prop[a] = prop[a - 1] @ P1  # contracting products: no growth of round-off
     phi_d = scipy.linalg.expm(-Lam * float(system.delay))
     phi_frac = scipy.linalg.expm(-Lam * (phi * h)) if frac else np.eye(nc)
     mom_k = np.zeros((len(_TYPES), 4, nc, nc))
@@ -663,7 +668,7 @@ def build_plan(system: DelaySystem, dt: float, delta_T, outputs=(), *, window: s
         K.O_PHIDK: PhidK,
         K.O_PDT: phi_d @ delta_T,
         K.O_LPDT: Lam @ phi_d @ delta_T,
-        K.O_PA: prop,
+        K.O_PA: np.stack([np.diag(pa) for pa in prop]) if tm is not None else prop,
         K.O_MOMK: mom_k,
         K.O_MOMP: mom_p,
         K.O_WK: Wstd.transpose(1, 0, 2).reshape(nc, (N + e) * nc),
@@ -698,6 +703,7 @@ def build_plan(system: DelaySystem, dt: float, delta_T, outputs=(), *, window: s
     I[K.I_WMODE] = 1 if mode == "sliding" else 0
     I[K.I_KLO], I[K.I_KHI], I[K.I_BK], I[K.I_RG] = klo, khi, Bk, Rg
     I[K.I_XI0], I[K.I_XI1], I[K.I_N2] = xi0, xi1, n2
+    I[K.I_DIAG] = 1 if tm is not None else 0
     I[K.I_VBASE] = -1
     for i, m in enumerate(var_nodes):
         I[K.I_VBASE + 1 + i] = m
