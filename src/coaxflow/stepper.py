@@ -149,6 +149,27 @@ class Stepper:
         self._u0: np.ndarray | None = None
         self._F, self._I = self.plan.F, self.plan.I
         self._fingerprint = hash((self.plan.F.tobytes(), self.plan.I.tobytes()))
+        self.trim_pitch: np.ndarray | None = None
+
+    @classmethod
+    def from_config(cls, config, *, outputs=None) -> "Stepper":
+        """A stepper built from a validated config: its model, ``solver.dt``, terminal condition,
+        and the trimmed pitch as the initial steady input (``u(0⁺)`` and, for ``terminal =
+        "steady"``, the steady co-state of the trim).  :attr:`trim_pitch` holds that pitch."""
+        from coaxflow.config import Config, load_config
+        from coaxflow.models import build_model
+        from coaxflow.simulation import trim
+
+        if not isinstance(config, Config):
+            config = load_config(config)
+        model = build_model(config)
+        system = model.system()
+        tr = trim(config, model=model, system=system)
+        terminal = tr.steady.terminal if config.solver.terminal == "steady" else "zero"
+        st = cls(system, dt=config.solver.dt, terminal=terminal, outputs=outputs)
+        st.trim_pitch = np.asarray(tr.pitch, dtype=float).copy()
+        st.reset(u0=st.trim_pitch)
+        return st
 
     # ---- properties ---------------------------------------------------------------------------
     @property

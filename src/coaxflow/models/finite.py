@@ -277,6 +277,32 @@ class FiniteBladeCoaxial:
     def first_pressure_state(self) -> int:
         return self.basis.index(0, 1, "c")
 
+    def wind_turbine_operating_point(self) -> dict[str, float]:
+        """Both turbines at the optimum induced flow (eqs. 6.1-6.3), with η = ``climb`` the wind:
+
+            ν = −η/3,   C_T = 2ν(η + ν),   θ = 6 C_T/(σa) + (3/2)(η + ν).
+
+        C_T < 0: the thrust of a turbine opposes the wind (the helicopter sign convention of
+        Chapters 4-5, where C_T > 0 lifts).  Returns ``nu``, ``C_T`` and ``theta`` (rad).
+        """
+        eta = self.climb
+        nu = -eta / 3.0  # Eq. (6.1)
+        C_T = 2.0 * nu * (eta + nu)  # Eq. (6.2)
+        theta = 6.0 * C_T / (self.sigma * self.lift_slope) + 1.5 * (eta + nu)  # Eq. (6.3)
+        return {"nu": nu, "C_T": C_T, "theta": theta}
+
+    def wind_turbine_pitch(self) -> tuple[float, float]:
+        """θ of the front and trailing turbines, eq. 6.3 (the same for both)."""
+        th = self.wind_turbine_operating_point()["theta"]
+        return th, th
+
+    def trim_summary(self, config) -> dict[str, float]:
+        """What ``coaxflow trim`` reports beside the pitch: ν and C_T for a wind-turbine trim."""
+        if config.trim.mode == "wind-turbine":
+            op = self.wind_turbine_operating_point()
+            return {"C_T": op["C_T"], "nu": op["nu"]}
+        return {}
+
     def load_targets(self, trim) -> dict[str, tuple[int, float]]:
         """Equal revolution-averaged thrust: mean τ₁⁰ = (√3/4) C_T on both rotors (D.24, D.35)."""
         i = self.first_pressure_state
