@@ -204,7 +204,8 @@ def _harmonic_balance(
     while True:
         ks = np.arange(-K, K + 1)
         nk = ks.size
-        windows = {int(m): _window_transfer(Lam, d, m * Om) for m in ks}
+        windows = _window_transfers(Lam, d, ks * Om)
+        WK = {m: W @ Kf for m, W in windows.items()}
         N_x, N_f = nk * n, nk * nc
         size = N_x + N_f + nc
         rows, cols, vals = [], [], []
@@ -229,7 +230,7 @@ def _harmonic_balance(
             for j, Ej in blocks["E_costate"].items():
                 m = k - j
                 if abs(m) <= K:  # the window: C_m = W_m K F_m (+ Φ_d δ_T at m = 0)
-                    put(rx, N_x + (m + K) * nc, -(Ej @ windows[m] @ Kf))
+                    put(rx, N_x + (m + K) * nc, -(Ej @ WK[m]))
             Tk = blocks["E_costate"].get(k, znc) @ Phi_d + blocks["E_terminal"].get(k, znc)
             if np.any(Tk):
                 put(rx, N_x + N_f, -Tk)
@@ -267,10 +268,32 @@ def _harmonic_balance(
         Xr = X[:, :, r]
         F = sol[N_x : N_x + N_f, r].reshape(nk, nc)
         dT = sol[N_x + N_f :, r].real
-        C = np.stack([windows[int(k)] @ Kf @ F[a] for a, k in enumerate(ks)])
+        C = np.stack([WK[int(k)] @ F[a] for a, k in enumerate(ks)])
         C[K] += Phi_d @ dT
         out.append(PeriodicSteadyState(system=system, u=U[:, r].copy(), terminal=dT, ks=ks, X=Xr, C=C, F=F, Omega=Om, truncation=top))
     return out
+
+
+def _window_transfers(Lam: np.ndarray, d: float, ws) -> dict[int, np.ndarray]:
+    """{k: W(iω_k)} for the frequencies ``ws`` (harmonics k = −K..K in order).
+
+    In Λ's eigenvector coordinates (real eigenvalues μ > 0, well-conditioned eigenvectors)
+    W(iω) = V diag((e^{−iωd} − e^{−μd})/(μ − iω)) V⁻¹; otherwise a block exponential per frequency.
+    """
+    ws = np.asarray(ws, dtype=float)
+    K = (ws.size - 1) // 2
+    mu, V = np.linalg.eig(Lam)
+    if np.abs(mu.imag).max(initial=0.0) <= 1e-12 * max(1.0, np.abs(mu).max()) and np.linalg.cond(V) < 1e8:
+        mu = mu.real
+        V = V.real
+        Vi = np.linalg.inv(V)
+        out = {}
+        for a, w in enumerate(ws):
+            z = mu - 1j * w
+            g = (np.exp(-1j * w * d) - np.exp(-mu * d)) / z
+            out[a - K] = (V * g) @ Vi
+        return out
+    return {a - K: _window_transfer(Lam, d, w) for a, w in enumerate(ws)}
 
 
 def _window_transfer(Lam: np.ndarray, d: float, w: float) -> np.ndarray:
