@@ -312,3 +312,23 @@ def test_a_dt_that_does_not_divide_the_blade_period_names_one_that_does():
 def test_edgewise_flow_warns_that_the_wake_skew_is_left_out():
     with pytest.warns(SkewedWakeWarning, match="wake skew"):
         _model(advance_ratio=0.1, harmonics=2).system()
+
+
+def test_flow_below_the_upper_rotor_is_potential_flow_in_a_steady_state():
+    """Steady loads of any harmonic: the adjoint-theorem velocity on the lower disk (eq. 5.30 with
+    the adjoint azimuth ψ* = ψ + π and S = diag((−1)^(n+1))) equals the potential flow below a
+    frozen pressure field, 2 V_UU(disk) − V_UU(image point at height d) (the velocity along a
+    streamline through the disk; Φ below = −Φ at the mirror point above for pressure states)."""
+    m = _model(blades=3, harmonics=4, states=4, spacing=0.7, stations=Stations((0.2, 0.55, 0.9), (0.0, 40.0, 200.0)))
+    s = m.system()
+    b = m.basis
+    rng = np.random.default_rng(11)
+    aU = np.where(b.pressure_mask, rng.normal(size=b.size), 0.0)  # steady α: pressure states only
+    S = b.adjoint_diagonal
+    x = np.zeros(s.n_states)
+    x[: b.size] = aU
+    delta = S * aU  # the steady co-state of a constant load (α = τ/v, δ = Sτ/v), and c = δ_T then
+    V_LU = s.evaluate_output("V_LU", x, x, delta, delta, np.zeros(3), t=np.array([0.0]))[0]
+    r, psi = m.stations.points()
+    expect = 2.0 * on_disk_shapes(b, r, psi) @ aU - off_disk_shapes(b, r, psi, m.spacing) @ aU
+    np.testing.assert_allclose(V_LU, expect, atol=1e-13)

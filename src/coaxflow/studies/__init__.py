@@ -6,7 +6,8 @@ returns the list of paths written.
 
 from coaxflow.studies.chapter3 import reproduce_chapter3
 from coaxflow.studies.chapter4 import reproduce_chapter4
+from coaxflow.studies.chapter5 import reproduce_chapter5
 
-STUDIES = {"chapter3": reproduce_chapter3, "chapter4": reproduce_chapter4}
+STUDIES = {"chapter3": reproduce_chapter3, "chapter4": reproduce_chapter4, "chapter5": reproduce_chapter5}
 
-__all__ = ["STUDIES", "reproduce_chapter3", "reproduce_chapter4"]
+__all__ = ["STUDIES", "reproduce_chapter3", "reproduce_chapter4", "reproduce_chapter5"]
