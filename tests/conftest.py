@@ -10,9 +10,14 @@ from coaxflow.trim import pitch_for_loads
 FLAP = Flapping(lock_number=5.0, p_squared=1.08)
 
 
-def run_poc_coaxial(d, *, flapping=None, terminal="steady", method="convolution", dt=0.05, t_end=6.0, delta_T=None):
+#: Feedback parameters that tell k from h (and from 1) wherever a value is checked (issue 15).
+K_POC, H_POC = 0.8, 1.3
+
+
+def run_poc_coaxial(d, *, flapping=None, terminal="steady", method="convolution", dt=0.05, t_end=6.0, delta_T=None,
+                    k=K_POC, h=H_POC):  # fmt: skip
     """Load-shared proof-of-concept coaxial run; returns (system, trajectory, pitch)."""
-    system = PocCoaxialRotor(k=1.0, h=1.0, spacing=d, flapping=flapping).system()
+    system = PocCoaxialRotor(k=k, h=h, spacing=d, flapping=flapping).system()
     pitch = pitch_for_loads(system, {"F_U": (0, 0.5), "F_L": (0, 0.5)}).pitch
     if delta_T is None:
         delta_T = steady_state(system, pitch).terminal if terminal == "steady" else np.zeros(1)
