@@ -477,3 +477,25 @@ def test_dataset_bad_input_exits_2(tmp_path):
         res = _cli("dataset", *args)
         assert res.returncode == 2 and field in res.stderr and len(res.stderr.strip().splitlines()) == 1, (args, res.stderr)
     assert list(tmp_path.iterdir()) == []
+
+
+def test_periodic_sample_is_the_limit_of_a_run():
+    """A full-recipe row (harmonic balance at t = 24π) against `coaxflow run` of the recipe's config.
+
+    Measured: 3.3e-6 relative at dt = 2π/240 (fast's error; the transient has decayed by then).
+    """
+    import math
+
+    import coaxflow
+    from coaxflow.config import parse_config
+    from coaxflow.dataset import PeriodicSample, chapter7_recipe
+    from coaxflow.sweep import _with_overrides
+
+    base = chapter7_recipe().base
+    cfg = parse_config(_with_overrides(base, {"model.spacing": 0.1, "model.sigma": 0.1, "model.lock_number": 6.0,
+                                              "output.r": [0.3, 0.6, 0.8, 0.88, 0.95]}))  # fmt: skip
+    row = PeriodicSample().case(cfg)
+    assert row.attrs["t_sample"] == pytest.approx(24 * math.pi)
+    run = coaxflow.run(cfg)
+    v = run.V_L.isel(t=-1, psi=0).values
+    assert np.abs(v - row.V_L.values).max() <= 1e-5 * np.abs(row.V_L.values).max()

@@ -25,7 +25,7 @@ import xarray as xr
 from coaxflow._io import atomic_path
 from coaxflow._version import __version__
 
-__all__ = ["Recipe", "RECIPES", "chapter7_recipe", "sample_final", "to_rows", "build", "write_parquet", "config_toml"]
+__all__ = ["Recipe", "RECIPES", "chapter7_recipe", "sample_final", "to_rows", "build", "write_parquet", "config_toml", "PeriodicSample"]
 
 #: Velocities sampled per case (when the run has them): ψ = 0, final time and last-revolution mean.
 SAMPLED = ("V_L", "V_U")
@@ -39,6 +39,7 @@ class Recipe:
     base: dict
     axes: dict
     notes: dict = field(default_factory=dict)
+    reduce: object = None  # per-case evaluation: PeriodicSample() or sample_final (None: sample_final)
 
     @property
     def columns(self) -> tuple[str, ...]:
@@ -51,26 +52,72 @@ def _grid(start: float, stop: float, step: float, ndigits: int = 6) -> list[floa
     return [round(start + i * step, ndigits) for i in range(n + 1)]
 
 
+class PeriodicSample:
+    """A case of the Chapter 7 dataset read off the periodic steady state (harmonic balance).
+
+    ``case(config)`` builds the model, takes the trim's periodic steady state (harmonic balance
+    with the config's steady terminal values, :func:`coaxflow.trim.periodic_steady_state`) and
+    evaluates it at ``t = solver.t_end``: the same numbers :func:`sample_final` reads off a run of
+    that config once its transient has decayed, without marching the transient (about 30 times
+    cheaper per case).  Called on a run's Dataset it is :func:`sample_final` itself.
+    """
+
+    def case(self, config) -> xr.Dataset:
+        from coaxflow.models import build_model
+        from coaxflow.simulation import trim
+
+        model = build_model(config)
+        system = model.system()
+        tr = trim(config, model=model, system=system)
+        ss = tr.steady
+        t_s = float(config.solver.t_end)
+        r = np.asarray(config.output.r, dtype=float)
+        npsi = len(config.output.psi_deg)
+        if config.output.psi_deg[0] != 0.0:
+            raise ValueError("PeriodicSample needs the first [output] psi_deg station at 0")
+        out = {}
+        for name in SAMPLED:
+            if name not in system.outputs:
+                continue
+            v = ss.output_at(system, name, np.array([t_s]))[0].reshape(r.size, npsi)[:, 0]
+            m = np.asarray(ss.output(system, name)).reshape(r.size, npsi)[:, 0] if system.is_periodic else v
+            out[name] = xr.DataArray(v, dims="r", coords={"r": r})
+            out[f"{name}_mean"] = xr.DataArray(m, dims="r", coords={"r": r}, attrs={"long_name": f"revolution mean of {name} at psi = 0"})
+        res = xr.Dataset(out)
+        res.attrs["t_sample"] = t_s
+        for label, val in zip(model.inputs, tr.pitch):
+            res.attrs[label] = float(val)
+        res.attrs["delay"] = float(system.delay)
+        return res
+
+    def __call__(self, ds: xr.Dataset) -> xr.Dataset:
+        return sample_final(ds)
+
+
 def chapter7_recipe(*, quick: bool = False) -> Recipe:
     """The Chapter 7 dataset (§7.2) on the finite-blade model (Chapter 5).
 
     Choices the dissertation leaves open, with the Chapter 5 fixed parameters where it states them
-    (§5.3: θ_U = θ_L = 0.1605, γ = 5, p² = 1.08, σ = 0.1, axial flow):
+    (§5.3: θ_U = θ_L = 0.1605, γ = 5, p² = 1.08, σ = 0.1, axial flow with climb η = 0.1):
 
     * pitch given, not trimmed per case: θ_U = θ_L = 0.1605 in every run (§5.3's value), so a row
       depends on (d, σ, γ) through the flow only;
     * Q = 3 blades, M = 3 harmonics (§7.2), N = 2 states per harmonic (the model's default),
-      flapping on with p² = 1.08, a = 5.73, v = 0.1, no climb (η = 0), μ = 0;
-    * sampled at ψ = 0 at t = 12 revolutions (24π ≈ 75.4), a whole number of revolutions so the
-      blades of both rotors stand at ψ = 0; at d = 2 (the longest delay, d̄ = 20) V_L(r̄ = 0.8)
-      changes by 2e-6 from revolution 12 to 16, i.e. the run is periodic there;
-    * ``convolution`` with 60 steps per revolution (dt = 2π/60): ``fast`` does not integrate the
-      periodic finite-blade system yet.
+      flapping on with p² = 1.08, a = 5.73, v = 0.1, climb η = 0.1 (§7.2: "axial flow (climb)",
+      §5.3's θ = 6C_T/(σa) + 1.5η needs η = 0.1), μ = 0;
+    * the periodic regime, sampled at ψ = 0 at t = 12 revolutions (24π ≈ 75.4), a whole number of
+      revolutions so the blades of both rotors stand at ψ = 0: each row is the periodic steady state
+      (harmonic balance, steady terminal values) at that time — exactly the limit a run of the
+      base config approaches, without the transient (see docs/sweeps.md for how closely a
+      ``coaxflow run`` to t = 24π reproduces a row);
+    * runs of ``--print-config`` use ``fast`` with 240 steps per revolution (dt = 2π/240, which
+      divides the blade period 2π/3): they reproduce a row to 3.3e-6 relative (fast's own error
+      at that step: 2.7e-4 at 60 steps per revolution, 5.3e-5 at 120, measured at d = 0.1).
 
     ``quick``: 2 × 1 × 2 cases of 2 revolutions, for smoke tests of the pipeline only.
     """
     revolutions = 2 if quick else 12
-    steps_per_rev = 60
+    steps_per_rev = 60 if quick else 240
     dt = 2.0 * math.pi / steps_per_rev
     base = {
         "model": {
@@ -81,7 +128,7 @@ def chapter7_recipe(*, quick: bool = False) -> Recipe:
             "sigma": 0.1,
             "lift_slope": 5.73,
             "freestream": 0.1,
-            "climb": 0.0,
+            "climb": 0.1,
             "advance_ratio": 0.0,
             "spacing": 1.0,
             "flapping": True,
@@ -89,7 +136,7 @@ def chapter7_recipe(*, quick: bool = False) -> Recipe:
             "p_squared": 1.08,
         },
         "trim": {"mode": "pitch", "theta_U": 0.1605, "theta_L": 0.1605},
-        "solver": {"method": "convolution", "dt": dt, "t_end": revolutions * steps_per_rev * dt, "terminal": "steady"},
+        "solver": {"method": "fast", "dt": dt, "t_end": revolutions * steps_per_rev * dt, "terminal": "steady"},
         "output": {"r": _grid(0.0, 1.0, 0.01, 2), "psi_deg": [0.0]},
     }
     if quick:
@@ -102,12 +149,18 @@ def chapter7_recipe(*, quick: bool = False) -> Recipe:
         }
     notes = {
         "pitch": "given, theta_U = theta_L = 0.1605 rad in every case (trim.mode = 'pitch'; Chapter 5's value)",
-        "sample": f"psi = 0 at the final time t = {revolutions} revolutions (Omega t = {revolutions * 2}*pi)",
+        "sample": f"the periodic steady state (harmonic balance) at psi = 0, t = {revolutions} revolutions (Omega t = {revolutions * 2}*pi)",
         "states": "Q = 3 blades, M = 3 harmonics, N = 2 states per harmonic",
         "mean": "V_*_mean: mean over the last revolution of the values at psi = 0",
     }
-    return Recipe("chapter7-quick" if quick else "chapter7", base, axes, notes)
+    if quick:  # short runs: the pipeline is checked bit for bit against `coaxflow run`
+        notes["sample"] = f"the run's state at psi = 0, t = {revolutions} revolutions (not yet periodic)"
+        return Recipe("chapter7-quick", base, axes, notes, reduce=sample_final)
+    return Recipe("chapter7", base, axes, notes, reduce=PERIODIC_SAMPLE)
 
+
+#: The per-case evaluation of the datasets (a module-level instance, so workers can unpickle it).
+PERIODIC_SAMPLE = PeriodicSample()
 
 #: Datasets by name (``coaxflow dataset NAME``).
 RECIPES = {"chapter7": chapter7_recipe}
@@ -188,8 +241,9 @@ def build(recipe: Recipe, *, workers=None, scheduler=None, checkpoint=None, resu
     """
     from coaxflow.sweep import plan_sweep, sweep
 
-    plan = plan_sweep(recipe.base, recipe.axes, reduce=sample_final)
-    result = sweep(plan, workers=workers, scheduler=scheduler, checkpoint=checkpoint, resume=resume, progress=progress, reduce=sample_final)
+    reduce = recipe.reduce or sample_final
+    plan = plan_sweep(recipe.base, recipe.axes, reduce=reduce)
+    result = sweep(plan, workers=workers, scheduler=scheduler, checkpoint=checkpoint, resume=resume, progress=progress, reduce=reduce)
     rows, _ = to_rows(result)
     ok = (result.status == "ok").to_dataframe(name="ok").reset_index()
     rows = rows.merge(ok, on=list(result.status.dims))

@@ -335,9 +335,12 @@ def _run_case(k: int, config: Config, reduce: Callable | None) -> dict:
 
     t0 = time.perf_counter()
     try:
-        ds = run(config)
+        # a reduction that knows a cheaper way to its numbers (e.g. the periodic steady state for
+        # the Chapter 7 dataset) provides ``case(config)``; otherwise the case is a plain run
+        direct = getattr(reduce, "case", None)
+        ds = direct(config) if direct is not None else run(config)
         scalars = {n: float(v) for n, v in ds.attrs.items() if _case_scalar(n) and isinstance(v, (int, float, np.number))}
-        if reduce is not None:
+        if reduce is not None and direct is None:
             ds = reduce(ds)
             if not isinstance(ds, xr.Dataset):
                 raise TypeError(f"reduce returned {type(ds).__name__}, not an xarray.Dataset")

@@ -141,6 +141,9 @@ class PeriodicSteadyState:
         """
         g = round(system.period * self.Omega / (2.0 * math.pi))
         k_out = max(max(system.harmonics(f"{name}.{p}").ks, default=0) for p in ("C", "C_delay", "E_costate", "E_terminal", "D"))
+        if k_out == 0:  # constant maps: the mean of C x(t) is C X̄ (the delay shifts phases only)
+            o = system.outputs[name]
+            return o.C @ self.x + o.C_delay @ self.x + o.E_costate @ self.costate + o.E_terminal @ self.terminal + o.D @ self.u
         L = 2 * (int(self.ks[-1]) * g + k_out) + 1
         t = system.period * np.arange(L) / L
         return self.output_at(system, name, t).mean(axis=0)
@@ -199,56 +202,52 @@ def _harmonic_balance(
     blocks = {name: _complex_harmonics(system, name, g) for name in ("A", "A_delay", "B", "E_costate", "E_terminal", "state_map", "input_map")}
     J = max(abs(j) for b in blocks.values() for j in b)
     Lam, Kf, d = system.window.generator, system.window.forcing, system.delay
-    Phi_d = scipy.linalg.expm(-Lam * d)
-    K = max(8, 4 * J) if harmonics is None else int(harmonics)
+    modal = _modal(Lam)
+    Phi_d = (modal[1] * np.exp(-modal[0] * d)) @ modal[2] if modal is not None else scipy.linalg.expm(-Lam * d)
+    K = max(16, 6 * J) if harmonics is None else int(harmonics)
     while True:
         ks = np.arange(-K, K + 1)
         nk = ks.size
-        windows = _window_transfers(Lam, d, ks * Om)
+        windows = _window_transfers(Lam, d, ks * Om, modal)
         WK = {m: W @ Kf for m, W in windows.items()}
         N_x, N_f = nk * n, nk * nc
         size = N_x + N_f + nc
-        rows, cols, vals = [], [], []
+        z = lambda r, c: np.zeros((r, c))  # noqa: E731
 
-        def put(r0, c0, M):
-            M = np.asarray(M)
-            nz = np.nonzero(M)
-            rows.append(nz[0] + r0)
-            cols.append(nz[1] + c0)
-            vals.append(M[nz])
+        shifts: dict = {}
 
+        def shift(j):  # S_j: row k, column k − j (harmonic convolution with a coefficient of harmonic j)
+            if j not in shifts:
+                shifts[j] = sps.eye(nk, nk, k=-j, format="csr", dtype=complex)
+            return shifts[j]
+
+        # state rows: ikΩ X_k − Σ_j [A_j + A_d,j e^{−i(k−j)Ωd̄}] X_{k−j} − Σ_j E_j W_{k−j} K F_{k−j}
+        #             − (E_k Φ_d + E_T,k) δ_T = B_k u
+        phase = sps.diags(np.exp(-1j * ks * Om * d))  # the delay on harmonic m of x
+        XX = sps.kron(sps.diags(1j * ks * Om), sps.eye(n), format="csr")
+        for j in set(blocks["A"]) | set(blocks["A_delay"]):
+            if j in blocks["A"]:
+                XX = XX - sps.kron(shift(j), blocks["A"][j], format="csr")
+            if j in blocks["A_delay"]:
+                XX = XX - sps.kron(shift(j) @ phase, blocks["A_delay"][j], format="csr")
+        BD = sps.block_diag([WK[int(m)] for m in ks], format="csr")  # the window, harmonic by harmonic
+        XF = sps.csr_matrix((N_x, N_f), dtype=complex)
+        for j, Ej in blocks["E_costate"].items():
+            XF = XF - sps.kron(shift(j), Ej, format="csr") @ BD
+        XT = np.vstack([-(blocks["E_costate"].get(int(k), z(n, nc)) @ Phi_d + blocks["E_terminal"].get(int(k), z(n, nc))) for k in ks])
+        # load rows: F_k − Σ_j G_j X_{k−j} = H_k u
+        FX = sps.csr_matrix((N_f, N_x), dtype=complex)
+        for j, Gj in blocks["state_map"].items():
+            FX = FX - sps.kron(shift(j), Gj, format="csr")
+        # terminal rows: δ_T − Λ⁻¹ K F_0 = 0 (steady) or δ_T = 0 (zero)
+        TF = sps.lil_matrix((nc, N_f), dtype=complex)
+        if terminal == "steady":
+            TF[:, K * nc : (K + 1) * nc] = -np.linalg.solve(Lam, Kf)
+        Mx = sps.bmat([[XX, XF, sps.csr_matrix(XT)], [FX, sps.eye(N_f), None], [None, TF.tocsr(), sps.eye(nc)]], format="csc")
         rhs = np.zeros((size, U.shape[1]), dtype=complex)
         for a, k in enumerate(ks):
-            rx = a * n
-            # state rows: ikΩ X_k − Σ_j [A_j + A_d,j e^{−i(k−j)Ωd̄}] X_{k−j} − Σ_j E_j W_{k−j} K F_{k−j} − (E_0 Φ_d + E_T,0) δ_T·[k…] = B_k u
-            put(rx, rx, 1j * k * Om * np.eye(n))
-            zn, znc = np.zeros((n, n)), np.zeros((n, nc))
-            for j in set(blocks["A"]) | set(blocks["A_delay"]):
-                m = k - j
-                if abs(m) <= K:  # delayed states: harmonic m times e^{−imΩd̄}
-                    put(rx, (m + K) * n, -(blocks["A"].get(j, zn) + blocks["A_delay"].get(j, zn) * np.exp(-1j * m * Om * d)))
-            for j, Ej in blocks["E_costate"].items():
-                m = k - j
-                if abs(m) <= K:  # the window: C_m = W_m K F_m (+ Φ_d δ_T at m = 0)
-                    put(rx, N_x + (m + K) * nc, -(Ej @ WK[m]))
-            Tk = blocks["E_costate"].get(k, znc) @ Phi_d + blocks["E_terminal"].get(k, znc)
-            if np.any(Tk):
-                put(rx, N_x + N_f, -Tk)
-            rhs[rx : rx + n] = blocks["B"].get(k, np.zeros((n, p))) @ U
-            # load rows: F_k − Σ_j G_j X_{k−j} = H_k u
-            rf = N_x + a * nc
-            put(rf, rf, np.eye(nc))
-            for j, Gj in blocks["state_map"].items():
-                m = k - j
-                if abs(m) <= K:
-                    put(rf, (m + K) * n, -Gj)
-            rhs[rf : rf + nc] = blocks["input_map"].get(k, np.zeros((nc, p))) @ U
-        # terminal rows: δ_T − Λ⁻¹ K F_0 = 0 (steady) or δ_T = 0 (zero)
-        rt = N_x + N_f
-        put(rt, rt, np.eye(nc))
-        if terminal == "steady":
-            put(rt, N_x + K * nc, -np.linalg.solve(Lam, Kf))
-        Mx = sps.csc_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))), shape=(size, size))
+            rhs[a * n : (a + 1) * n] = blocks["B"].get(int(k), z(n, p)) @ U
+            rhs[N_x + a * nc : N_x + (a + 1) * nc] = blocks["input_map"].get(int(k), z(nc, p)) @ U
         try:
             sol = spla.splu(Mx).solve(rhs)
         except RuntimeError as err:
@@ -274,7 +273,15 @@ def _harmonic_balance(
     return out
 
 
-def _window_transfers(Lam: np.ndarray, d: float, ws) -> dict[int, np.ndarray]:
+def _modal(Lam: np.ndarray):
+    """(μ, V, V⁻¹) of Λ if its eigenvalues are real and its eigenvectors well conditioned, else None."""
+    mu, V = np.linalg.eig(Lam)
+    if np.abs(mu.imag).max(initial=0.0) <= 1e-12 * max(1.0, np.abs(mu).max()) and np.linalg.cond(V) < 1e8:
+        return mu.real, V.real, np.linalg.inv(V.real)
+    return None
+
+
+def _window_transfers(Lam: np.ndarray, d: float, ws, modal=None) -> dict[int, np.ndarray]:
     """{k: W(iω_k)} for the frequencies ``ws`` (harmonics k = −K..K in order).
 
     In Λ's eigenvector coordinates (real eigenvalues μ > 0, well-conditioned eigenvectors)
@@ -282,11 +289,10 @@ def _window_transfers(Lam: np.ndarray, d: float, ws) -> dict[int, np.ndarray]:
     """
     ws = np.asarray(ws, dtype=float)
     K = (ws.size - 1) // 2
-    mu, V = np.linalg.eig(Lam)
-    if np.abs(mu.imag).max(initial=0.0) <= 1e-12 * max(1.0, np.abs(mu).max()) and np.linalg.cond(V) < 1e8:
-        mu = mu.real
-        V = V.real
-        Vi = np.linalg.inv(V)
+    if modal is None:
+        modal = _modal(Lam)
+    if modal is not None:
+        mu, V, Vi = modal
         out = {}
         for a, w in enumerate(ws):
             z = mu - 1j * w
