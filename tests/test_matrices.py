@@ -121,10 +121,8 @@ def test_damping_matrix_against_volume_and_plane_integrals(M, N):
 def test_erratum_C6_delta_rm_not_delta_nm():
     """C.6 printed with 2δ_nm would vanish for every n ≠ m, e.g. D₂₁⁰⁰ (j=2, n=1, m=0)."""
     ref = damping_by_volume_quadrature(0, 2, 1)
-    assert abs(ref) > 0.1
+    assert abs(ref) > 0.1  # printed 2δ_nm (n = 1, m = 0) would be 0 here
     assert damping_entry(0, 2, 0, 1) == pytest.approx(ref, abs=1e-10)
-    printed = 0.0  # 2 δ_nm with n = 1, m = 0
-    assert abs(printed - ref) > 0.1
 
 
 def test_C15_condition_reading():
@@ -137,16 +135,21 @@ def test_C15_condition_reading():
 
 
 @pytest.mark.parametrize("M,N", [(0, 5), (3, 4)])
-def test_L_equals_M_in_axial_flow_and_printed_C8_does_not(M, N):
+def test_L_in_axial_flow_is_the_mass_integral_and_printed_C8_is_not(M, N):
+    """L̃(χ = 0) against the plane integral of the mass matrix (2.41: M = L̃ at χ = 0), entry by
+    entry, cosine and sine blocks; the printed C.8/C.9 factor (1 ± (−1)^l)X^|m−r| at r = m would
+    give (1 ± (−1)^m)·Γ instead: 0 for odd m (cosine) and for even m ≥ 2 (sine)."""
     b = InflowBasis(M, N)
     g = galerkin(b, 0.0)
-    np.testing.assert_array_equal(g.L, g.M)
-    # printed C.8/C.9: [X^|m-r| ± (-1)^l X^|m-r|] -> at X = 0, r = m: (1 ± (-1)^m) Γ
-    for a in b.cos_index:
-        s = b.states[a]
-        printed = (1 + (-1) ** s.m) * g.M[a, a] if s.m > 0 else g.M[a, a]
-        if s.m % 2 == 1:
-            assert printed == 0.0 != g.M[a, a]
+    for part in ("c", "s"):
+        idx = b.cos_index if part == "c" else b.sin_index
+        for a in idx:
+            for c in idx:
+                s, t = b.states[a], b.states[c]
+                ref = mass_by_quadrature(s.m, s.n, t.n) if s.m == t.m else 0.0
+                assert g.L[a, c] == pytest.approx(ref, abs=1e-12), (part, s, t)
+                if a == c and s.m > 0 and (s.m % 2 == 1) == (part == "c"):
+                    assert abs(ref) > 0.1  # the printed factor 1 ± (−1)^m vanishes here: it would lose this entry
 
 
 def test_skewed_flow_structure():

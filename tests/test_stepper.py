@@ -85,13 +85,18 @@ def test_snapshot_restore_reproduces(system):
         other.restore(snap)
 
 
-def test_step_into_does_not_allocate_outputs(system):
+def test_step_into_writes_the_step_outputs_in_place(system):
     st = Stepper(system, dt=0.05, outputs=("V_L", "F_U"))
-    out = np.empty(2)
+    twin = Stepper(system, dt=0.05, outputs=("V_L", "F_U"))
+    out = np.full(2, np.nan)
     u = np.array(PITCH)
-    res = st.step_into(u, out)
-    assert res is out
+    for _ in range(30):  # past d̄ = 1: V_L carries the delayed terms
+        res = st.step_into(u, out)
+        assert res is out
+        np.testing.assert_array_equal(out, twin.step(u))
     assert st.labels == ("V_L", "F_U")
+    tr = solve(system, inputs=Step(PITCH), terminal=np.zeros(1), method="fast", dt=0.05, t_end=1.5)
+    np.testing.assert_allclose(out, [tr.output(system, "V_L")[-1, 0], tr.output(system, "F_U")[-1, 0]], atol=1e-13)
 
 
 def test_bad_inputs_raise(system):

@@ -55,4 +55,20 @@ def test_chapter3_quick_writes_its_figures(tmp_path):
     assert "chapter3_summary.json" in names
     assert sum(n.endswith(".png") for n in names) >= 20
     summary = json.loads((tmp_path / "chapter3_summary.json").read_text())
-    assert [row["d"] for row in summary["table_3_1"]] == [0.2, 1.0, 2.0, 4.0]
+    table = {0.2: (1.33, 1.67), 1.0: (1.06, 1.94), 2.0: (1.01, 1.99), 4.0: (1.00, 2.00)}  # Table 3-1 (k = h = 1)
+    lam = 2 * math.pi / 3
+    for key in ("table_3_1", "flapping"):
+        rows = summary[key]
+        assert [row["d"] for row in rows] == sorted(table)
+        for row in rows:
+            e = math.exp(-lam * row["d"])
+            assert (round(row["theta_U"], 2), round(row["theta_L"], 2)) == table[row["d"]]
+            # D.16-D.17 (corrected): ½F(1 + k + q), ½F(1 + 3k − q) with F = 1, k = h = 1, q = e^{−λd}
+            assert row["theta_U"] == pytest.approx(0.5 * (2 + e), rel=1e-12)
+            assert row["theta_L"] == pytest.approx(0.5 * (4 - e), rel=1e-12)
+    for row in summary["table_3_1"]:  # rigid runs are settled at t = 10: the steady closed forms
+        e = math.exp(-lam * row["d"])
+        # V_U = α_U + e^{−λd}α_L, V_L = α_L + α_U + δ_U − e^{−λd}δ_U with α = δ = ½; F = ½.
+        # Measured distance at t = 10: ≤ 1.4e-7 (d = 4, the slowest transient); bound 1.5×.
+        for name, value in (("V_U", 0.5 * (1 + e)), ("V_L", 1.5 - 0.5 * e), ("F_U", 0.5), ("F_L", 0.5)):
+            assert row[name] == pytest.approx(value, abs=2.1e-7), (row["d"], name)
