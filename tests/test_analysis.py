@@ -7,6 +7,7 @@ import json
 import math
 import subprocess
 import sys
+import warnings
 
 import mpmath as mp
 import numpy as np
@@ -20,6 +21,7 @@ from coaxflow.models.poc import Flapping, PocCoaxialRotor
 
 LAM = 2.0 * math.pi / 3.0
 FLAP = {"flapping": True, "lock_number": 5.0, "p_squared": 1.08}
+FB_SOLVER = {"dt": 2.0 * math.pi / 3.0 / 40, "t_end": 2.0 * math.pi / 3.0 * 10}  # dt divides the period 2π/3
 
 
 def _cfg(model, *, solver=None, trim=None, inp=None, output=None):
@@ -194,16 +196,17 @@ def test_argument_principle_counts_roots_right_of_a_line():
     assert [an.count_roots(system, s).count for s in (30.0, 1.0, 0.5, 0.0, -0.5, -1.0)] == [0, 3, 5, 7, 9, 11]
 
 
-def test_periodic_systems_are_refused():
-    class Periodic:
-        is_periodic = True
-
-    class Model:
-        def system(self):
-            return Periodic()
-
-    with pytest.raises(an.AnalysisInputError, match="periodic"):
-        an.roots(Model())
+def test_frequency_response_refuses_periodic_systems():
+    cfg = _cfg({"kind": "finite-blade", "blades": 3, "harmonics": 2, "states": 1}, trim={"mode": "pitch", "theta_U": 0.1, "theta_L": 0.1},
+               solver=FB_SOLVER)
+    with pytest.raises(an.AnalysisInputError, match=r"^model\.kind: 'finite-blade' with harmonics = 2 .*periodic"):
+        an.frequency_response(cfg, input="theta_U", output="V_L", freq=[1.0])
+    # harmonics = 0 is constant (axisymmetric inflow), but a blade's flapping has a periodic output map
+    flat = _cfg({"kind": "finite-blade", "blades": 3, "harmonics": 0, "states": 2, **FLAP}, trim={"mode": "pitch", "theta_U": 0.1, "theta_L": 0.1},
+                solver=FB_SOLVER)
+    assert an.frequency_response(flat, input="theta_U", output="V_L", freq=[1.0]).response.shape == (1, 3)
+    with pytest.raises(an.AnalysisInputError, match="^--output: 'b_U' has periodic coefficients"):
+        an.frequency_response(flat, input="theta_U", output="b_U", freq=[1.0])
 
 
 # ---------------------------------------------------------------------------------------------
@@ -212,13 +215,16 @@ def test_periodic_systems_are_refused():
 
 
 def test_unstable_growth_rate_matches_a_run():
-    cfg = _cfg({"kind": "poc-coaxial", "k": 0.0, "h": 100.0}, solver={"dt": 0.0005, "t_end": 2.0, "terminal": "zero"})
-    ds = coaxflow.run(cfg)
+    # t_end = 1: the run stops when its values pass 1e12 (at t ≈ 1.02 here)
+    cfg = _cfg({"kind": "poc-coaxial", "k": 0.0, "h": 100.0}, solver={"dt": 0.0005, "t_end": 1.0, "terminal": "zero"})
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # the run's stability warning
+        ds = coaxflow.run(cfg)
     t, y = ds.t.values, ds.V_L.values.ravel()
-    m = t >= 1.0 - 1e-9
+    m = t >= 0.5 - 1e-9
     fitted = _pencil(y[m][::20], 0.01, 1)[0]
     s = an.roots(cfg, n=1).rightmost.value
-    assert abs(fitted - s) <= 1e-9 * abs(s)  # measured 2.3e-10 (4th-order solver error: 3.5e-9 at dt = 0.001)
+    assert abs(fitted - s) <= 1e-9 * abs(s)  # measured 2.4e-10 (4th-order solver error: 3.5e-9 at dt = 0.001)
 
 
 def test_flapping_roots_match_a_run():
@@ -428,3 +434,215 @@ def test_cli_stability_bad_config_exits_2(tmp_path):
     cfg.write_text('[model]\nkind = "poc-coaxial"\nspacing = -1.0\n')
     res = _cli("stability", cfg)
     assert res.returncode == 2 and "model.spacing" in res.stderr and len(res.stderr.strip().splitlines()) == 1
+
+
+# ---------------------------------------------------------------------------------------------
+# periodic systems: Floquet multipliers (docs/analysis.md §7)
+# ---------------------------------------------------------------------------------------------
+
+T3 = 2.0 * math.pi / 3.0  # the dynamics period of three blades
+SMALL = {"kind": "finite-blade", "blades": 3, "harmonics": 2, "states": 1, "climb": 0.1, "spacing": 0.5, **FLAP}
+PITCH = {"mode": "pitch", "theta_U": 0.1605, "theta_L": 0.1605}
+STATE_GROUPS = ("alpha_U", "alpha_L", "flap_U", "flaprate_U", "flap_L", "flaprate_L")
+
+
+def _dmd(Y, rank):
+    """Multipliers of the linear map Y[k] → Y[k+1] from snapshots (rows), largest first."""
+    A, B = Y[:-1].T, Y[1:].T
+    U, sv, Vh = np.linalg.svd(A, full_matrices=False)
+    U, sv, Vh = U[:, :rank], sv[:rank], Vh[:rank]
+    z = np.linalg.eigvals(U.conj().T @ B @ Vh.conj().T / sv)
+    return z[np.argsort(-np.abs(z))]
+
+
+def _states(ds):
+    return np.concatenate([ds[v].values.reshape(ds.sizes["t"], -1) for v in STATE_GROUPS], axis=1)
+
+
+def _lyapunov_transformed(system, T):
+    """The system in the coordinates y = P(t)ᵀx, P(t) = exp(JΩt) rotating the state pairs (0, 1),
+    (2, 3), …: a periodic system (harmonics 1 and 2 of Ω = 2π/T in every block) whose Floquet
+    multipliers are exactly e^{sT} of the constant system's roots (a periodic change of variables).
+    ẏ = (PᵀAP − ΩJ) y + Pᵀ A_d P(t−d̄) y(t−d̄) + PᵀE c + …, f = G P y + H u."""
+    from coaxflow.periodic import sample_fourier
+    from coaxflow.system import DelaySystem
+
+    n, Om = system.n_states, 2.0 * math.pi / T
+    J = np.zeros((n, n))
+    for i in range(0, n - 1, 2):
+        J[i + 1, i], J[i, i + 1] = 1.0, -1.0
+
+    def P(t):
+        c, s = math.cos(Om * t), math.sin(Om * t)
+        R = np.eye(n)
+        for i in range(0, n - 1, 2):
+            R[i : i + 2, i : i + 2] = [[c, -s], [s, c]]
+        return R
+
+    L = 2 * 2 + 3  # samples for harmonics ≤ 2, checked one degree higher
+    ts = T * np.arange(L) / L
+    w = system.window
+    blocks = {
+        "A": [P(t).T @ system.A @ P(t) - Om * J for t in ts],
+        "A_delay": [P(t).T @ system.A_delay @ P(t - system.delay) for t in ts],
+        "B": [P(t).T @ system.B for t in ts],
+        "E_costate": [P(t).T @ system.E_costate for t in ts],
+        "E_terminal": [P(t).T @ system.E_terminal for t in ts],
+        "state_map": [w.state_map @ P(t) for t in ts],
+    }
+    means, periodic = {}, {}
+    for name, vals in blocks.items():
+        means[name], h = sample_fourier(np.array(vals)).real_form(1e-14)
+        if h:
+            periodic[name] = h
+    return DelaySystem.build(
+        A=means["A"], A_delay=means["A_delay"], B=means["B"], E_costate=means["E_costate"], E_terminal=means["E_terminal"],
+        delay=system.delay, generator=w.generator, forcing=w.forcing, state_map=means["state_map"], input_map=w.input_map,
+        state_labels=system.state_labels, input_labels=system.input_labels, costate_labels=system.costate_labels,
+        period=T, periodic=periodic,
+    )
+
+
+def _pair_list(spec_roots, T):
+    """e^{sT} of constant-coefficient roots, with conjugates and multiplicities."""
+    out = []
+    for r in spec_roots:
+        out += [np.exp(r.value * T)] * r.multiplicity
+        if r.oscillatory:
+            out += [np.exp(np.conj(r.value) * T)] * r.multiplicity
+    return np.array(out)
+
+
+def test_floquet_of_a_constant_system_is_exp_of_its_roots():
+    # harmonics = 0 is the axisymmetric (constant-coefficient) finite-blade model: its Floquet
+    # exponents over any period T are its characteristic roots, found independently (§2)
+    system = build_model(_cfg({"kind": "finite-blade", "blades": 3, "harmonics": 0, "states": 2, "climb": 0.1,
+                                "spacing": 0.5, **FLAP}, trim=PITCH, solver=FB_SOLVER)).system()
+    assert not system.is_periodic
+    fl = an.floquet(system, n=6, period=T3)
+    ref = an.roots(system, n=7)
+    assert isinstance(fl, an.FloquetSpectrum) and fl.levels == (10, 14)
+    for r in fl.roots:
+        z = _nearest([q.value for q in ref.roots], r.value)
+        assert abs(z - r.value) <= 1e-12 * max(1.0, abs(z)), (r.value, z)  # measured ≤ 1.1e-15
+        assert abs(r.multiplier - np.exp(z * T3)) <= 1e-12 * abs(r.multiplier)
+        assert r.multiplicity == next(q.multiplicity for q in ref.roots if q.value == z)
+    # the cyclic flapping of the two rotors is the isolated blade's, twice: s = −γ/16 ± i(√(p² − (γ/16)²) ∓ 1)
+    nu = math.sqrt(1.08 - (5.0 / 16.0) ** 2)
+    for w in (1.0 - nu, 1.0 + nu):
+        hit = [r for r in fl.roots if abs(r.value - complex(-5.0 / 16.0, w)) < 1e-12]
+        assert len(hit) == 1 and hit[0].multiplicity == 2 and hit[0].dominant()[0].startswith("z")
+
+
+@pytest.mark.parametrize("model, T, n", [
+    (InfiniteBladeCoaxial(states=2, flapping=Flapping(5.0, 1.08)), T3, 6),  # window, A_d, flapping
+    (PocCoaxialRotor(k=0.0, h=100.0), 0.25, 3),  # unstable: s = 25.88 grows ×650 per period
+])
+def test_floquet_of_a_periodic_change_of_variables(model, T, n):
+    # a truly periodic system with a known answer: y = P(t)ᵀx, P periodic, keeps the multipliers
+    base = model.system()
+    per = _lyapunov_transformed(base, T)
+    assert per.is_periodic and per.dynamics_period == pytest.approx(T)
+    fl = an.floquet(per, n=n)
+    want = _pair_list(an.roots(base, n=n + 3).roots, T)
+    for r in fl.roots:
+        assert np.min(np.abs(want - r.multiplier)) <= 1e-11 * r.modulus  # measured ≤ 5e-15
+        assert r.truncation <= 1e-12 * max(1.0, abs(r.value))
+    assert np.isclose(fl.spectral_radius, np.max(np.abs(want)), rtol=1e-12)
+
+
+def test_finite_blade_multipliers_match_long_fast_runs():
+    # Q = 3, M = 2, N = 1, flapping: (a) `coaxflow run` (collective pitch and climb) about the
+    # periodic steady state: the stroboscopic samples x(kT) − x_p(kT) follow the multipliers of
+    # the collective modes; (b) the `fast` solver with a generic terminal value δ_T excites every
+    # mode, and the successive differences x((k+1)T) − x(kT) decay with the dominant multiplier.
+    from coaxflow.inputs import Step, WithFixed
+    from coaxflow.solvers import solve
+    from coaxflow.trim import operating_point
+
+    cfg = _cfg(SMALL, trim=PITCH, solver={"dt": T3 / 40, "t_end": 80 * T3, "terminal": "zero"})
+    system = build_model(cfg).system()
+    fl = an.floquet(system, n=5)
+    mus = [r.multiplier for r in fl.roots]
+    ds = coaxflow.run(cfg)
+    t = ds.t.values[::40]
+    pss = operating_point(system, system.full_input([0.1605, 0.1605]), terminal="zero")
+    fitted = _dmd((_states(ds)[::40] - pss.x_at(t))[20:80], 5)
+    collective = [r for r in fl.roots if r.dominant()[0] in ("alpha_L[c0_1]", "z_L[0]")]
+    assert len(collective) == 2
+    for r in collective:  # the inflow mode 0.6688 and the collective flap pair
+        z = _nearest(np.concatenate([fitted, fitted.conj()]), r.multiplier)
+        assert abs(z - r.multiplier) <= 1e-6 * r.modulus, (r.multiplier, z)  # measured 4e-11, 2e-8
+    dT = 1e-2 * np.random.default_rng(3).standard_normal(system.n_costates)
+    traj = solve(system, inputs=WithFixed(Step((0.1605, 0.1605)), (0.1,)), terminal=dT, method="fast", dt=T3 / 40, t_end=150 * T3)
+    top = _dmd(np.diff(traj.x[::40], axis=0)[50:149], 2)[0]
+    assert abs(abs(top) - fl.roots[0].modulus) <= 1e-6  # measured 5.7e-9 (a nearly double pair: its modulus)
+    assert fl.roots[0].modulus == max(abs(np.asarray(mus)))
+
+
+def test_unstable_flapping_in_edgewise_flow():
+    # μ = 1 with soft flapping p² = 0.25 (p = 1/2 rev): the 1/rev stiffness μ cos ψ of eq. 5.40
+    # pumps the flapping at half its frequency (parametric resonance); the hover case is stable
+    model = {**SMALL, "advance_ratio": 1.0, "lock_number": 12.0, "p_squared": 0.25}
+    cfg = _cfg(model, trim=PITCH, solver={"dt": T3 / 40, "t_end": 40 * T3, "terminal": "zero"})
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # the skewed-wake and instability warnings
+        st = an.stability(cfg)
+        ds = coaxflow.run(cfg, check_stability=False)
+        hover = an.stability(_cfg({**model, "advance_ratio": 0.0}, trim=PITCH, solver=FB_SOLVER))
+        line = an.stability_warning(cfg)
+    assert not st.stable and st.unstable_count == 4 and hover.stable
+    r = st.rightmost
+    assert r.modulus == pytest.approx(1.52668, abs=1e-5) and r.growth_rate > 0.2 and r.dominant()[0].startswith("z_L")
+    assert "unstable: 4 Floquet multiplier(s) outside the unit circle" in st.message()
+    assert line.startswith("the system is unstable: Floquet multiplier |μ| = 1.527") and "diverge" in line
+    fitted = _dmd(np.diff(_states(ds)[::40], axis=0)[20:39], 3)
+    z = _nearest(np.concatenate([fitted, fitted.conj()]), r.multiplier)
+    assert abs(z - r.multiplier) <= 1e-6 * r.modulus  # measured 3.1e-9
+
+
+def test_hill_matrix_derivative_and_constant_blocks():
+    system = build_model(_cfg(SMALL, trim=PITCH, solver=FB_SOLVER)).system()
+    hill = an._Hill(system, T3, 6)
+    for s in (-0.1 + 0.3j, 0.05 - 1.1j):
+        D, dD = hill.matrix(s, derivative=True)
+        h = 1e-6
+        fd = (hill.matrix(s + h) - hill.matrix(s - h)) / (2 * h)
+        assert abs(dD - fd).max() <= 1e-7 * abs(dD).max()
+    # constant coefficients: Hill's matrix is block diagonal with Δ(s + ikΩ)
+    base = InfiniteBladeCoaxial(states=2, flapping=Flapping(5.0, 1.08)).system()
+    hill = an._Hill(base, T3, 2)
+    D = hill.matrix(0.2 + 0.1j).toarray()
+    n = base.n_states
+    for b, k in enumerate(range(-2, 3)):
+        blk = D[b * n : (b + 1) * n, b * n : (b + 1) * n]
+        np.testing.assert_allclose(blk, an.characteristic_matrix(base, 0.2 + 0.1j + 3j * k), rtol=0, atol=1e-13)
+    off = D.copy()
+    for b in range(5):
+        off[b * n : (b + 1) * n, b * n : (b + 1) * n] = 0
+    assert not np.any(off)
+
+
+def test_stability_warning_of_periodic_systems():
+    assert an.stability_warning(coaxflow.load_config("examples/finite_blade.toml")) is None
+    big = _cfg({**SMALL, "harmonics": 3, "states": 2, "spacing": 5.0}, trim=PITCH, solver=FB_SOLVER)  # d̄ = 50
+    with pytest.warns(an.StabilityNotCheckedWarning, match="stability not checked before the run"):
+        assert an.stability_warning(big) is None
+
+
+def test_cli_stability_finite_blade(tmp_path):
+    from typer.testing import CliRunner
+
+    from coaxflow.cli import app
+
+    res = CliRunner().invoke(app, ["stability", "examples/finite_blade.toml", "--json", "--roots", "2"])
+    assert res.exit_code == 0, res.output
+    out = json.loads(res.stdout)
+    assert out["stable"] is True and out["kind"] == "floquet" and out["unstable_count"] == 0
+    assert out["period"] == pytest.approx(T3) and out["spectral_radius"] == pytest.approx(0.7951249588, rel=1e-9)
+    assert out["rightmost"]["dominant"][0].startswith("z_")
+    text = CliRunner().invoke(app, ["stability", "examples/finite_blade.toml", "--roots", "2"])
+    assert text.exit_code == 0 and "stable: dominant Floquet multiplier |μ| = 0.795125" in text.stdout
+    bad = CliRunner().invoke(app, ["response", "examples/finite_blade.toml", "--input", "theta_U", "--output", "V_L", "--freq", "1"])
+    assert bad.exit_code == 2 and bad.stderr.strip().startswith("coaxflow: error: model.kind: 'finite-blade' with harmonics = 3")
+    assert len(bad.stderr.strip().splitlines()) == 1

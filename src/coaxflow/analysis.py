@@ -42,6 +42,7 @@ outputs velocities per ``ΩR`` (or the model's loads and states).
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import math
 import re
 import warnings
@@ -74,6 +75,12 @@ __all__ = [
     "generator_matrix",
     "frequency_response",
     "parse_output_spec",
+    "floquet",
+    "floquet_stability",
+    "FloquetMode",
+    "FloquetSpectrum",
+    "FloquetStability",
+    "StabilityNotCheckedWarning",
 ]
 
 
@@ -353,6 +360,11 @@ def _output_rows(system: DelaySystem, name: str, station) -> _OutputRows:
     n, p, nc = system.n_states, system.n_inputs, system.n_costates
     if name in system.outputs:
         o = system.outputs[name]
+        if any(f"{name}.{part}" in system.periodic for part in ("C", "C_delay", "E_costate", "E_terminal", "D")):
+            raise AnalysisInputError(
+                f"--output: {name!r} has periodic coefficients (e.g. a blade's flapping seen in the rotating frame); "
+                "a frequency response needs a constant output map"
+            )
         coords = tuple(system.output_coords.get(name, ())) or tuple(str(i) for i in range(o.C.shape[0]))
         rows = np.arange(o.C.shape[0])
         if station is not None:
@@ -425,10 +437,19 @@ def _lagrange_at(t_nodes: np.ndarray, x: np.ndarray) -> np.ndarray:
 
 
 def _history_columns(system: DelaySystem) -> np.ndarray:
-    """States whose past enters the dynamics: columns of ``A_d`` and of ``E·K G`` (the window load)."""
-    used = np.any(system.A_delay != 0.0, axis=0)
-    if system.n_costates and np.any(system.E_costate != 0.0):
-        used |= np.any((system.window.forcing @ system.window.state_map) != 0.0, axis=0)
+    """States whose past enters the dynamics: columns of ``A_d`` and of ``E·K G`` (the window load),
+    their harmonics included for periodic systems."""
+
+    def parts(name):
+        h = system.harmonics(name)
+        return [np.asarray(system._block_mean(name))] + list(h.cos) + list(h.sin)
+
+    used = np.zeros(system.n_states, dtype=bool)
+    for X in parts("A_delay"):
+        used |= np.any(X != 0.0, axis=0)
+    if system.n_costates and any(np.any(X != 0.0) for X in parts("E_costate")):
+        for G in parts("state_map"):
+            used |= np.any((system.window.forcing @ G) != 0.0, axis=0)
     return np.flatnonzero(used)
 
 
@@ -506,6 +527,7 @@ class _Polished:
     last_step: float
     ok: bool
     reason: str = ""
+    multiplicity: int = 1
 
 
 def _newton(ch: Characteristic, s0: complex, *, tol: float = 1e-13, maxit: int = 40) -> _Polished:
@@ -566,6 +588,9 @@ class Root:
     newton_steps : int
     correction : float
         ``|s − s_h|``: distance from the discretised generator's eigenvalue to the polished root.
+    multiplicity : int
+        How many eigenvalues of the discretised generator converge to the root (2 for the
+        identical, uncoupled flapping of two rotors, for example); counted in completeness checks.
     """
 
     value: complex
@@ -574,6 +599,7 @@ class Root:
     residual: float
     newton_steps: int
     correction: float
+    multiplicity: int = 1
 
     @property
     def growth_rate(self) -> float:
@@ -619,6 +645,7 @@ class Root:
             "participation": {lab: p for lab, p in self.participation if p >= 1e-3},
             "residual": self.residual,
             "newton_steps": self.newton_steps,
+            "multiplicity": self.multiplicity,
         }
 
 
@@ -687,6 +714,7 @@ def _make_root(ch: Characteristic, pol: _Polished, s_h: complex, labels) -> Root
         residual=res,
         newton_steps=pol.steps,
         correction=float(abs(s - (s_h if s_h.imag >= 0 else s_h.conjugate()))),
+        multiplicity=pol.multiplicity,
     )
 
 
@@ -713,6 +741,7 @@ def _spectrum_at(ch: Characteristic, points: int, count: int, extra: int, cluste
     ev = np.linalg.eigvals(L)
     if not np.all(np.isfinite(ev)):
         raise AnalysisError(f"the discretised generator ({L.shape[0]} × {L.shape[0]}) has non-finite eigenvalues")
+    ev_all = ev
     ev = ev[ev.imag >= -1e-9 * np.maximum(1.0, np.abs(ev))]
     ev = ev[np.argsort(-ev.real, kind="stable")]
     starts: list[complex] = []
@@ -736,7 +765,32 @@ def _spectrum_at(ch: Characteristic, points: int, count: int, extra: int, cluste
             continue
         found.append((pol, sh))
     found.sort(key=lambda fs: (-fs[0].s.real, fs[0].s.imag))
+    _multiplicities(found, ev_all)
     return found
+
+
+def _multiplicities(found, ev: np.ndarray) -> None:
+    """Set each polished root's multiplicity: the generator eigenvalues (folded to Im ≥ 0) whose
+    nearest polished root it is, within ten times its own generator error (at least 1e-8
+    relative, at most 1e-3).  For a complex root only eigenvalues with Im > 0 count (the others
+    are its conjugate's)."""
+    if not found:
+        return
+    roots_ = np.array([p.s for p, _ in found])
+    radius = np.array([min(max(10.0 * abs(p.s - (sh if sh.imag >= 0 else sh.conjugate())), 1e-8 * (1.0 + abs(p.s))),
+                           1e-3 * (1.0 + abs(p.s))) for p, sh in found])  # fmt: skip
+    counts = np.zeros(len(found), dtype=int)
+    for e in ev:
+        e = complex(e)
+        f = e if e.imag >= 0 else e.conjugate()
+        k = int(np.argmin(np.abs(roots_ - f)))
+        if abs(roots_[k] - f) > radius[k]:
+            continue
+        if roots_[k].imag > 0 and e.imag <= 0:
+            continue
+        counts[k] += 1
+    for (p, _), c in zip(found, counts):
+        p.multiplicity = max(1, int(c))
 
 
 def _gap_below(found, n: int) -> float:
@@ -771,9 +825,14 @@ def roots(config_or_system, *, n: int = 6, points: int | None = None, verify: bo
     -------
     Spectrum
         Roots sorted by decreasing growth rate, each polished by Newton on ``det Δ(s) = 0`` to a
-        relative step ≤ 1e-13, with participation factors of the states.
+        relative step ≤ 1e-13, with participation factors of the states.  For a periodic
+        (finite-blade) system, the dominant Floquet multipliers instead (:func:`floquet`, a
+        :class:`FloquetSpectrum`; ``points`` is then the Chebyshev degree per piece).
     """
-    system = as_system(config_or_system)
+    system, _ = _system_of(config_or_system)
+    if getattr(system, "is_periodic", False):
+        return floquet(system, n=n, points=points, verify=verify)
+    system = as_system(system)
     if int(n) != n or n < 1:
         raise ValueError(f"n must be a positive integer, got {n}")
     n = int(n)
@@ -801,7 +860,7 @@ def roots(config_or_system, *, n: int = 6, points: int | None = None, verify: bo
             if not verify:
                 return Spectrum(tuple(_make_root(ch, p, sh, labels) for p, sh in sel), ch.d, M, labels)
             sigma = _gap_below(found, n)
-            listed = sum(_multiplicity(p.s) for p, _ in found if p.s.real > sigma)
+            listed = sum(_multiplicity(p.s) * p.multiplicity for p, _ in found if p.s.real > sigma)
             try:
                 rc = count_roots(system, sigma, max_evaluations=max_evaluations)
             except AnalysisError as err:
@@ -1052,7 +1111,10 @@ def stability(config_or_system, *, n: int = 3, points: int | None = None, verify
     sweep along the imaginary axis (docs/analysis.md §3).  ``verify=True`` also checks that the
     listed roots are the rightmost ones (as :func:`roots` does).
     """
-    system = as_system(config_or_system)
+    system, _ = _system_of(config_or_system)
+    if getattr(system, "is_periodic", False):
+        return floquet_stability(system, n=n, points=points, verify=verify)
+    system = as_system(system)
     with _one_thread():
         count = count_roots(system, 0.0).count
         want = max(int(n), 1)
@@ -1060,7 +1122,7 @@ def stability(config_or_system, *, n: int = 3, points: int | None = None, verify
         ig = -1
         for _ in range(3):
             spec = roots(system, n=max(want, count + 1), points=M, verify=verify)
-            ig = sum(_multiplicity(r.value) for r in spec.unstable)
+            ig = sum(_multiplicity(r.value) * r.multiplicity for r in spec.unstable)
             if ig == count:
                 if not verify:
                     spec = Spectrum(spec.roots, spec.delay, spec.points, spec.state_labels, "argument principle", 0.0, count)
@@ -1081,21 +1143,808 @@ def stability(config_or_system, *, n: int = 3, points: int | None = None, verify
 def stability_warning(config_or_system) -> str | None:
     """One line for the ``run`` command to warn with when the system is unstable (else None).
 
-    Numerical trouble of the analysis itself is reported in the line rather than raised.
+    Constant coefficients: the argument-principle count and the rightmost root (:func:`stability`).
+    Periodic coefficients (finite blades): the dominant Floquet multiplier from one collocation
+    level, polished on Hill's matrix (:func:`floquet` with ``n=1, verify=False``, about 0.3 s
+    for ``examples/finite_blade.toml``); a system whose discretisation would exceed
+    :data:`WARNING_MAX_ENTRIES` is not checked and a :class:`StabilityNotCheckedWarning` says so
+    (``coaxflow stability`` still analyses it up to :data:`FLOQUET_MAX_ENTRIES`).  Numerical
+    trouble of the analysis itself is reported in the line rather than raised.
     """
-    try:
-        st = stability(config_or_system, n=1)
-    except AnalysisError as err:
-        if "periodic" in str(err):
+    system, _ = _system_of(config_or_system)
+    periodic = getattr(system, "is_periodic", False)
+    if periodic:
+        T = system.dynamics_period
+        need = _monodromy_entries(system, T, FLOQUET_DEGREE)
+        if need > WARNING_MAX_ENTRIES:
+            warnings.warn(
+                f"stability not checked before the run: the Floquet analysis of this periodic system ({system.n_states} "
+                f"states, delay d̄ = {system.delay:g}) needs {need:.3g} entries, more than the pre-run limit "
+                f"{WARNING_MAX_ENTRIES:.3g}; `coaxflow stability CONFIG` analyses it",
+                StabilityNotCheckedWarning,
+                stacklevel=3,
+            )
             return None
+    try:
+        if periodic:  # the dominant multiplier decides; its count is `coaxflow stability`'s job
+            r = floquet(system, n=1, verify=False, max_entries=WARNING_MAX_ENTRIES).rightmost
+            if r.modulus < 1.0:
+                return None
+        else:
+            st = stability(system, n=1)
+            if st.stable:
+                return None
+            r = st.rightmost
+    except AnalysisError as err:
         return f"stability check inconclusive: {err}"
-    if st.stable:
-        return None
-    r = st.rightmost
     what = f"{r.growth_rate:.4g}" + (f" ± {r.frequency:.4g}i" if r.oscillatory else "")
+    if periodic:
+        return (
+            f"the system is unstable: Floquet multiplier |μ| = {r.modulus:.4g} per period {r.period:.4g} "
+            f"(exponent s = {what} per unit Ωt, ×{r.per_revolution:.3g} per revolution), "
+            f"dominated by {', '.join(r.dominant())}; the run will diverge"
+        )
     return (
         f"the system is unstable: characteristic root s = {what} per unit Ωt (grows ×e every {1 / r.growth_rate:.3g}), "
         f"dominated by {', '.join(r.dominant())}; the run will diverge"
+    )
+
+
+class StabilityNotCheckedWarning(UserWarning):
+    """The pre-run stability check skipped a system too large for it (the run goes ahead)."""
+
+
+# ---------------------------------------------------------------------------------------------
+# periodic systems: Floquet multipliers   (docs/analysis.md §7)
+# ---------------------------------------------------------------------------------------------
+
+#: Longest piece (Ωt) of the piecewise Chebyshev meshes of the monodromy discretisation.
+FLOQUET_PIECE = 1.25
+#: Chebyshev degree per piece of the first discretisation level (the second adds FLOQUET_STEP).
+FLOQUET_DEGREE = 10
+FLOQUET_STEP = 4
+#: Largest discretised monodromy operator (entries of its dense collocation blocks) analysed.
+FLOQUET_MAX_ENTRIES = 3.0e7
+#: Largest system the pre-run check (:func:`stability_warning`) analyses (same measure).
+WARNING_MAX_ENTRIES = 6.0e6
+#: Multipliers of the two levels are the same mode when they agree to this, relative to |μ|
+#: (identification only: the listed values are polished on Hill's matrix).
+_LEVEL_MATCH = 1e-3
+#: Largest growth (e-foldings) of the dominant mode over one piece of the collocation mesh.
+_PIECE_GROWTH = 3.0
+#: Dense eigenvalues below this size of the discretised operator, Arnoldi (ARPACK) above.
+_DENSE_MAX = 900
+
+
+def _dynamics_period(system: DelaySystem, period: float | None) -> float:
+    """The period T of the monodromy: the dynamics' own, or ``period`` for a constant system."""
+    T_dyn = system.dynamics_period if system.is_periodic else None
+    if period is None:
+        if T_dyn is None:
+            raise AnalysisInputError("period: a constant-coefficient system has no period of its own; give period=T")
+        return float(T_dyn)
+    T = float(period)
+    if not (math.isfinite(T) and T > 0):
+        raise AnalysisInputError(f"period: must be positive and finite, got {period}")
+    if T_dyn is not None and abs(T / T_dyn - round(T / T_dyn)) > 1e-9 * (T / T_dyn):
+        raise AnalysisInputError(f"period: {T:g} is not a multiple of the dynamics period {T_dyn:.10g}")
+    if T_dyn is not None and round(T / T_dyn) != 1:
+        raise AnalysisInputError(f"period: use the dynamics period {T_dyn:.10g} itself (got {T:g})")
+    return T
+
+
+def _fourier_blocks(system: DelaySystem, name: str, T: float) -> dict[int, np.ndarray]:
+    """Complex coefficients ``{j: X_j}`` of block ``name`` in harmonics of ``Ω = 2π/T``,
+    ``X(t) = Σ_j X_j e^{ijΩt}`` (the block's harmonics are multiples of Ω for the dynamics blocks)."""
+    mean = np.asarray(system._block_mean(name), dtype=float)
+    out = {0: mean.astype(complex)}
+    h = system.harmonics(name)
+    if not h:
+        return out
+    ratio = system.period / T  # declared period / T: a harmonic k of ω is k/ratio of Ω
+    for k, C, S in zip(h.ks, h.cos, h.sin):
+        j = k / ratio
+        if abs(j - round(j)) > 1e-9 * max(1.0, abs(j)):
+            raise AnalysisError(f"block {name}: harmonic {k} of the declared period is not a harmonic of T = {T:.10g}")
+        j = int(round(j))
+        out[j] = out.get(j, 0) + 0.5 * (C - 1j * S)
+        out[-j] = out.get(-j, 0) + 0.5 * (C + 1j * S)
+    return out
+
+
+def _bandwidth(system: DelaySystem, T: float) -> int:
+    """J: the highest harmonic of Ω = 2π/T in the blocks that enter the perturbation dynamics."""
+    return max(max(_fourier_blocks(system, nm, T)) for nm in ("A", "A_delay", "E_costate", "state_map"))
+
+
+class _Mesh:
+    """A piecewise Chebyshev mesh: breaks ``b_0 < … < b_P``, degree ``M`` per piece, the extreme
+    points ``b_i + (b_{i+1} − b_i)(1 − cos(kπ/M))/2`` as nodes (neighbours share an end node)."""
+
+    def __init__(self, breaks: np.ndarray, M: int):
+        self.breaks = np.asarray(breaks, dtype=float)
+        self.P = self.breaks.size - 1
+        self.M = int(M)
+        t, Dm = _cheb(self.M)
+        self.y = -t  # ascending on [−1, 1]; d/dy = −d/dt
+        self.Dy = -Dm
+        a, b = self.breaks[:-1], self.breaks[1:]
+        self.lengths = b - a
+        inner = a[:, None] + self.lengths[:, None] * (self.y[None, 1:] + 1.0) / 2.0
+        self.nodes = np.concatenate([self.breaks[:1], inner.ravel()])
+
+    @property
+    def size(self) -> int:
+        return self.P * self.M + 1
+
+    def weights(self, x) -> tuple[np.ndarray, np.ndarray]:
+        """Lagrange weights (len(x), M+1) of the pieces holding ``x``, and their global node indices."""
+        x = np.atleast_1d(np.asarray(x, dtype=float))
+        i = np.clip(np.searchsorted(self.breaks, x, side="right") - 1, 0, self.P - 1)
+        a, b = self.breaks[i], self.breaks[i + 1]
+        W = _lagrange_at(self.y, np.clip(2.0 * (x - a) / (b - a) - 1.0, -1.0, 1.0))
+        return W, i[:, None] * self.M + np.arange(self.M + 1)[None, :]
+
+
+def _monodromy_meshes(system: DelaySystem, T: float, M: int, piece: float) -> tuple[_Mesh, _Mesh]:
+    """Solution mesh of [0, T] and history mesh of [−d̄, 0], equal pieces no longer than ``piece``."""
+    d = float(system.delay)
+    q = max(1, math.ceil(T / piece - 1e-9))
+    p = max(1, math.ceil(d / piece - 1e-9))
+    return _Mesh(np.linspace(0.0, T, q + 1), M), _Mesh(np.linspace(-d, 0.0, p + 1), M)
+
+
+def _monodromy_entries(system: DelaySystem, T: float, M: int, piece: float = FLOQUET_PIECE) -> float:
+    """Entries of the dense collocation blocks (S and R) of :class:`_Monodromy` at degree ``M``."""
+    sol, hist = _monodromy_meshes(system, T, M, piece)
+    n, m = system.n_states, _history_columns(system).size
+    NZ = (sol.size - 1) * n
+    N = n + (hist.size - 1) * m
+    return float(NZ) * (NZ + N)
+
+
+class _Monodromy:
+    r"""Chebyshev collocation of the monodromy operator ``U(T)`` of the perturbation equation
+
+        ẋ(t) = A(t)x(t) + A_d(t)x(t−d̄) + E(t) ∫₀^d̄ e^{−Λ(d̄−σ)} K G(t−σ) x(t−σ) dσ      (7.1)
+
+    on its history space (docs/analysis.md §7.2).  The state is ``x(0)`` (all states) and the
+    history states (columns of ``A_d`` and ``K G``) at the nodes of a piecewise Chebyshev mesh of
+    [−d̄, 0); the solution over [0, T] is a piecewise polynomial on a second mesh, collocated at its
+    nodes: ``S Z + R Φ = 0`` for the solution values ``Z`` given the state ``Φ``, the window
+    integral by Gauss-Legendre panels that never cross a break of either mesh.  The new state
+    ``U Φ`` takes ``x(T)`` and the history ``x(T + θ)`` from the solution where ``T + θ ≥ 0`` and
+    from the old history elsewhere: ``U = P_Z(−S⁻¹R) + P_Φ``.
+    """
+
+    def __init__(self, system: DelaySystem, T: float, M: int, piece: float = FLOQUET_PIECE):
+        import scipy.sparse as sps
+
+        self.system = system
+        self.T = float(T)
+        self.M = int(M)
+        n = self.n = system.n_states
+        d = self.d = float(system.delay)
+        cols = self.cols = _history_columns(system)
+        m = self.m = cols.size
+        sol, hist = self.sol, self.hist = _monodromy_meshes(system, T, M, piece)
+        ns, nh = sol.size - 1, hist.size - 1
+        self.N = N = n + nh * m
+        NZ = ns * n
+        S3 = np.zeros((NZ, ns, n))  # columns: the solution node j ≥ 1, state
+        R0 = np.zeros((NZ, n))  # x(0), all states
+        Rh = np.zeros((NZ, nh + 1, m))  # history node g (g = nh is θ = 0), history state
+        tr = sol.nodes[1:]
+        A = system.block("A", tr)
+        Ad = system.block("A_delay", tr)[:, :, cols] if m else None
+        E = system.block("E_costate", tr)
+        I = np.eye(n)
+        for r in range(ns):  # x'(t_r) − A(t_r) x(t_r): the piece's differentiation row
+            i, k = divmod(r, M)
+            D = sol.Dy[k + 1] * (2.0 / sol.lengths[i])
+            rows = slice(r * n, (r + 1) * n)
+            for kk in range(M + 1):
+                j = i * M + kk
+                if j == 0:
+                    R0[rows] += D[kk] * I
+                else:
+                    S3[rows, j - 1] += D[kk] * I
+            S3[rows, r] -= A[r]
+
+        def put(rows, mesh, W, idx, blocks):
+            """Subtract Σ_k W_k · blocks_k (n × m) at the nodes idx of one piece of ``mesh``."""
+            if mesh is hist:
+                Rh[rows, idx, :] -= np.einsum("k,kab->akb", W, blocks)
+                return
+            for w_k, j, Bk in zip(W, idx, blocks):
+                if j == 0:
+                    R0[rows][:, cols] -= w_k * Bk
+                else:
+                    S3[rows, j - 1][:, cols] -= w_k * Bk
+
+        if m and np.any(Ad):
+            for r in range(ns):  # − A_d(t_r) x(t_r − d̄)
+                td = tr[r] - d
+                mesh = sol if td >= 0 else hist
+                W, idx = mesh.weights([td])
+                put(slice(r * n, (r + 1) * n), mesh, W[0], idx[0], np.broadcast_to(Ad[r], (M + 1, n, m)))
+        window = m and system.n_costates and np.any(E)
+        if window:
+            self._window(tr, E, put, ns)
+        S = S3.reshape(NZ, NZ)
+        R = np.zeros((NZ, N))
+        R[:, :n] = R0
+        R[:, cols] += Rh[:, nh, :]
+        R[:, n:] = Rh[:, :nh, :].reshape(NZ, nh * m)
+        self.S, self.R = S, R
+        # the new state: x(T) and the history x(T + θ) at the history nodes θ_g < 0
+        rz, cz, vz = [np.arange(n)], [(ns - 1) * n + np.arange(n)], [np.ones(n)]
+        rp, cp, vp = [], [], []
+        if m:
+            taus = hist.nodes[:-1] + T
+            for g, tau in enumerate(taus):
+                rows = n + g * m + np.arange(m)
+                if tau >= 0:
+                    W, idx = sol.weights([tau])
+                    for w_k, j in zip(W[0], idx[0]):
+                        if w_k == 0.0:
+                            continue
+                        if j == 0:
+                            rp.append(rows), cp.append(cols), vp.append(np.full(m, w_k))
+                        else:
+                            rz.append(rows), cz.append((j - 1) * n + cols), vz.append(np.full(m, w_k))
+                else:
+                    W, idx = hist.weights([tau])
+                    for w_k, gg in zip(W[0], idx[0]):
+                        if w_k == 0.0:
+                            continue
+                        c = cols if gg == nh else n + gg * m + np.arange(m)
+                        rp.append(rows), cp.append(c), vp.append(np.full(m, w_k))
+        cat = lambda xs, dt=float: np.concatenate(xs) if xs else np.zeros(0, dtype=dt)  # noqa: E731
+        self.PZ = sps.csr_matrix((cat(vz), (cat(rz, int), cat(cz, int))), shape=(N, NZ))
+        self.PP = sps.csr_matrix((cat(vp), (cat(rp, int), cat(cp, int))), shape=(N, N))
+
+    def _window(self, tr, E, put, ns):
+        """− E(t_r) ∫_{t_r−d̄}^{t_r} e^{−Λ(d̄−t_r+τ)} K G(τ) x(τ) dτ, panel by panel (τ = t_r − σ)."""
+        system, d, n, M, cols = self.system, self.d, self.n, self.M, self.cols
+        Lam, Kf = system.window.generator, system.window.forcing
+        mu, V = np.linalg.eig(Lam)
+        modal = np.isfinite(np.linalg.cond(V)) and np.linalg.cond(V) < 1e8
+        Vi = np.linalg.inv(V) if modal else None
+        mu_max = float(np.max(np.abs(mu))) if mu.size else 0.0
+        rate = max(1.0, mu_max, _bandwidth(system, self.T) * 2.0 * math.pi / self.T)
+        gx, gw = np.polynomial.legendre.leggauss(int(math.ceil((M + 1) / 2)) + 10)
+        for r in range(ns):
+            if not np.any(E[r]):
+                continue
+            t = tr[r]
+            rows = slice(r * n, (r + 1) * n)
+            for mesh, lo, hi in ((self.hist, t - d, min(t, 0.0)), (self.sol, max(t - d, 0.0), t)):
+                if hi <= lo:
+                    continue
+                b = mesh.breaks
+                br = np.unique(np.concatenate([[lo, hi], b[(b > lo) & (b < hi)]]))
+                for a, c in zip(br[:-1], br[1:]):
+                    e = np.linspace(a, c, max(1, int(math.ceil(rate * (c - a) / 4.0))) + 1)
+                    half = (e[1:] - e[:-1])[:, None] / 2.0
+                    taus = ((e[:-1, None] + e[1:, None]) / 2.0 + half * gx[None, :]).ravel()
+                    wts = (half * gw[None, :]).ravel()
+                    u = d - t + taus
+                    if modal:
+                        eu = ((V[None] * np.exp(-mu[None, :] * u[:, None])[:, None, :]) @ Vi[None]).real
+                    else:
+                        eu = np.stack([scipy.linalg.expm(-Lam * ui) for ui in u])
+                    G = system.block("state_map", taus)[:, :, cols]
+                    kern = wts[:, None, None] * (eu @ (Kf[None] @ G))  # (nq, nc, m)
+                    W, idx = mesh.weights(np.clip(taus, a, c))
+                    C = np.einsum("qk,qam->kam", W, kern)  # (M+1, nc, m): this piece's nodes
+                    put(rows, mesh, np.ones(M + 1), idx[0], np.einsum("na,kam->knm", E[r], C))
+
+    def eigenvalues(self, k: int, seed: int = 0) -> np.ndarray:
+        """The ``k`` multipliers of largest modulus (all of them for small operators)."""
+        import scipy.sparse.linalg as spla
+
+        try:
+            lu = scipy.linalg.lu_factor(self.S, check_finite=True)
+        except (ValueError, np.linalg.LinAlgError) as err:
+            raise AnalysisError(f"Floquet collocation: the collocation matrix is not usable ({err})") from None
+        if np.any(np.diag(lu[0]) == 0) or not np.all(np.isfinite(lu[0])):
+            raise AnalysisError("Floquet collocation: the collocation matrix is singular")
+        if self.N <= _DENSE_MAX or k >= self.N - 2:
+            U = self.PZ @ (-scipy.linalg.lu_solve(lu, self.R)) + self.PP.toarray()
+            if not np.all(np.isfinite(U)):
+                raise AnalysisError("Floquet collocation: the discretised monodromy operator is not finite")
+            ev = np.linalg.eigvals(U)
+        else:
+            R, PZ, PP = self.R, self.PZ, self.PP
+
+            def apply(v):
+                return PZ @ (-scipy.linalg.lu_solve(lu, R @ v)) + PP @ v
+
+            op = spla.LinearOperator((self.N, self.N), matvec=apply, dtype=float)
+            v0 = np.random.default_rng(1234 + seed).standard_normal(self.N)
+            ncv = min(self.N - 1, max(2 * k + 1, 40))
+            try:
+                ev = spla.eigs(op, k=k, which="LM", v0=v0, ncv=ncv, tol=1e-14, maxiter=20 * self.N, return_eigenvectors=False)
+            except spla.ArpackNoConvergence as err:
+                raise AnalysisError(f"Floquet multipliers: Arnoldi did not converge ({len(err.eigenvalues)} of {k})") from None
+        if not np.all(np.isfinite(ev)):
+            raise AnalysisError("Floquet collocation: non-finite multipliers")
+        return ev[np.argsort(-np.abs(ev), kind="stable")][:k]
+
+
+class _Hill:
+    r"""Hill's characteristic matrix of the periodic delay system, truncated at ``|k| ≤ K``.
+
+    For ``x = e^{st} Σ_k P_k e^{ikΩt}`` (Ω = 2π/T), eq. (7.1) holds when (docs/analysis.md eq. 7.4)
+
+        Δ_H(s) = diag((s + ikΩ)I) − 𝒯(A) − 𝒯(A_d) diag(e^{−(s+ikΩ)d̄}) − 𝒯(E) diag(W(s+ikΩ)K) 𝒯(G)
+
+    is singular, with 𝒯(X) the block Toeplitz matrix of the harmonics of X(t) and W the window
+    transform (eq. 1.3).  For constant coefficients it is block diagonal, ``Δ(s + ikΩ)``.
+    """
+
+    def __init__(self, system: DelaySystem, T: float, K: int):
+        import scipy.sparse as sps
+
+        self.system, self.T, self.K = system, float(T), int(K)
+        self.Om = 2.0 * math.pi / self.T
+        self.d = float(system.delay)
+        n, nc = system.n_states, system.n_costates
+        self.n, self.nc = n, nc
+        self.ks = np.arange(-self.K, self.K + 1)
+        nk = self.ks.size
+        self.N = nk * n
+        self.TA = self._toeplitz(_fourier_blocks(system, "A", T), (n, n))
+        self.TAd = self._toeplitz(_fourier_blocks(system, "A_delay", T), (n, n))
+        TE = self._toeplitz(_fourier_blocks(system, "E_costate", T), (n, nc))
+        TG = self._toeplitz(_fourier_blocks(system, "state_map", T), (nc, n))
+        self.window = bool(nc and TE.nnz and TG.nnz)
+        Lam, Kf = system.window.generator, system.window.forcing
+        mu, V = np.linalg.eig(Lam) if nc else (np.zeros(0), np.zeros((0, 0)))
+        self.modal = bool(nc) and np.isfinite(np.linalg.cond(V)) and np.linalg.cond(V) < 1e8
+        if self.window and self.modal:
+            self.mu = mu
+            self.EV = (TE @ sps.block_diag([V] * nk, format="csr")).tocsr()
+            self.VKG = (sps.block_diag([np.linalg.solve(V, Kf)] * nk, format="csr") @ TG).tocsr()
+        elif self.window:
+            self.TE, self.TKG = TE, (sps.block_diag([Kf] * nk, format="csr") @ TG).tocsr()
+        self.I = sps.identity(self.N, dtype=complex, format="csr")
+
+    def _toeplitz(self, blocks: dict, shape):
+        import scipy.sparse as sps
+
+        r, c = shape
+        nk = self.ks.size
+        rows, cols, vals = [], [], []
+        for j, X in blocks.items():
+            nz = np.nonzero(X)
+            for a in range(max(0, j), min(nk, nk + j)):  # block row k = a − K, column m = k − j
+                rows.append(nz[0] + a * r)
+                cols.append(nz[1] + (a - j) * c)
+                vals.append(X[nz])
+        if not rows:
+            return sps.csr_matrix((nk * r, nk * c), dtype=complex)
+        return sps.csr_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
+                              shape=(nk * r, nk * c), dtype=complex)  # fmt: skip
+
+    def matrix(self, s: complex, derivative: bool = False):
+        """``Δ_H(s)`` (CSC) and, with ``derivative``, ``Δ_H'(s)`` (CSR), docs/analysis.md eqs. 7.4-7.5."""
+        import scipy.sparse as sps
+
+        sk = complex(s) + 1j * self.ks * self.Om
+        ed = sps.diags(np.repeat(np.exp(-sk * self.d), self.n))
+        D = sps.diags(np.repeat(sk, self.n)) - self.TA - self.TAd @ ed
+        dD = self.I + self.d * (self.TAd @ ed) if derivative else None
+        if self.window and self.modal:
+            phi, dphi = _phi(self.mu[None, :], sk[:, None], self.d)
+            D = D - self.EV @ sps.diags(phi.ravel()) @ self.VKG
+            if derivative:
+                dD = dD - self.EV @ sps.diags(dphi.ravel()) @ self.VKG
+        elif self.window:
+            Ws = [_vanloan_window(self.system.window.generator, self.d, z) for z in sk]
+            D = D - self.TE @ sps.block_diag([w for w, _ in Ws], format="csr") @ self.TKG
+            if derivative:
+                dD = dD - self.TE @ sps.block_diag([w for _, w in Ws], format="csr") @ self.TKG
+        return (D.tocsc(), dD.tocsr()) if derivative else D.tocsc()
+
+    def _lu(self, s: complex):
+        """LU of ``Δ_H(s)`` (and ``Δ_H(s)``, ``Δ_H'(s)``); at an exactly singular matrix (``s`` a
+        root to the last bit) the point is moved by 1e-11 relative, which Newton then undoes."""
+        import scipy.sparse.linalg as spla
+
+        for k in range(4):
+            D, dD = self.matrix(s, derivative=True)
+            if not (np.all(np.isfinite(D.data)) and np.all(np.isfinite(dD.data))):
+                raise _HillFailure("non-finite Hill matrix")
+            try:
+                with warnings.catch_warnings():
+                    warnings.simplefilter("ignore")
+                    return spla.splu(D), D, dD
+            except RuntimeError:  # exactly singular
+                s = s + 1e-11 * (1 + 1j) * max(1.0, abs(s)) * 10**k
+        raise _HillFailure("Hill's matrix is singular at every point tried")
+
+    def newton(self, s0: complex, v0: np.ndarray | None = None, *, tol: float = 1e-13, maxit: int = 30,
+               reach: float | None = None) -> tuple[complex, np.ndarray, int]:
+        """Nonlinear inverse iteration on ``Δ_H(s) v = 0`` from ``s0``: ``Δ_H(s_k) x = Δ_H'(s_k) v_k``,
+        ``s_{k+1} = s_k − (u*v_k)/(u*x)``, ``v_{k+1} = x/‖x‖`` (quadratic for a simple root)."""
+        s = complex(s0)
+        reach = 0.25 * self.Om if reach is None else reach
+        lu, _, dD = self._lu(s)
+        if v0 is None:
+            v = lu.solve(np.random.default_rng(7).standard_normal(self.N) + 0j)
+            v = lu.solve(v / np.linalg.norm(v))
+        else:
+            v = np.asarray(v0, dtype=complex)
+        v = v / np.linalg.norm(v)
+        u = v.copy()
+        for it in range(1, maxit + 1):
+            x = lu.solve(dD @ v)
+            den = np.vdot(u, x)
+            if not np.isfinite(den) or den == 0:
+                raise _HillFailure("zero or non-finite Newton denominator")
+            step = np.vdot(u, v) / den
+            s = s - step
+            v = x / np.linalg.norm(x)
+            if abs(s - s0) > reach:
+                raise _HillFailure(f"wandered from {s0:.6g} to {s:.6g}")
+            if abs(step) <= tol * max(1.0, abs(s)):
+                return s, v, it
+            lu, _, dD = self._lu(s)
+        raise _HillFailure(f"no convergence in {maxit} steps (last step {abs(step):.2e})")
+
+    def blocks(self, v: np.ndarray) -> np.ndarray:
+        return np.asarray(v).reshape(self.ks.size, self.n)
+
+    def left(self, s: complex) -> tuple[np.ndarray, float]:
+        """Left null vector of ``Δ_H(s)`` by two inverse iterations, and the residual of the right one."""
+        lu, D, _ = self._lu(s)
+        w = lu.solve(np.random.default_rng(11).standard_normal(self.N) + 0j, trans="H")
+        w = lu.solve(w / np.linalg.norm(w), trans="H")
+        return w / np.linalg.norm(w), float(abs(D).sum(axis=1).max())
+
+
+class _HillFailure(ArithmeticError):
+    pass
+
+
+def _vanloan_window(Lam: np.ndarray, d: float, s: complex) -> tuple[np.ndarray, np.ndarray]:
+    """``W(s)`` and ``W'(s)`` by one block exponential (eq. 1.5), for an ill-conditioned Λ."""
+    m = Lam.shape[0]
+    F = np.zeros((3 * m, 3 * m), dtype=complex)
+    F[:m, :m] = -Lam
+    F[:m, m : 2 * m] = np.eye(m)
+    F[m : 2 * m, m : 2 * m] = -s * np.eye(m)
+    F[m : 2 * m, 2 * m :] = np.eye(m)
+    F[2 * m :, 2 * m :] = -s * np.eye(m)
+    X = scipy.linalg.expm(F * d)
+    return X[:m, m : 2 * m], -X[:m, 2 * m :]
+
+
+@dataclass(frozen=True)
+class FloquetMode(Root):
+    """One Floquet mode ``x(t) = e^{st} p(t)``, ``p`` T-periodic, of a periodic delay system.
+
+    ``value`` is the Floquet exponent ``s`` (per unit Ωt) taken with the frequency at which the
+    mode carries most of its energy: ``Im s`` is the harmonic ``harmonic`` of Ω = 2π/T plus the
+    principal part (for constant coefficients exactly the characteristic root);
+    ``multiplier = e^{sT}`` is the same for every ``s + ikΩ``.  ``growth_rate`` = Re s per unit
+    Ωt, :attr:`per_revolution` = e^{2π Re s} the amplitude factor per revolution.  The other
+    fields are those of :class:`Root`, for Hill's matrix (``participation`` summed over the
+    harmonics, ``vector`` the harmonic-0 block of ``p``); ``correction`` is ``|μ − μ_h|`` between
+    the polished multiplier and the collocated one, ``truncation`` the change of ``s`` between
+    two Hill truncations.
+    """
+
+    multiplier: complex = 0j
+    period: float = 0.0
+    harmonic: int = 0
+    truncation: float = 0.0
+    harmonics: int = 0
+
+    @property
+    def per_revolution(self) -> float:
+        """Amplitude factor per revolution (2π of Ωt), e^{2π Re s} = |μ|^{2π/T}."""
+        return float(math.exp(2.0 * math.pi * self.value.real))
+
+    @property
+    def modulus(self) -> float:
+        return float(abs(self.multiplier))
+
+    def as_dict(self) -> dict:
+        return {
+            **super().as_dict(),
+            "multiplier": {"real": self.multiplier.real, "imag": self.multiplier.imag, "abs": abs(self.multiplier)},
+            "per_revolution": self.per_revolution,
+            "harmonic": self.harmonic,
+            "truncation": self.truncation,
+            "correction": self.correction,
+        }
+
+
+@dataclass(frozen=True)
+class FloquetSpectrum(Spectrum):
+    """The dominant Floquet multipliers of a periodic delay system (conjugate pairs once), largest first.
+
+    ``points`` is the Chebyshev degree per piece of the finer collocation level, ``levels`` both
+    degrees, ``level_change`` the largest change of a listed multiplier between them (relative to
+    its modulus), ``harmonics`` the truncation of Hill's matrix used for polishing.
+    """
+
+    period: float = 0.0
+    harmonics: int = 0
+    levels: tuple[int, ...] = ()
+    level_change: float = 0.0
+
+    @property
+    def spectral_radius(self) -> float:
+        return self.roots[0].modulus
+
+    def as_dict(self) -> dict:
+        d = super().as_dict()
+        d.update(kind="floquet", period=self.period, spectral_radius=self.spectral_radius, harmonics=self.harmonics,
+                 levels=list(self.levels), level_change=self.level_change)
+        return d
+
+
+def _tolerance(mu: complex, rho: float) -> float:
+    """How far apart two collocated versions of the multiplier ``mu`` may be (ρ: the largest)."""
+    return _LEVEL_MATCH * abs(mu) + 1e-7 * rho
+
+
+def _clusters(ev: np.ndarray) -> list[tuple[complex, int]]:
+    """Collocated multipliers folded to Im ≥ 0, eigenvalues within 1e-6·|μ| merged: (mean,
+    multiplicity), largest modulus first.  A complex cluster counts only its members with Im > 0
+    (the others belong to the conjugate); a real one counts every member."""
+    ev = np.asarray(ev, dtype=complex)
+    folded = np.where(ev.imag < 0, ev.conj(), ev)
+    order = np.argsort(-np.abs(folded), kind="stable")
+    taken = np.zeros(ev.size, dtype=bool)
+    out: list[tuple[complex, int]] = []
+    for i in order:
+        if taken[i]:
+            continue
+        z = folded[i]
+        near = (~taken) & (np.abs(folded - z) <= 1e-6 * max(abs(z), 1e-300))
+        taken |= near
+        mean = complex(folded[near].mean())
+        real = abs(mean.imag) <= 1e-9 * max(abs(mean), 1e-300)
+        if real:
+            mean = complex(mean.real, 0.0)
+        count = int(np.sum(near)) if real else int(np.sum(near & (ev.imag > 0)))
+        out.append((mean, max(1, count)))
+    return out
+
+
+def _match_levels(coarse, fine, count: int) -> float:
+    """Worst ratio of the distance from each of the ``count`` leading fine multipliers to the
+    nearest coarse one over its tolerance (:func:`_tolerance`); ≤ 1 when the levels agree."""
+    if not fine:
+        return 0.0
+    rho = abs(fine[0][0])
+    worst = 0.0
+    for z, _ in fine[:count]:
+        dist = min(abs(z - c) for c, _ in coarse) if coarse else math.inf
+        worst = max(worst, dist / _tolerance(z, rho))
+    return worst
+
+
+#: Multipliers smaller than this fraction of the largest are not listed: within one period their
+#: modes decay 1e4 times more than the dominant one, and the collocation resolves them poorly.
+FLOQUET_FLOOR = 1e-4
+
+
+def _polish_floquet(system: DelaySystem, T: float, mu: complex, J: int, labels) -> FloquetMode:
+    """Polish one collocated multiplier on Hill's matrix: Newton from ``log(μ)/T``, re-centred on
+    the harmonic that carries the mode, and repeated with a larger truncation as a check."""
+    Om = 2.0 * math.pi / T
+    if mu == 0:
+        raise AnalysisError("Floquet multipliers: a zero multiplier cannot be polished")
+    s0 = complex(math.log(abs(mu)), math.atan2(mu.imag, mu.real)) / T
+    K = max(8, 4 * J)
+    for _ in range(4):
+        try:
+            hill = _Hill(system, T, K)
+            s, v, steps = hill.newton(s0)
+            P = hill.blocks(v)
+            kstar = int(hill.ks[np.argmax(np.linalg.norm(P, axis=1))])
+            if kstar:  # centre the copy s + ik*Ω whose energy sits at harmonic 0
+                P2 = np.zeros_like(P)
+                if kstar > 0:
+                    P2[: P.shape[0] - kstar] = P[kstar:]
+                else:
+                    P2[-kstar:] = P[: P.shape[0] + kstar]
+                s, v, more = hill.newton(s + 1j * kstar * Om, P2.ravel(), reach=0.25 * Om)
+                steps += more
+            K2 = K + max(4, 2 * J)
+            big = _Hill(system, T, K2)
+            pad = np.zeros((big.ks.size, hill.n), dtype=complex)
+            pad[K2 - K : K2 + K + 1] = hill.blocks(v)
+            s2, v2, more = big.newton(s, pad.ravel(), reach=0.25 * Om)
+        except _HillFailure as err:
+            raise AnalysisError(f"Floquet multiplier {mu:.6g}: Newton on Hill's matrix (K = {K}) failed: {err}") from None
+        trunc = abs(s2 - s)
+        if trunc <= 1e-10 * max(1.0, abs(s2)):
+            break
+        K = 2 * K
+    else:
+        raise AnalysisError(f"Floquet multiplier {mu:.6g}: Hill's truncation did not converge (change {trunc:.2e} at K = {K})")
+    s, v, hill = s2, v2, big
+    if abs(s.imag) <= 1e-12 * max(1.0, abs(s)):
+        s = complex(s.real, 0.0)
+    w, scale = hill.left(s)
+    D = hill.matrix(s)
+    res = float(np.linalg.norm(D @ v) / (scale * np.linalg.norm(v))) if scale > 0 else 0.0
+    part = np.abs(np.conj(hill.blocks(w)) * hill.blocks(v)).sum(axis=0)
+    part = part / part.sum() if part.sum() > 0 else part
+    order = np.argsort(-part)
+    P0 = hill.blocks(v)[hill.K]
+    kmax = int(np.argmax(np.abs(P0)))
+    P0 = P0 * (abs(P0[kmax]) / P0[kmax]) / max(np.linalg.norm(P0), 1e-300) if P0[kmax] != 0 else P0
+    if s.imag < 0:  # the conjugate mode, with frequency ≥ 0 (a real system)
+        s, P0 = s.conjugate(), P0.conjugate()
+    mult = complex(np.exp(s * T))
+    if not (np.isfinite(s) and np.isfinite(mult)):
+        raise AnalysisError(f"Floquet multiplier {mu:.6g}: the polished exponent is not finite")
+    near = min(abs(mult - mu), abs(mult - mu.conjugate()))
+    return FloquetMode(
+        value=s,
+        participation=tuple((labels[i], float(part[i])) for i in order),
+        vector=P0,
+        residual=res,
+        newton_steps=steps,
+        correction=float(near),
+        multiplier=mult,
+        period=T,
+        harmonic=int(round((s.imag - (math.atan2(mult.imag, mult.real) / T)) / Om)),
+        truncation=float(trunc),
+        harmonics=hill.K,
+    )
+
+
+def floquet(config_or_system, *, n: int = 6, points: int | None = None, period: float | None = None,
+            verify: bool = True, max_entries: float = FLOQUET_MAX_ENTRIES) -> FloquetSpectrum:
+    r"""The ``n`` dominant Floquet multipliers of a periodic delay system (docs/analysis.md §7).
+
+    Parameters
+    ----------
+    config_or_system : Config, model or DelaySystem
+        A periodic (finite-blade) system; a constant one needs ``period``.
+    n : int
+        How many multipliers (conjugate pairs once), largest modulus first.
+    points : int, optional
+        Chebyshev degree per piece of the first collocation level (default :data:`FLOQUET_DEGREE`).
+    period : float, optional
+        The period T of the monodromy; default the dynamics period (2π/Q for Q blades).
+    verify : bool
+        Collocate at two levels (degree ``points`` and ``points + 4``) and require the listed
+        multipliers to agree (relative 1e-4; up to two refinements); without it one level.
+    max_entries : float
+        Refuse (:class:`AnalysisError`) a discretisation with more entries than this.
+
+    Every listed multiplier is polished by Newton's method on Hill's matrix of the system (the
+    harmonic-balance characteristic matrix with the exact delay and window, §7.3), at two
+    truncations that must agree to 1e-10; the collocated and polished multipliers must agree.
+    """
+    system, _ = _system_of(config_or_system)
+    if int(n) != n or n < 1:
+        raise ValueError(f"n must be a positive integer, got {n}")
+    n = int(n)
+    T = _dynamics_period(system, period)
+    labels = tuple(system.state_labels)
+    J = _bandwidth(system, T)
+    M = FLOQUET_DEGREE if points is None else int(points)
+    if M < 4:
+        raise ValueError(f"points must be ≥ 4, got {points}")
+    with _one_thread():
+        note = ""
+        piece = FLOQUET_PIECE
+        adapted = False
+        for attempt in range(4):
+            levels = (M, M + FLOQUET_STEP) if verify else (M,)
+            need = max(_monodromy_entries(system, T, lv, piece) for lv in levels)
+            if need > max_entries:
+                raise AnalysisError(
+                    f"Floquet multipliers: the collocated monodromy operator would need {need:.3g} entries "
+                    f"(limit {max_entries:.3g}) for {system.n_states} states and the delay d̄ = {system.delay:g}; "
+                    "use fewer inflow states or harmonics, or a shorter spacing"
+                )
+            sets = []
+            for i, lv in enumerate(levels):
+                mo = _Monodromy(system, T, lv, piece)
+                sets.append(_clusters(mo.eigenvalues(min(2 * n + 8, mo.N), seed=i)))
+            fine = sets[-1]
+            rho = abs(fine[0][0])
+            grow = math.log(max(rho, 1e-300)) / T
+            if not adapted and grow * piece > _PIECE_GROWTH:  # a fast-growing mode: shorter pieces
+                piece, adapted = _PIECE_GROWTH / grow, True
+                continue
+            fine = [(z, c) for z, c in fine if abs(z) >= FLOQUET_FLOOR * rho]
+            count = min(n, len(fine))
+            ratio = _match_levels(sets[0], fine, count) if verify else 0.0
+            if ratio > 1.0:
+                note = (f"the leading multipliers changed by up to {ratio:.3g} times the tolerance between degrees "
+                        f"{levels[0]} and {levels[1]} (pieces of {piece:.3g})")
+                M, piece = M + FLOQUET_STEP, piece / 2.0
+                continue
+            change = max((min(abs(z - c) for c, _ in sets[0]) / abs(z) for z, _ in fine[:count]), default=0.0) if verify else 0.0
+            modes: list[FloquetMode] = []
+            for mu, mult in fine[:count]:
+                mode = _polish_floquet(system, T, mu, J, labels)
+                if mode.correction > _tolerance(mu, rho):
+                    raise AnalysisError(
+                        f"Floquet multiplier {mu:.8g}: Hill's matrix polishes it to {mode.multiplier:.8g} "
+                        f"(|Δμ| = {mode.correction:.2e}); the two methods disagree"
+                    )
+                for other in modes:
+                    same = min(abs(other.multiplier - mode.multiplier), abs(other.multiplier - mode.multiplier.conjugate()))
+                    if same <= 1e-9 * max(mode.modulus, 1e-300):
+                        raise AnalysisError(
+                            f"Floquet multipliers {other.multiplier:.8g} and {mu:.8g} polish to the same mode; "
+                            "increase points"
+                        )
+                modes.append(dataclasses.replace(mode, multiplicity=mult))
+            modes.sort(key=lambda r: (-r.modulus, r.value.imag))
+            how = "two collocation levels, Hill's matrix" if verify else "Hill's matrix"
+            return FloquetSpectrum(tuple(modes), float(system.delay), levels[-1], labels, how, None, None,
+                                   period=T, harmonics=max(r.harmonics for r in modes), levels=levels, level_change=change)
+    raise AnalysisError(f"Floquet multipliers not resolved: {note} (delay d̄ = {system.delay:g}); try more points")
+
+
+
+
+@dataclass(frozen=True)
+class FloquetStability(Stability):
+    """Stability of a periodic delay system from its Floquet multipliers: stable when every
+    multiplier has ``|μ| < 1`` (every exponent ``Re s < 0``).  ``unstable_count`` counts the
+    listed multipliers outside the unit circle (pairs twice, with multiplicity); the list reaches
+    inside the unit circle, so none of those resolved by the collocation is missing."""
+
+    def as_dict(self) -> dict:
+        d = super().as_dict()
+        d["spectral_radius"] = self.spectrum.spectral_radius
+        return d
+
+    def message(self) -> str:
+        r = self.rightmost
+        what = f"s = {r.growth_rate:.6g}" + (f" ± {r.frequency:.6g}i" if r.oscillatory else "")
+        dom = ", ".join(r.dominant())
+        desc = (f"|μ| = {r.modulus:.6g} per period {r.period:.6g} ({what} per unit Ωt, "
+                f"×{r.per_revolution:.4g} per revolution), dominated by {dom}")
+        if self.stable:
+            return f"stable: dominant Floquet multiplier {desc}"
+        return f"unstable: {self.unstable_count} Floquet multiplier(s) outside the unit circle; dominant {desc}"
+
+
+def _count_outside(modes) -> int:
+    return sum((2 if abs(r.multiplier.imag) > 0 else 1) * r.multiplicity for r in modes if r.modulus > 1.0)
+
+
+def floquet_stability(config_or_system, *, n: int = 3, points: int | None = None, verify: bool = True) -> FloquetStability:
+    """Is the periodic system stable?  Its dominant Floquet multipliers (:func:`floquet`), listed
+    until one lies inside the unit circle (``n`` doubled up to 48 while all listed are outside).
+    ``verify=False`` uses one collocation level (the pre-run check); the listed multipliers are
+    polished on Hill's matrix either way."""
+    system, _ = _system_of(config_or_system)
+    want = max(int(n), 1)
+    while True:
+        spec = floquet(system, n=want, points=points, verify=verify)
+        inside = any(r.modulus < 1.0 for r in spec.roots)
+        if inside or len(spec.roots) < want or want >= 48:
+            break
+        want = min(48, 2 * want)
+    if not inside and len(spec.roots) >= want:
+        raise AnalysisError(f"all {len(spec.roots)} listed Floquet multipliers lie outside the unit circle; the count is open")
+    unstable = tuple(r for r in spec.roots if r.modulus > 1.0)
+    top = spec.rightmost
+    return FloquetStability(
+        stable=top.modulus < 1.0,
+        abscissa=spec.abscissa,
+        rightmost=top,
+        unstable_roots=unstable,
+        unstable_count=_count_outside(spec.roots),
+        spectrum=spec,
     )
 
 
@@ -1151,6 +2000,22 @@ class FrequencyResponse:
         }
 
 
+def _refuse_periodic_response(system, config) -> None:
+    """Frequency responses are for constant coefficients only (issue 14): one line naming the kind."""
+    if not getattr(system, "is_periodic", False):
+        return
+    if config is not None:
+        m = config.model
+        what = (f"model.kind: '{m.kind}' with harmonics = {getattr(m, 'harmonics', '?')} "
+                f"(blades = {getattr(m, 'blades', '?')}) has periodic coefficients")
+    else:
+        what = f"model.kind: the system has periodic coefficients (period {system.dynamics_period:.6g})"
+    raise AnalysisInputError(
+        f"{what}; a frequency response needs constant coefficients (use harmonics = 0 for the axisymmetric "
+        "model, or `coaxflow stability` for its Floquet multipliers)"
+    )
+
+
 def _with_station(config, station):
     """The config with ``[output]`` reduced to one station (for a station not on the grid)."""
     from coaxflow.config import parse_config
@@ -1190,7 +2055,7 @@ def frequency_response(
     if w.ndim != 1 or w.size == 0 or not np.all(np.isfinite(w)) or np.any(w < 0):
         raise AnalysisInputError("--freq: frequencies must be finite and ≥ 0 (rad per unit Ωt)")
     system, config = _system_of(config_or_system)
-    _require_constant(system)
+    _refuse_periodic_response(system, config)
     if st is not None and config is not None and name in system.outputs:
         coords = system.output_coords.get(name, ())
         on_grid = any((c := _coord_station(x)) is not None and _same_station(c, st) for x in coords)

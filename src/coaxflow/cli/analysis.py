@@ -32,7 +32,8 @@ def stability(
     as_json: Annotated[bool, typer.Option("--json", help="Print JSON instead of text.")] = False,
     n: Annotated[int, typer.Option("--roots", "-n", help="How many rightmost roots to list (pairs once).")] = 6,
 ):
-    """Stability of the delay system: the rightmost characteristic roots and what dominates them."""
+    """Stability of the delay system: the rightmost characteristic roots (finite blades: the dominant
+    Floquet multipliers) and what dominates them."""
     from coaxflow import analysis as an
 
     cfg = load_config(config)
@@ -46,6 +47,9 @@ def stability(
     if as_json:
         typer.echo(json.dumps({"config": str(config), "kind": cfg.model.kind, **st.as_dict()}))
         return
+    if isinstance(spec, an.FloquetSpectrum):
+        _print_floquet(cfg, st, spec)
+        return
     typer.echo(f"{cfg.model.kind}, delay d̄ = {spec.delay:g} (Ωt); roots s = σ ± iω per unit Ωt, pairs listed once")
     typer.echo(st.message())
     ver = spec.verification or "none"
@@ -57,6 +61,24 @@ def stability(
         dom = ", ".join(f"{lab} ({p:.2f})" for lab, p in r.participation if lab in r.dominant())
         tau = 1.0 / abs(r.growth_rate) if r.growth_rate != 0 else math.inf
         typer.echo(f"{i:>3}  {r.growth_rate:>12.6g}  {r.frequency:>12.6g}  {r.damping_ratio:>9.4f}  {tau:>10.4g}  {dom}")
+
+
+def _print_floquet(cfg, st, spec) -> None:
+    """The text report of a periodic system: Floquet multipliers, exponents, dominant states."""
+    T = spec.period
+    typer.echo(f"{cfg.model.kind}, delay d̄ = {spec.delay:g}, period T = {T:.6g} (Ωt); Floquet multipliers μ = e^(sT), "
+               "exponents s = σ ± iω per unit Ωt (ω at the harmonic that carries the mode), pairs listed once")
+    typer.echo(st.message())
+    typer.echo(f"outside the unit circle: {st.unstable_count} multiplier(s); verified by: {spec.verification} "
+               f"(degrees {', '.join(map(str, spec.levels))} per piece, largest change {spec.level_change:.2g}; "
+               f"Hill truncation |k| ≤ {spec.harmonics})")
+    typer.echo(f"{'#':>3}  {'|μ|':>10}  {'arg μ (deg)':>11}  {'growth σ':>11}  {'frequency ω':>11}  {'×/rev':>8}  dominant states (participation)")
+    for i, r in enumerate(spec.roots, start=1):
+        dom = ", ".join(f"{lab} ({p:.2f})" for lab, p in r.participation if lab in r.dominant())
+        arg = math.degrees(math.atan2(r.multiplier.imag, r.multiplier.real))
+        mult = f" (×{r.multiplicity})" if r.multiplicity > 1 else ""
+        typer.echo(f"{i:>3}  {r.modulus:>10.6g}  {arg:>11.3f}  {r.growth_rate:>11.6g}  {r.frequency:>11.6g}  "
+                   f"{r.per_revolution:>8.4g}  {dom}{mult}")
 
 
 def _frequencies(ctx: typer.Context, freq: list[str] | None) -> list[float]:
