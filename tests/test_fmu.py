@@ -1,6 +1,7 @@
 """The FMI 2.0 co-simulation FMU (coaxflow.fmu): fmpy's validation, agreement with `coaxflow run`
 and with the stepper for a pitch step, sub-stepping, and bad parameters failing initialization."""
 
+import json
 import math
 import subprocess
 import sys
@@ -186,3 +187,95 @@ def test_cli_fmu_writes_a_valid_fmu(tmp_path):
                          capture_output=True, text=True)
     assert bad.returncode == 2 and "--out" in bad.stderr and len(bad.stderr.strip().splitlines()) == 1
     assert not (tmp_path / "rotor.zip").exists()
+
+
+# ---------------------------------------------------------------------------------------------
+# finite blades: periodic coefficients, the fixed climb input, per-blade flapping outputs
+# ---------------------------------------------------------------------------------------------
+
+T3 = 2 * math.pi / 3  # the dynamics period of three blades
+DT3 = T3 / 40  # the internal step divides it (fast's rule for periodic coefficients)
+FINITE = {
+    "model": {"kind": "finite-blade", "blades": 3, "harmonics": 3, "states": 2, "climb": 0.1, "spacing": 0.5, **FLAP},
+    "trim": {"mode": "pitch", "theta_U": 0.1605, "theta_L": 0.1605},
+    "solver": {"dt": DT3, "t_end": 100 * DT3, "terminal": "steady"},
+    "output": {"r": [0.7], "psi_deg": [0.0, 90.0]},
+}
+FINITE_OUTPUTS = ["V_U[1]", "V_U[2]", "V_L[1]", "V_L[2]"] + [f"b_{X}[{q}]" for X in "UL" for q in (1, 2, 3)]
+
+
+@pytest.fixture(scope="module")
+def finite_fmu(tmp_path_factory):
+    cfg = coaxflow.parse_config(FINITE)
+    return cfg, build_fmu(cfg, tmp_path_factory.mktemp("fmu") / "finite.fmu")
+
+
+def _finite_names():
+    return [(f"V_{X}[{i + 1}]", f"V_{X}", i) for X in "UL" for i in range(2)] + [
+        (f"b_{X}[{q}]", f"b_{X}", q - 1) for X in "UL" for q in (1, 2, 3)]
+
+
+def test_finite_blade_fmu_reproduces_run(finite_fmu):
+    cfg, path = finite_fmu
+    assert validate_fmu(str(path)) == []
+    md = fmpy.read_model_description(str(path))
+    by = {v.name: v for v in md.modelVariables}
+    assert [n for n, v in by.items() if v.causality == "input"] == ["theta_U", "theta_L"]  # the climb η is not a control
+    assert [n for n, v in by.items() if v.causality == "output"] == FINITE_OUTPUTS
+    assert "blade 2" in by["b_L[2]"].description and "psi_deg=90" in by["V_L[2]"].description
+    assert {"model.harmonics", "model.climb", "model.advance_ratio", "solver.dt"} <= {n for n, v in by.items() if v.causality == "parameter"}
+    # 5 sub-steps of T/40 per communication step; the steady terminal value makes V_L(0) ≠ 0
+    worst = _compare_with_run(cfg, path, 5 * DT3, _finite_names())
+    assert worst <= 1e-9  # measured 1.6e-15, incl. t = 0
+
+
+def test_finite_blade_fmu_parameters_reach_the_model(finite_fmu):
+    cfg, path = finite_fmu
+    values = {"model.climb": 0.05, "model.lock_number": 6.0}
+    res = fmpy.simulate_fmu(str(path), stop_time=40 * DT3, output_interval=4 * DT3, start_values=values)
+    data = json.loads(json.dumps(FINITE))
+    data["model"].update(climb=0.05, lock_number=6.0)
+    data["solver"]["t_end"] = 40 * DT3
+    ds = coaxflow.run(coaxflow.parse_config(data))
+    idx = np.round(res["time"] / DT3).astype(int)
+    for fmu_name, var, row in _finite_names():
+        ref = ds[var].values.reshape(ds.sizes["t"], -1)[idx, row]
+        assert np.max(np.abs(res[fmu_name] - ref)) <= 1e-9 * np.max(np.abs(ref))  # measured ≤ 2e-15
+
+
+def test_finite_blade_pitch_steps_reproduce_the_stepper(finite_fmu):
+    cfg, path = finite_fmu
+    fmu, vr = _slave(path)
+    pitch = np.array(fmu.getReal([vr["theta_U_trim"], vr["theta_L_trim"]]))
+    H, steps = 4 * DT3, 30
+    u = np.tile(pitch, (steps, 1))
+    u[8:, 0] += 0.02  # the upper pitch steps at t = 8H, the lower at 18H
+    u[18:, 1] -= 0.03
+    got = []
+    t = 0.0
+    for k in range(steps):
+        fmu.setReal([vr["theta_U"], vr["theta_L"]], list(u[k]))
+        fmu.doStep(currentCommunicationPoint=t, communicationStepSize=H)
+        t += H
+        got.append(fmu.getReal([vr[n] for n in FINITE_OUTPUTS]))
+    fmu.terminate()
+    fmu.freeInstance()
+    system = build_model(cfg).system()
+    from coaxflow.trim import operating_point
+
+    st = Stepper(system, dt=DT3, terminal=operating_point(system, system.full_input(pitch)).terminal)
+    st.reset(u0=u[0])
+    ref = st.run(np.repeat(u, 4, axis=0))[3::4]
+    assert st.labels[-6:] == ("b_U[1]", "b_U[2]", "b_U[3]", "b_L[1]", "b_L[2]", "b_L[3]")
+    assert np.max(np.abs(np.array(got) - ref)) <= 1e-9 * np.max(np.abs(ref))  # measured 0
+    assert np.max(np.abs(ref[10] - ref[7])) > 1e-4  # the step did something
+
+
+def test_finite_blade_communication_step_must_divide_the_period(finite_fmu):
+    log = []
+    fmu, vr = _slave(finite_fmu[1], log)
+    with pytest.raises(Exception, match="fmi2DoStep"):
+        fmu.doStep(currentCommunicationPoint=0.0, communicationStepSize=0.2)  # T/0.2 is not rational
+    assert any("communication step 0.2" in m and "divides the period" in m for m in log), log
+    assert substeps(5 * DT3, DT3, 5.0, period=T3) == 5
+    assert substeps(2 * T3, 0.1, 5.0, period=T3) == 42  # 2T/42 = T/21 ≤ 0.1 divides T

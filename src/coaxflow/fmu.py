@@ -4,11 +4,13 @@
 is :class:`RotorSlave`:
 
 * inputs ``theta_U`` (and ``theta_L``): the collective pitch of each rotor (rad; the proof of
-  concept's scaled pitch units), held constant over each communication step;
+  concept's scaled pitch units), held constant over each communication step; fixed inputs of
+  the model (the climb η of the finite-blade model) are parameters (``model.climb``), not inputs;
 * outputs: the disk velocities at the config's ``[output]`` stations, ``V_U[i]``/``V_L[i]`` for
   station ``i`` (1-based, ``r`` varying slowest; the description names ``r`` and ``ψ``; a single
   row for the proof of concept: ``V_U``, ``V_L``), per ΩR, and the flapping angles ``b_U``,
-  ``b_L`` (rad) when the model flaps;
+  ``b_L`` (rad) when the model flaps — per blade for finite blades, ``b_U[q]``, ``b_L[q]``
+  (q = 1 … Q, the blade at azimuth ±(t + 2π(q−1)/Q), eqs. 5.10-5.11);
 * parameters, named like the config keys (``model.spacing``, ``model.k``, ``trim.C_T``,
   ``solver.dt``, ``solver.terminal``, ...), FMI variability ``fixed``: the host sets them after
   instantiation, before the end of initialization (each one changes the system matrices and the
@@ -19,10 +21,12 @@ is :class:`RotorSlave`:
 
 Time is nondimensional ``Ωt``: the host's communication step ``H`` is a span of ``Ωt``.  Each
 communication step is advanced in ``m`` equal sub-steps ``h = H/m`` with ``h ≤ solver.dt`` and
-``h`` admissible for the stepper (:func:`coaxflow.solvers.fast.window_steps` decides: any
-``h ≤ d̄/4``, or under the earlier rule ``d̄/h`` a whole number ≥ 4); ``m`` is chosen at the first
-step and later steps must be whole multiples of ``h``.  The model starts from rest at the start
-time (§3.2.4).
+``h`` admissible for the stepper (:func:`coaxflow.solvers.fast.step_grid` decides: any
+``h ≤ d̄/4``, and for periodic coefficients (finite blades) ``h`` must divide their period
+``T = 2π/Q``, so the communication step must be a rational multiple of ``T``, e.g. a whole
+multiple of ``solver.dt``); ``m`` is chosen at the first step and later steps must be whole
+multiples of ``h``.  The model starts from rest at the start time (§3.2.4), where the blade
+azimuths are those of the model's ``t = 0``.
 
 The FMU contains pythonfmu's Python part and the configuration, not coaxflow: the host process
 must provide a Python interpreter in which ``coaxflow`` (with numpy, scipy, numba, pydantic) is
@@ -51,7 +55,8 @@ CONFIG_RESOURCE = "coaxflow_config.json"
 
 #: Config keys that become FMU parameters (when present and not None), by table.
 _PARAMETER_KEYS = {
-    "model": ("k", "h", "lambda", "states", "sigma", "lift_slope", "freestream", "spacing", "lock_number", "p_squared"),
+    "model": ("k", "h", "lambda", "states", "harmonics", "sigma", "lift_slope", "freestream", "climb", "advance_ratio",
+              "spacing", "lock_number", "p_squared"),
     "trim": ("total_lift", "C_T", "theta_U", "theta_L"),
     "solver": ("dt", "terminal"),
 }
@@ -60,7 +65,10 @@ _DESCRIPTIONS = {
     "model.k": "inflow feedback k (proof of concept)",
     "model.h": "cross feedback h (proof of concept)",
     "model.lambda": "lambda = D/M (per unit Omega t)",
-    "model.states": "inflow states per rotor N",
+    "model.states": "inflow states per rotor N (finite blades: per harmonic)",
+    "model.harmonics": "highest inflow harmonic M (finite blades)",
+    "model.climb": "climb (or wind) speed eta through the disks (per Omega R), a fixed input (finite blades)",
+    "model.advance_ratio": "advance ratio mu (per Omega R; finite blades, no wake skew)",
     "model.sigma": "solidity sigma",
     "model.lift_slope": "lift-curve slope a (per rad)",
     "model.freestream": "flow parameter v (per Omega R); delay = spacing / v",
@@ -90,23 +98,27 @@ def fmu_parameters(data: dict) -> dict[str, object]:
     return out
 
 
-def _allowed_step(delay: float, h: float) -> bool:
-    """Whether the stepper accepts the step ``h`` for delay ``d̄`` (the ``fast`` rule)."""
+def _allowed_step(delay: float, h: float, period: float | None = None) -> bool:
+    """Whether the stepper accepts the step ``h`` for delay ``d̄`` (the ``fast`` rule; with periodic
+    coefficients ``h`` must also divide their period)."""
     try:
-        from coaxflow.solvers.fast import window_steps
+        from coaxflow.solvers.fast import step_grid
     except ImportError:  # pragma: no cover - the rule moved: any h ≤ d̄/4 (lead's plan)
-        return 0.0 < h <= delay / 4.0 * (1.0 + 1e-12)
+        ok = 0.0 < h <= delay / 4.0 * (1.0 + 1e-12)
+        return ok and (period is None or abs(period / h - round(period / h)) <= 1e-9 * (period / h))
     try:
-        window_steps(delay, h)
+        step_grid(delay, h, period)
     except ValueError:
         return False
     return True
 
 
-def substeps(step: float, max_dt: float, delay: float, *, max_window: int = 100_000) -> int:
+def substeps(step: float, max_dt: float, delay: float, *, period: float | None = None, max_window: int = 100_000) -> int:
     """Number ``m`` of equal sub-steps of a communication ``step`` (Ωt): the smallest with
-    ``step/m ≤ max_dt`` that the stepper accepts, trying up to 16× the fewest (and at most
-    ``max_window`` sub-steps per delay).  Raises ``ValueError`` naming the communication step."""
+    ``step/m ≤ max_dt`` that the stepper accepts (for periodic coefficients of period ``period``:
+    a sub-step that divides it, so the step must be a rational multiple of the period), trying
+    up to 16× the fewest (and at most ``max_window`` sub-steps per delay).  Raises ``ValueError``
+    naming the communication step."""
     if not (math.isfinite(step) and step > 0):
         raise ValueError(f"communication step: must be positive and finite, got {step}")
     m0 = max(1, math.ceil(step / max_dt * (1.0 - 1e-12)))
@@ -114,8 +126,15 @@ def substeps(step: float, max_dt: float, delay: float, *, max_window: int = 100_
         h = step / m
         if delay / h > max_window:
             break
-        if _allowed_step(delay, h):
+        if _allowed_step(delay, h, period):
             return m
+    if period is not None:
+        P = max(1, math.ceil(period / max_dt * (1.0 - 1e-12)))
+        raise ValueError(
+            f"communication step {step:g}: no split into m ≥ {m0} equal sub-steps (each ≤ solver.dt = {max_dt:g}) "
+            f"divides the period of the periodic coefficients, T = {period:.10g}; use a whole multiple of T/P "
+            f"(e.g. of {period / P:.10g} = T/{P})"
+        )
     raise ValueError(
         f"communication step {step:g}: no split into m ≥ {m0} equal sub-steps (each ≤ solver.dt = {max_dt:g}) gives "
         f"a sub-step the stepper accepts (the delay d̄ = {delay:g} must be a whole number ≥ 4 of sub-steps); "
@@ -225,6 +244,8 @@ class RotorSlave(Fmi2Slave):
         self._t0 = float(start_time or 0.0)
 
     def exit_initialization_mode(self):
+        import warnings
+
         from coaxflow import __version__
         from coaxflow.models import build_model
         from coaxflow.simulation import trim as trim_config
@@ -235,31 +256,22 @@ class RotorSlave(Fmi2Slave):
         if self.version and self.version != __version__:
             self.log(f"FMU built with coaxflow {self.version}, running with {__version__}", Fmi2Status.warning)
         cfg = self._config
-        model = build_model(cfg)
-        system = model.system()
-        try:
-            tr = trim_config(cfg)
-        except (ValueError, np.linalg.LinAlgError) as exc:
-            raise ValueError(f"parameter trim: the operating point cannot be trimmed ({exc})") from None
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            model = build_model(cfg)
+            system = model.system()
+            try:
+                tr = trim_config(cfg, model=model, system=system)
+            except (ValueError, np.linalg.LinAlgError) as exc:
+                raise ValueError(f"parameter trim: the operating point cannot be trimmed ({exc})") from None
+        for w in caught:  # e.g. an unstable system, edgewise flow without wake skew
+            self.log(f"{type(w.message).__name__}: {w.message}", Fmi2Status.warning)
         self._system = system
         self._pitch = np.asarray(tr.pitch, dtype=float)
         for name, value in zip(self._layout["inputs"], self._pitch):
             self._trim[name] = float(value)
-        if cfg.solver.terminal == "steady":
-            from coaxflow.system import steady_state
-
-            self._delta_T = steady_state(system, self._pitch, terminal="steady").terminal
-        else:
-            self._delta_T = np.zeros(system.n_costates)
-        names = tuple(self._layout["names"])
-        rows = []
-        for name in names:
-            if name in system.outputs:
-                o = system.outputs[name]
-                rows.append((o.E_costate, o.E_terminal, o.D))
-            else:
-                rows.append(None)
-        self._rows0 = rows
+        # δ_T: zero, or the steady co-state of the trim (its periodic steady state for finite blades)
+        self._delta_T = np.asarray(tr.steady.terminal, dtype=float) if cfg.solver.terminal == "steady" else np.zeros(system.n_costates)
         self._ready = True
 
     def _output(self, i: int) -> float:
@@ -269,24 +281,24 @@ class RotorSlave(Fmi2Slave):
 
     def _initial_outputs(self) -> np.ndarray:
         """Outputs at the start from rest: ``x = x(t−d̄) = 0``, ``c = e^{−Λd̄} δ_T`` (eq. 3.35 with no
-        load history), the inputs as set."""
-        w = self._system.window
-        c0 = w.decay(self._system.delay) @ self._delta_T
-        u = np.array([self._u[n] for n in self._layout["inputs"]])
+        load history), the inputs as set (and the fixed ones, e.g. the climb), at the model's t = 0."""
+        s = self._system
+        c0 = s.window.decay(s.delay) @ self._delta_T
+        u = s.full_input([self._u[n] for n in self._layout["inputs"]])
+        z = np.zeros((1, s.n_states))
         out = []
-        for name, row in zip(self._layout["names"], self._rows0):
-            if row is None:
+        for name in self._layout["names"]:
+            if name in s.outputs:
+                out.append(s.evaluate_output(name, z, z, c0[None], self._delta_T, u[None], t=np.zeros(1))[0])
+            else:  # a state (flapping angle of the constant-coefficient models): at rest
                 out.append(np.zeros(1))
-            else:
-                Ec, Et, D = row
-                out.append(Ec @ c0 + Et @ self._delta_T + D @ u)
         return np.concatenate(out)
 
     def _build_stepper(self, step: float) -> None:
         from coaxflow.stepper import Stepper
 
         cfg = self._config
-        m = substeps(step, float(cfg.solver.dt), float(self._system.delay))
+        m = substeps(step, float(cfg.solver.dt), float(self._system.delay), period=self._system.dynamics_period)
         h = step / m
         try:
             self._stepper = Stepper(self._system, dt=h, terminal=self._delta_T, outputs=tuple(self._layout["names"]))
@@ -347,8 +359,6 @@ def _layout(config) -> dict:
     from coaxflow.stepper import default_outputs
 
     system = build_model(config).system()
-    if getattr(system, "is_periodic", False):
-        raise ValueError("model.kind: the FMU supports the constant-coefficient models only (for now)")
     tr = trim_config(config)
     names = default_outputs(system)
     outputs, descs = [], []
@@ -356,18 +366,20 @@ def _layout(config) -> dict:
         if name in system.outputs:
             coords = system.output_coords.get(name, ())
             rows = system.outputs[name].C.shape[0]
+            blade = name.startswith("b_")
             if rows == 1:
                 outputs.append(name)
-                descs.append(f"{name}: velocity per Omega R")
+                descs.append(f"{name}: flapping angle (rad)" if blade else f"{name}: velocity per Omega R")
             else:
                 for i, c in enumerate(coords):
                     outputs.append(f"{name}[{i + 1}]")
-                    descs.append(f"{name} at {c.replace('psi=', 'psi_deg=')} (per Omega R)")
+                    descs.append(f"{name} of blade {c}: flapping angle (rad)" if blade
+                                 else f"{name} at {c.replace('psi=', 'psi_deg=')} (per Omega R)")
         else:
             outputs.append(name)
             descs.append(f"{name}: flapping angle (rad)")
     return {
-        "inputs": {lab: float(p) for lab, p in zip(system.input_labels, tr.pitch)},
+        "inputs": {lab: float(p) for lab, p in zip(system.controls, tr.pitch)},
         "names": list(names),
         "outputs": outputs,
         "output_descriptions": descs,
