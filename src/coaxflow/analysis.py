@@ -1206,7 +1206,7 @@ FLOQUET_STEP = 4
 #: Largest discretised monodromy operator (entries of its dense collocation blocks) analysed.
 FLOQUET_MAX_ENTRIES = 3.0e7
 #: Largest system the pre-run check (:func:`stability_warning`) analyses (same measure).
-WARNING_MAX_ENTRIES = 6.0e6
+WARNING_MAX_ENTRIES = 2.5e6
 #: Multipliers of the two levels are the same mode when they agree to this, relative to |μ|
 #: (identification only: the listed values are polished on Hill's matrix).
 _LEVEL_MATCH = 1e-3
@@ -1295,12 +1295,13 @@ def _monodromy_meshes(system: DelaySystem, T: float, M: int, piece: float) -> tu
 
 
 def _monodromy_entries(system: DelaySystem, T: float, M: int, piece: float = FLOQUET_PIECE) -> float:
-    """Entries of the dense collocation blocks (S and R) of :class:`_Monodromy` at degree ``M``."""
+    """Entries of the dense blocks of :class:`_Monodromy` at degree ``M``: the collocation matrix
+    S and the window's history map Y (the rest is sparse)."""
     sol, hist = _monodromy_meshes(system, T, M, piece)
     n, m = system.n_states, _history_columns(system).size
-    NZ = (sol.size - 1) * n
+    ns = sol.size - 1
     N = n + (hist.size - 1) * m
-    return float(NZ) * (NZ + N)
+    return float(ns * n) ** 2 + float(ns * max(system.n_costates, 1)) * N
 
 
 class _Monodromy:
@@ -1314,7 +1315,10 @@ class _Monodromy:
     nodes: ``S Z + R Φ = 0`` for the solution values ``Z`` given the state ``Φ``, the window
     integral by Gauss-Legendre panels that never cross a break of either mesh.  The new state
     ``U Φ`` takes ``x(T)`` and the history ``x(T + θ)`` from the solution where ``T + θ ≥ 0`` and
-    from the old history elsewhere: ``U = P_Z(−S⁻¹R) + P_Φ``.
+    from the old history elsewhere: ``U = P_Z(−S⁻¹R) + P_Φ``.  ``R = R_d + E_b Y`` is kept
+    factored: ``R_d`` (the derivative at t = 0 and the delayed states, sparse), ``Y`` the window's
+    map from the history to the co-states c(t_r) (dense, nc rows per node), ``E_b`` the
+    block-diagonal E(t_r).
     """
 
     def __init__(self, system: DelaySystem, T: float, M: int, piece: float = FLOQUET_PIECE):
@@ -1331,9 +1335,10 @@ class _Monodromy:
         ns, nh = sol.size - 1, hist.size - 1
         self.N = N = n + nh * m
         NZ = ns * n
+        nc = system.n_costates
         S3 = np.zeros((NZ, ns, n))  # columns: the solution node j ≥ 1, state
         R0 = np.zeros((NZ, n))  # x(0), all states
-        Rh = np.zeros((NZ, nh + 1, m))  # history node g (g = nh is θ = 0), history state
+        hr, hc, hv = [], [], []  # the delayed states' history columns (sparse)
         tr = sol.nodes[1:]
         A = system.block("A", tr)
         Ad = system.block("A_delay", tr)[:, :, cols] if m else None
@@ -1351,10 +1356,15 @@ class _Monodromy:
                     S3[rows, j - 1] += D[kk] * I
             S3[rows, r] -= A[r]
 
+        def hist_col(g):
+            return cols if g == nh else n + g * m + np.arange(m)
+
         def put(rows, mesh, W, idx, blocks):
             """Subtract Σ_k W_k · blocks_k (n × m) at the nodes idx of one piece of ``mesh``."""
             if mesh is hist:
-                Rh[rows, idx, :] -= np.einsum("k,kab->akb", W, blocks)
+                r_idx = np.arange(rows.start, rows.stop)
+                for w_k, g, Bk in zip(W, idx, blocks):
+                    hr.append(np.repeat(r_idx, m)), hc.append(np.tile(hist_col(g), n)), hv.append(-(w_k * Bk).ravel())
                 return
             for w_k, j, Bk in zip(W, idx, blocks):
                 if j == 0:
@@ -1368,15 +1378,19 @@ class _Monodromy:
                 mesh = sol if td >= 0 else hist
                 W, idx = mesh.weights([td])
                 put(slice(r * n, (r + 1) * n), mesh, W[0], idx[0], np.broadcast_to(Ad[r], (M + 1, n, m)))
-        window = m and system.n_costates and np.any(E)
+        window = bool(m and nc and np.any(E))
+        self.Yh = np.zeros((ns * nc, nh * m)) if window else None  # c(t_r) from the history nodes θ_g < 0
+        self.Y0 = np.zeros((ns * nc, m)) if window else None  # … and from x(0)[cols]
         if window:
             self._window(tr, E, put, ns)
-        S = S3.reshape(NZ, NZ)
-        R = np.zeros((NZ, N))
-        R[:, :n] = R0
-        R[:, cols] += Rh[:, nh, :]
-        R[:, n:] = Rh[:, :nh, :].reshape(NZ, nh * m)
-        self.S, self.R = S, R
+            self.EB = sps.block_diag(list(E), format="csr")  # (NZ, ns·nc)
+        self.S = S3.reshape(NZ, NZ)
+        R0s = sps.coo_matrix(R0)
+        cat = lambda xs, dt=float: np.concatenate(xs) if xs else np.zeros(0, dtype=dt)  # noqa: E731
+        self.Rd = sps.csr_matrix((np.concatenate([R0s.data, cat(hv)]),
+                                  (np.concatenate([R0s.row, cat(hr, int)]), np.concatenate([R0s.col, cat(hc, int)]))),
+                                 shape=(NZ, N))  # fmt: skip
+        self.window = window
         # the new state: x(T) and the history x(T + θ) at the history nodes θ_g < 0
         rz, cz, vz = [np.arange(n)], [(ns - 1) * n + np.arange(n)], [np.ones(n)]
         rp, cp, vp = [], [], []
@@ -1400,13 +1414,13 @@ class _Monodromy:
                             continue
                         c = cols if gg == nh else n + gg * m + np.arange(m)
                         rp.append(rows), cp.append(c), vp.append(np.full(m, w_k))
-        cat = lambda xs, dt=float: np.concatenate(xs) if xs else np.zeros(0, dtype=dt)  # noqa: E731
         self.PZ = sps.csr_matrix((cat(vz), (cat(rz, int), cat(cz, int))), shape=(N, NZ))
         self.PP = sps.csr_matrix((cat(vp), (cat(rp, int), cat(cp, int))), shape=(N, N))
 
     def _window(self, tr, E, put, ns):
         """− E(t_r) ∫_{t_r−d̄}^{t_r} e^{−Λ(d̄−t_r+τ)} K G(τ) x(τ) dτ, panel by panel (τ = t_r − σ)."""
         system, d, n, M, cols = self.system, self.d, self.n, self.M, self.cols
+        nc = system.n_costates
         Lam, Kf = system.window.generator, system.window.forcing
         mu, V = np.linalg.eig(Lam)
         modal = np.isfinite(np.linalg.cond(V)) and np.linalg.cond(V) < 1e8
@@ -1438,7 +1452,15 @@ class _Monodromy:
                     kern = wts[:, None, None] * (eu @ (Kf[None] @ G))  # (nq, nc, m)
                     W, idx = mesh.weights(np.clip(taus, a, c))
                     C = np.einsum("qk,qam->kam", W, kern)  # (M+1, nc, m): this piece's nodes
-                    put(rows, mesh, np.ones(M + 1), idx[0], np.einsum("na,kam->knm", E[r], C))
+                    if mesh is self.hist:  # kept in co-state space: Y, applied with E(t_r) later
+                        Yr = slice(r * nc, (r + 1) * nc)
+                        for g, Cg in zip(idx[0], C):
+                            if g == self.hist.size - 1:
+                                self.Y0[Yr] -= Cg
+                            else:
+                                self.Yh[Yr, g * self.m : (g + 1) * self.m] -= Cg
+                    else:
+                        put(rows, mesh, np.ones(M + 1), idx[0], np.einsum("na,kam->knm", E[r], C))
 
     def eigenvalues(self, k: int, seed: int = 0) -> np.ndarray:
         """The ``k`` multipliers of largest modulus (all of them for small operators)."""
@@ -1451,21 +1473,29 @@ class _Monodromy:
         if np.any(np.diag(lu[0]) == 0) or not np.all(np.isfinite(lu[0])):
             raise AnalysisError("Floquet collocation: the collocation matrix is singular")
         if self.N <= _DENSE_MAX or k >= self.N - 2:
-            U = self.PZ @ (-scipy.linalg.lu_solve(lu, self.R)) + self.PP.toarray()
+            R = self.Rd.toarray()
+            if self.window:
+                R[:, self.n :] += self.EB @ self.Yh
+                R[:, self.cols] += self.EB @ self.Y0
+            U = self.PZ @ (-scipy.linalg.lu_solve(lu, R)) + self.PP.toarray()
             if not np.all(np.isfinite(U)):
                 raise AnalysisError("Floquet collocation: the discretised monodromy operator is not finite")
             ev = np.linalg.eigvals(U)
         else:
-            R, PZ, PP = self.R, self.PZ, self.PP
+            Rd, PZ, PP, n, cols, window = self.Rd, self.PZ, self.PP, self.n, self.cols, self.window
+            EB, Yh, Y0 = (self.EB, self.Yh, self.Y0) if window else (None, None, None)
 
             def apply(v):
-                return PZ @ (-scipy.linalg.lu_solve(lu, R @ v)) + PP @ v
+                rv = Rd @ v
+                if window:
+                    rv = rv + EB @ (Yh @ v[n:] + Y0 @ v[cols])
+                return PZ @ (-scipy.linalg.lu_solve(lu, rv)) + PP @ v
 
             op = spla.LinearOperator((self.N, self.N), matvec=apply, dtype=float)
             v0 = np.random.default_rng(1234 + seed).standard_normal(self.N)
             ncv = min(self.N - 1, max(2 * k + 1, 40))
             try:
-                ev = spla.eigs(op, k=k, which="LM", v0=v0, ncv=ncv, tol=1e-14, maxiter=20 * self.N, return_eigenvectors=False)
+                ev = spla.eigs(op, k=k, which="LM", v0=v0, ncv=ncv, tol=1e-12, maxiter=20 * self.N, return_eigenvectors=False)
             except spla.ArpackNoConvergence as err:
                 raise AnalysisError(f"Floquet multipliers: Arnoldi did not converge ({len(err.eigenvalues)} of {k})") from None
         if not np.all(np.isfinite(ev)):
@@ -1735,6 +1765,23 @@ def _match_levels(coarse, fine, count: int) -> float:
 FLOQUET_FLOOR = 1e-4
 
 
+#: Largest estimated fill (complex entries) of the sparse LU of Hill's matrix.
+HILL_MAX_FILL = 4.0e7
+
+
+def _check_hill_size(system: DelaySystem, K: int, J: int) -> None:
+    """Refuse a Hill matrix whose LU would not fit: (2K+1)n rows, coupling 4J+1 harmonics wide."""
+    n = system.n_states
+    rows = (2 * K + 1) * n
+    fill = float(rows) * min(rows, (4 * J + 1) * n)
+    if fill > HILL_MAX_FILL:
+        raise AnalysisError(
+            f"Floquet multipliers: Hill's matrix at |k| ≤ {K} ({rows} rows, harmonics up to {J} of the period) "
+            f"would need about {fill:.3g} entries in its factors (limit {HILL_MAX_FILL:.3g}); "
+            "use fewer inflow harmonics or states"
+        )
+
+
 def _polish_floquet(system: DelaySystem, T: float, mu: complex, J: int, labels) -> FloquetMode:
     """Polish one collocated multiplier on Hill's matrix: Newton from ``log(μ)/T``, re-centred on
     the harmonic that carries the mode, and repeated with a larger truncation as a check."""
@@ -1742,8 +1789,9 @@ def _polish_floquet(system: DelaySystem, T: float, mu: complex, J: int, labels) 
     if mu == 0:
         raise AnalysisError("Floquet multipliers: a zero multiplier cannot be polished")
     s0 = complex(math.log(abs(mu)), math.atan2(mu.imag, mu.real)) / T
-    K = max(8, 4 * J)
+    K = max(8, 2 * J + 4)
     for _ in range(4):
+        _check_hill_size(system, K + max(4, J), J)
         try:
             hill = _Hill(system, T, K)
             s, v, steps = hill.newton(s0)
@@ -1757,7 +1805,7 @@ def _polish_floquet(system: DelaySystem, T: float, mu: complex, J: int, labels) 
                     P2[-kstar:] = P[: P.shape[0] + kstar]
                 s, v, more = hill.newton(s + 1j * kstar * Om, P2.ravel(), reach=0.25 * Om)
                 steps += more
-            K2 = K + max(4, 2 * J)
+            K2 = K + max(4, J)
             big = _Hill(system, T, K2)
             pad = np.zeros((big.ks.size, hill.n), dtype=complex)
             pad[K2 - K : K2 + K + 1] = hill.blocks(v)
@@ -1837,6 +1885,8 @@ def floquet(config_or_system, *, n: int = 6, points: int | None = None, period: 
     M = FLOQUET_DEGREE if points is None else int(points)
     if M < 4:
         raise ValueError(f"points must be ≥ 4, got {points}")
+    K0 = max(8, 2 * J + 4)
+    _check_hill_size(system, K0 + max(4, J), J)  # before the collocation: fail fast
     with _one_thread():
         note = ""
         piece = FLOQUET_PIECE
