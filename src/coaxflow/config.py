@@ -1,14 +1,18 @@
 """Validated run configuration (TOML): tables ``[model]``, ``[trim]``, ``[solver]``, ``[output]``.
 
 ``load_config(path)`` parses and validates a file; invalid input raises :class:`ConfigError`
-whose message is one line naming the offending field and what is allowed.
+whose message is one line naming the offending field and what is allowed.  A file must be UTF-8
+TOML; integers must fit TOML's 64-bit range.  ``Config.replace(model={...})`` returns a new,
+validated configuration with some keys changed.
 """
 
 from __future__ import annotations
 
 import math
+import os
 import re
 import tomllib
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Annotated, Any, Literal, Union
 
@@ -17,7 +21,7 @@ from pydantic import Field, ValidationError, field_validator, model_validator
 from coaxflow._schema import Real, Strict as _Strict
 from coaxflow.models import MODELS
 
-__all__ = ["Config", "ConfigError", "load_config", "parse_config"]
+__all__ = ["Config", "ConfigError", "as_config", "load_config", "parse_config", "read_toml", "MAX_STATIONS"]
 
 
 class ConfigError(ValueError):
@@ -29,6 +33,13 @@ KINDS = tuple(MODELS)
 
 #: Longest co-state window, in steps, that a run may hold (memory and cost grow with it).
 MAX_WINDOW_STEPS = 100_000
+#: Most entries in each of ``[output] r``, ``psi_deg`` and ``profile_times``.
+MAX_STATIONS = 1000
+#: TOML integers are 64-bit (TOML 1.0: "If an integer cannot be represented losslessly, an error
+#: must be thrown"); Python's tomllib reads any length, so the range is checked here.
+_INT64 = (-(2**63), 2**63 - 1)
+#: Largest configuration file read (a TOML configuration is a few hundred bytes).
+MAX_TOML_BYTES = 16 * 2**20
 
 
 class TrimConfig(_Strict):
@@ -119,6 +130,13 @@ class OutputConfig(_Strict):
     psi_deg: tuple[Real, ...] = (0.0,)
     profile_times: tuple[Real, ...] = Field((), description="Times (Ωt) at which to store the full co-state profile.")
 
+    @field_validator("r", "psi_deg", "profile_times", mode="before")
+    @classmethod
+    def _length(cls, v):
+        if isinstance(v, (list, tuple)) and len(v) > MAX_STATIONS:
+            raise ValueError(f"at most {MAX_STATIONS} entries, got {len(v)}")
+        return v
+
     @field_validator("r")
     @classmethod
     def _r(cls, v):
@@ -199,6 +217,42 @@ class Config(_Strict):
             raise ValueError("output.profile_times: every time must be <= solver.t_end")
         return self
 
+    def replace(self, **tables: dict[str, Any]) -> "Config":
+        """A new, validated configuration with some keys of some tables changed.
+
+        ``cfg.replace(model={"spacing": 2.0}, solver={"t_end": 20.0})`` merges each mapping into
+        its table (keys not given keep their values); a ``model`` mapping with a different
+        ``kind`` replaces the whole ``[model]`` table.  Raises :class:`ConfigError` (one line
+        naming the field) if the result is invalid; ``self`` is never changed.
+        """
+        data = self.model_dump(by_alias=True, mode="json", exclude_unset=True)
+        for table, keys in tables.items():
+            if table not in type(self).model_fields:
+                raise ConfigError(f"{table}: unknown table; one of {', '.join(type(self).model_fields)}")
+            if not isinstance(keys, dict):
+                raise ConfigError(f"{table}: give a mapping of keys to new values, got {type(keys).__name__}")
+            keys = {("lambda" if k == "lambda_" else k): v for k, v in keys.items()}
+            if table == "model" and "kind" in keys and keys["kind"] != self.model.kind:
+                data[table] = dict(keys)
+            else:
+                data[table] = {**data.get(table, {}), **keys}
+        return parse_config(data)
+
+    def model_copy(self, *, update: dict[str, Any] | None = None, deep: bool = False) -> "Config":
+        """A copy; with ``update``, the given tables are replaced and the result validated.
+
+        Pydantic's ``model_copy(update=...)`` skips validation, which would let an invalid
+        configuration (e.g. ``spacing = -1``) through; here the update is validated like
+        :func:`parse_config` (raising :class:`ConfigError`).  Prefer :meth:`replace`, which
+        merges keys into the tables.
+        """
+        if not update:
+            return super().model_copy(deep=deep)
+        data = self.model_dump(by_alias=True, mode="json", exclude_unset=True)
+        for table, val in update.items():
+            data[table] = val.model_dump(by_alias=True, mode="json", exclude_unset=True) if isinstance(val, _Strict) else val
+        return parse_config(data)
+
     def as_flat_dict(self) -> dict[str, Any]:
         """Every input parameter as ``"table.key" -> value`` (for result attributes)."""
         out = {}
@@ -217,7 +271,8 @@ def _format(err: ValidationError) -> str:
         msg = "unknown key"
     elif e["type"] == "union_tag_invalid":
         msg = "kind must be one of " + ", ".join(repr(k) for k in KINDS)
-        loc = loc or "model.kind"
+        loc = f"{loc}.kind" if loc else "model.kind"
+        return f"{loc}: {msg} (got {_short(e.get('ctx', {}).get('tag'))})"
     elif e["type"] == "union_tag_not_found":
         msg = "missing kind; one of " + ", ".join(repr(k) for k in KINDS)
         loc = "model.kind"
@@ -227,27 +282,84 @@ def _format(err: ValidationError) -> str:
         loc = f"{loc}.{m.group(1)}" if loc else m.group(1)
         msg = m.group(2)
     got = e.get("input")
-    tail = f" (got {got!r})" if e["type"] not in ("missing", "extra_forbidden") and not isinstance(got, dict) else ""
+    tail = f" (got {_short(got)})" if e["type"] not in ("missing", "extra_forbidden") and not isinstance(got, dict) else ""
     return f"{loc or 'config'}: {msg}{tail}"
+
+
+def _short(value, width: int = 60) -> str:
+    """``repr(value)``, cut to ``width`` characters (a 401-digit number is not repeated in full)."""
+    text = repr(value)
+    if isinstance(value, int) and not isinstance(value, bool) and len(text) > width:
+        return f"an integer of {len(text.lstrip('-'))} digits"
+    return text if len(text) <= width else text[: width - 1] + "…"
+
+
+def _check_integers(data, where: str = "") -> None:
+    """Refuse integers outside TOML's 64-bit range (they would overflow float conversion)."""
+    if isinstance(data, dict):
+        for key, val in data.items():
+            _check_integers(val, f"{where}.{key}" if where else str(key))
+    elif isinstance(data, (list, tuple)):
+        for i, val in enumerate(data):
+            _check_integers(val, f"{where}[{i}]")
+    elif isinstance(data, int) and not isinstance(data, bool) and not (_INT64[0] <= data <= _INT64[1]):
+        raise ConfigError(f"{where or 'config'}: {_short(data)} is beyond TOML's 64-bit integer range")
 
 
 def parse_config(data: dict) -> Config:
     """Validate a configuration mapping (as read from TOML)."""
+    if not isinstance(data, dict):
+        raise ConfigError(f"config: expected a mapping of tables ([model], [solver], ...), got {type(data).__name__}")
+    _check_integers(data)
     try:
         return Config.model_validate(data)
     except ValidationError as err:
         raise ConfigError(_format(err)) from None
 
 
-def load_config(path: str | Path) -> Config:
-    """Read and validate a TOML configuration file."""
+def read_toml(path: str | Path, what: str = "configuration") -> dict:
+    """Read a UTF-8 TOML file; every failure is a one-line :class:`ConfigError` naming the file."""
     path = Path(path)
     try:
-        text = path.read_text(encoding="utf-8")
+        with open(path, "rb") as fh:  # at most MAX_TOML_BYTES: /dev/zero or a huge file is refused, not read
+            raw = fh.read(MAX_TOML_BYTES + 1)
     except OSError as err:
-        raise ConfigError(f"{path}: cannot read configuration ({err.strerror})") from None
+        raise ConfigError(f"{path}: cannot read {what} ({err.strerror or err})") from None
+    if len(raw) > MAX_TOML_BYTES:
+        raise ConfigError(f"{path}: too large for a {what} (more than {MAX_TOML_BYTES // 2**20} MiB)")
     try:
-        data = tomllib.loads(text)
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError as err:
+        if raw[:2] in (b"\xff\xfe", b"\xfe\xff"):
+            kind = "UTF-16 text"
+        elif b"\x00" in raw[:1024]:
+            kind = "a binary file"
+        else:
+            kind = f"not UTF-8 (byte 0x{raw[err.start]:02x} at offset {err.start})"
+        raise ConfigError(f"{path}: {what} must be UTF-8 TOML; this is {kind}") from None
+    if "\x00" in text:
+        raise ConfigError(f"{path}: {what} must be UTF-8 TOML; this is a binary file")
+    try:
+        return tomllib.loads(text.removeprefix("\ufeff"))
     except tomllib.TOMLDecodeError as err:
         raise ConfigError(f"{path}: invalid TOML ({err})") from None
-    return parse_config(data)
+
+
+def load_config(path: str | Path) -> Config:
+    """Read and validate a TOML configuration file (UTF-8)."""
+    return parse_config(read_toml(path))
+
+
+def as_config(config) -> Config:
+    """A validated :class:`Config` from a ``Config``, a mapping of tables (as read from TOML) or the
+    path of a TOML file; anything else raises :class:`TypeError` naming the accepted types."""
+    if isinstance(config, Config):
+        return config
+    if isinstance(config, Mapping):
+        return parse_config(dict(config))
+    if isinstance(config, (str, os.PathLike)):
+        return load_config(config)
+    raise TypeError(
+        "config must be a coaxflow.Config, a mapping of tables (as read from TOML: {'model': {...}, ...}) "
+        f"or the path of a TOML file (str or pathlib.Path), got {type(config).__name__}"
+    )
