@@ -55,7 +55,7 @@ def test_rk4_step_beyond_stability_is_refused_not_returned_as_garbage():
             "solver": {"method": method, "dt": dt, "t_end": 20.0},
         })
         with pytest.warns(UserWarning), pytest.raises(coaxflow.ConfigError, match=r"^solver\.dt: .*RK4 is unstable"):
-            coaxflow.run(cfg)
+            coaxflow.run(cfg, check_stability=False)  # (the stability check costs ~8 s at N = 20; tested elsewhere)
 
 
 def test_fast_handles_the_same_stiff_case():
@@ -65,7 +65,7 @@ def test_fast_handles_the_same_stiff_case():
         "solver": {"method": "fast", "dt": 0.05, "t_end": 20.0},
     })
     with pytest.warns(UserWarning):
-        ds = coaxflow.run(cfg)
+        ds = coaxflow.run(cfg, check_stability=False)
     assert float(np.abs(ds.V_L).max()) < 0.5
 
 
@@ -76,3 +76,70 @@ def test_closed_form_profiles_match_the_march():
     mr = coaxflow.run(coaxflow.parse_config({**base, "solver": {"method": "march", "dt": 0.05, "t_end": 8.0}}))
     assert np.max(np.abs(cf.delta_profile.values - mr.delta_profile.values)) < 1e-5  # RK4 at dt = 0.05: 2.4e-6
     assert float(cf.delta_profile.sel(profile_time=8.0).isel(lag=-1, state=0)) == pytest.approx(2.0 / 3.0, abs=1e-12)
+
+
+# ---------------------------------------------------------------------------------------------
+# Issue 13, item 7: CF/ACDD metadata; booleans and None stored unambiguously
+# ---------------------------------------------------------------------------------------------
+
+
+def test_cf_acdd_metadata_on_every_variable_and_coordinate_survives_the_file(tmp_path):
+    import datetime
+
+    import xarray as xr
+
+    from coaxflow._io import write_netcdf
+    from coaxflow.solution import REFERENCE, result_config
+
+    ds = coaxflow.run(_cfg(t_end=3.0))
+    write_netcdf(ds, tmp_path / "r.nc")
+    back = xr.load_dataset(tmp_path / "r.nc", engine="h5netcdf")
+    for res in (ds, back):
+        assert res.attrs["Conventions"] == "CF-1.10, ACDD-1.3"
+        assert res.attrs["references"] == REFERENCE and "Seidel" in REFERENCE and "2020" in REFERENCE
+        for key in ("title", "summary", "history", "source", "date_created", "product_version", "keywords"):
+            assert isinstance(res.attrs[key], str) and res.attrs[key], key
+        created = datetime.datetime.fromisoformat(res.attrs["date_created"].replace("Z", "+00:00"))
+        assert abs((datetime.datetime.now(datetime.timezone.utc) - created).total_seconds()) < 3600
+        for name in res.variables:
+            attrs = res[name].attrs
+            assert attrs.get("long_name"), name
+            if res[name].dtype.kind in "fiu":  # numbers carry UDUNITS units; label coordinates are strings
+                assert attrs.get("units") in ("1", "rad", "degree"), (name, attrs)
+        assert res.V_L.attrs["units"] == "1" and "ΩR" in res.V_L.attrs["long_name"]
+        assert res.b_U.attrs["units"] == "rad" and res.t.attrs["units"] == "rad"
+        # booleans as the strings "true"/"false" (netCDF has no boolean), None as no attribute
+        assert res.attrs["model.flapping"] == "true"
+        assert "model.lambda" not in res.attrs and "input.ramp_time" not in res.attrs and "trim.theta_U" not in res.attrs
+        assert not any(isinstance(v, str) and v == "none" for v in res.attrs.values())
+        assert result_config(res).input.ramp_time is None  # config_json keeps the null
+    poc = coaxflow.run({"model": {"kind": "poc-coaxial"}, "solver": {"dt": 0.05, "t_end": 1.0}})
+    assert poc.attrs["model.flapping"] == "false" and "model.lock_number" not in poc.attrs
+    assert poc.pitch.attrs["units"] == "1" and "model units" in poc.pitch.attrs["long_name"]  # not rad
+
+
+def test_result_config_reports_a_broken_config_json_as_one_line():
+    ds = coaxflow.run({"model": {"kind": "poc-coaxial"}, "solver": {"dt": 0.05, "t_end": 1.0}})
+    from coaxflow.solution import result_config
+
+    for broken, text in (('{"model": ', "not valid JSON"), ('{"model": {"kind": "poc-coaxial", "k": -3}}', "model.k")):
+        ds.attrs["config_json"] = broken
+        with pytest.raises(coaxflow.ConfigError, match=text):
+            result_config(ds)
+
+
+def test_to_table_is_tidy_one_row_per_value():
+    from coaxflow.solution import to_table
+
+    ds = coaxflow.run(_cfg(t_end=3.0, method="fast"))
+    df = to_table(ds)
+    assert list(df.columns[:2]) == ["variable", "t"] and list(df.columns[-2:]) == ["value", "units"]
+    assert len(df) == sum(ds[v].size for v in ds.data_vars)
+    row = df[(df.variable == "alpha_L") & (df.state == "c0_2")].sort_values("t")
+    np.testing.assert_array_equal(row.value.values, ds.alpha_L.sel(state="c0_2").values)
+    prof = df[df.variable == "delta_profile"]
+    assert prof.t.isna().all() and prof.lag.notna().all()  # a variable without t: empty t
+    only = to_table(ds, ["b_U"])
+    assert set(only.variable) == {"b_U"} and len(only) == ds.sizes["t"]
+    with pytest.raises(KeyError, match="no variable nope"):
+        to_table(ds, ["nope"])

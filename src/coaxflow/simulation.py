@@ -1,41 +1,265 @@
-"""One entry point per task: ``run(config) -> xarray.Dataset`` and ``trim(config)``."""
+"""One entry point per task: ``run(config) -> xarray.Dataset`` and ``trim(config)``.
+
+Both accept a :class:`~coaxflow.config.Config`, a mapping of tables (as read from TOML) or the
+path of a TOML file, and guard against results that mean nothing:
+
+* **stability** — before running, the characteristic roots of the delay system (Floquet
+  multipliers for periodic, finite-blade systems) decide whether it is stable
+  (:func:`coaxflow.analysis.stability_warning`); an unstable one is reported by one
+  :class:`UnstableSystemWarning` line with the growth rate (``trim``: its steady state is never
+  reached).  ``check_stability=False`` skips this (it costs, measured on this 2-core machine,
+  0.06 s for the proof of concept, 0.1 s / 0.7 s / 7.6 s for 4 / 10 / 20 inflow states per rotor
+  with flapping, 0.5 s for the three-bladed finite-blade examples).
+* **divergence** — a run whose states leave ``±``:data:`DIVERGENCE_LIMIT` (or turn non-finite)
+  is stopped with :class:`DivergenceError` (a :class:`FloatingPointError`) naming the time and
+  what to change; nothing is returned.
+* **pitch range** — a trimmed pitch (rad) beyond :data:`PITCH_WARN_RAD` gives a
+  :class:`PitchRangeWarning`, beyond :data:`PITCH_MAX_RAD` a :class:`~coaxflow.config.ConfigError`
+  naming the inputs that set it.  The proof of concept's pitch is in scaled model units and is
+  not checked.
+* **memory** — the result's size is estimated before running (:func:`estimate_result`) and a run
+  beyond ``max_bytes`` (default :data:`MAX_RESULT_BYTES`) is refused naming the keys to change.
+"""
 
 from __future__ import annotations
 
 import math
+import warnings
+from dataclasses import dataclass
 
 import numpy as np
 import xarray as xr
 
-from coaxflow.config import Config, ConfigError
+from coaxflow.config import Config, ConfigError, as_config
 from coaxflow.inputs import Ramp, Sinusoid, Step, WithFixed
 from coaxflow.models import build_model
 from coaxflow.solution import costate_profile, to_dataset
 from coaxflow.solvers import SOLVERS, StepSizeError, solve
 from coaxflow.trim import Trim, operating_point, pitch_for_loads
 
-__all__ = ["run", "trim", "pitch_signal"]
+__all__ = [
+    "run", "trim", "pitch_signal", "estimate_result", "ResultSize", "DivergenceError", "UnstableSystemWarning",
+    "PitchRangeWarning", "DIVERGENCE_LIMIT", "PITCH_WARN_RAD", "PITCH_MAX_RAD", "MAX_RESULT_BYTES", "pitch_in_radians",
+]
+
+#: Largest |state| or |co-state| a run may reach.  The variables are nondimensional and of order
+#: one (velocities per ΩR, pitch in rad); at 1e12 a double keeps about 4 significant digits of
+#: an order-one part, so a run beyond it has lost the physics to the growing mode (and is still
+#: far from overflow at 1.8e308).
+DIVERGENCE_LIMIT = 1e12
+#: A trimmed pitch beyond this (rad, ≈ 28.6°) is warned about: linear blade-element theory takes
+#: small angles (sin θ ≈ θ within 4 % here) and attached flow (no stall).
+PITCH_WARN_RAD = 0.5
+#: A trimmed pitch beyond this (rad, ≈ 57.3°; sin θ ≈ θ off by 16 %, the blade far past stall)
+#: is refused: the linear theory means nothing there.
+PITCH_MAX_RAD = 1.0
+#: Largest estimated result (bytes of the Dataset) a run may produce.  The peak memory of a run is
+#: about 2.5 times the result (the solver's trajectory, the Dataset, and the netCDF image written
+#: by the command line).
+MAX_RESULT_BYTES = 2**30
 
 
-def trim(config: Config, *, model=None, system=None) -> Trim:
+class UnstableSystemWarning(UserWarning):
+    """The delay system has a characteristic root with positive real part: the run grows without bound."""
+
+
+class PitchRangeWarning(UserWarning):
+    """The trimmed pitch is beyond the small-angle, stall-free range of linear blade-element theory."""
+
+
+class DivergenceError(FloatingPointError):
+    """The run's values left ``±DIVERGENCE_LIMIT`` (or became non-finite); no result was produced."""
+
+
+# ---------------------------------------------------------------------------------------------
+# guards
+# ---------------------------------------------------------------------------------------------
+
+
+def pitch_in_radians(model) -> bool:
+    """Whether the model's control inputs are pitch angles in rad (not the proof of concept's
+    scaled model units).  A model may say so with a ``pitch_units`` attribute (``"rad"``)."""
+    units = getattr(model, "pitch_units", None)
+    if units is not None:
+        return units == "rad"
+    from coaxflow.models.poc import PocCoaxialRotor, PocSingleRotor
+
+    return not isinstance(model, (PocSingleRotor, PocCoaxialRotor))
+
+
+def _pitch_keys(config: Config, labels, too_big) -> list[str]:
+    """The inputs that set the trimmed pitch, with their values, most influential first."""
+    m, mode = config.model, config.trim.mode
+    fields = type(m).model_fields
+
+    def now(key):
+        val = getattr(m, key)
+        if key == "freestream" and val is None:
+            return f"model.freestream (now {m.flow(mode):g}, the default)" if hasattr(m, "flow") else "model.freestream"
+        return f"model.{key} (now {val:g})"
+
+    if mode == "pitch":
+        return [f"trim.{lab} (now {getattr(config.trim, lab):g})" for lab, big in zip(labels, too_big) if big]
+    if mode == "wind-turbine":
+        keys = [now("climb")] if "climb" in fields else []
+        keys += [now(k) for k in ("freestream", "sigma", "lift_slope") if k in fields and (k != "freestream" or m.freestream is not None)]
+        return keys
+    need = m.load_sharing_key
+    keys = [now("freestream")] if "freestream" in fields else []
+    keys.append(f"trim.{need} (now {getattr(config.trim, need):g})")
+    keys += [now(k) for k in ("sigma", "lift_slope") if k in fields]
+    return keys
+
+
+def _check_pitch(config: Config, model, pitch) -> None:
+    """Refuse (ConfigError) or warn about a trimmed pitch beyond linear blade-element theory."""
+    if not pitch_in_radians(model):
+        return
+    pitch = np.asarray(pitch, dtype=float)
+    labels = list(model.inputs)
+    big = np.abs(pitch)
+    if not np.all(np.isfinite(pitch)):
+        raise ConfigError(f"trim: the trim gives a non-finite pitch {pitch.tolist()}; the load-sharing equations are singular here")
+    if big.max(initial=0.0) <= PITCH_WARN_RAD:
+        return
+    desc = ", ".join(f"{lab} = {v:.4g} rad ({math.degrees(v):.4g}°)" for lab, v in zip(labels, pitch))
+    keys = _pitch_keys(config, labels, big > PITCH_WARN_RAD)
+    if config.trim.mode == "load-sharing" and keys and keys[0].startswith("model.freestream"):
+        change = f"raise {keys[0]} or lower {keys[1]}" + (f"; {' and '.join(keys[2:])} also set it" if keys[2:] else "")
+    else:
+        change = "change " + " or ".join(keys)
+    if big.max() > PITCH_MAX_RAD:
+        field = keys[0].split(" ")[0] if keys else "trim"
+        raise ConfigError(
+            f"{field}: the trimmed pitch {desc} is beyond linear blade-element theory "
+            f"(|θ| ≤ {PITCH_MAX_RAD:g} rad; small angles, no stall); {change}"
+        )
+    warnings.warn(
+        f"the trimmed pitch {desc} is beyond the small-angle, stall-free range of linear blade-element theory "
+        f"(|θ| ≤ {PITCH_WARN_RAD:g} rad = {math.degrees(PITCH_WARN_RAD):.3g}°); {change}",
+        PitchRangeWarning,
+        stacklevel=3,
+    )
+
+
+def _stability(system) -> str | None:
+    """The one-line stability warning of the system (None: stable, or not decided here)."""
+    from coaxflow.analysis import stability_warning
+
+    return stability_warning(system)
+
+
+# ---------------------------------------------------------------------------------------------
+# result size
+# ---------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class ResultSize:
+    """Estimated size of a run's result: ``steps`` time nodes × ``per_step`` numbers, plus
+    ``profile_values`` for the co-state profiles; ``bytes`` of the Dataset (8 bytes a number)."""
+
+    steps: int
+    per_step: int
+    profile_values: int
+    stations: tuple[int, int] | None
+
+    @property
+    def bytes(self) -> int:
+        return 8 * (self.steps * self.per_step + self.profile_values)
+
+
+def estimate_result(config, model=None, system=None) -> ResultSize:
+    """The size of ``run(config)``'s Dataset, from the model's dimensions, before running.
+
+    Per time step: the states (inflow, flapping), the delayed co-state and the delayed upper-rotor
+    states, every output (velocities at each of the ``output.r`` × ``output.psi_deg`` stations,
+    loads, per-blade flapping), the pitch and the time.  Co-state profiles add ``profile_times`` ×
+    (span / dt) × co-states.
+    """
+    config = as_config(config)
+    model = build_model(config) if model is None else model
+    system = model.system() if system is None else system
+    s = config.solver
+    steps = round(s.t_end / s.dt) + 1
+    groups = model.state_groups()
+    up = model.roles[0]
+    delayed = len(groups.get(f"alpha_{up}", [])) if len(model.roles) > 1 else 0
+    outputs = sum(int(out.C.shape[0]) for out in system.outputs.values())
+    per_step = system.n_states + system.n_costates + delayed + outputs + system.n_inputs + 1
+    profile = 0
+    if config.output.profile_times:
+        span = max(max(config.output.profile_times), system.delay)
+        profile = len(config.output.profile_times) * (round(span / s.dt) + 1) * system.n_costates
+    stations = model.stations.shape if getattr(model, "stations", None) is not None else None
+    return ResultSize(steps=steps, per_step=per_step, profile_values=profile, stations=stations)
+
+
+def _size(n: float) -> str:
+    for unit, scale in (("GB", 1e9), ("MB", 1e6), ("kB", 1e3)):
+        if n >= scale:
+            return f"{n / scale:.3g} {unit}"
+    return f"{int(n)} bytes"
+
+
+def _check_size(config: Config, size: ResultSize, limit: float) -> None:
+    if size.bytes <= limit:
+        return
+    s = config.solver
+    fewer = []
+    if size.stations is not None:
+        fewer.append(f"fewer output.r × output.psi_deg stations (now {size.stations[0]} × {size.stations[1]})")
+    if "states" in type(config.model).model_fields:
+        fewer.append(f"fewer model.states (now {config.model.states})")
+    if size.profile_values * 8 > 0.5 * limit:
+        fewer.insert(0, f"fewer output.profile_times (now {len(config.output.profile_times)})")
+    what = f"{size.steps:,} steps × {size.per_step} values × 8 bytes" + (f" + {size.profile_values:,} profile values" if size.profile_values else "")
+    raise ConfigError(
+        f"solver.t_end: the result would take about {_size(size.bytes)} ({what}), more than the limit of "
+        f"{_size(limit)}; shorten solver.t_end (now {s.t_end:g}), raise solver.dt (now {s.dt:g})"
+        + (f", or store {' or '.join(fewer)}" if fewer else "")
+    )
+
+
+# ---------------------------------------------------------------------------------------------
+# entry points
+# ---------------------------------------------------------------------------------------------
+
+
+def trim(config, *, model=None, system=None, check_stability: bool = True) -> Trim:
     """Pitch angles and steady state for the config's ``[trim]`` table.
 
+    ``config``: a :class:`Config`, a mapping of tables or the path of a TOML file.
     ``mode = "load-sharing"`` solves App. D's steady equations (with steady-state co-states, D.23;
     for periodic systems on the revolution-averaged loads of the periodic steady state) for
     equal lift; ``mode = "pitch"`` takes ``theta_U`` (and ``theta_L``) as given; ``mode =
     "wind-turbine"`` is the model's own rule (eqs. 6.1-6.3).  The steady state takes steady
     co-state terminal values (D.23), whatever the run's terminal condition.
+
+    A pitch (rad) beyond :data:`PITCH_MAX_RAD` raises :class:`ConfigError`, beyond
+    :data:`PITCH_WARN_RAD` warns (:class:`PitchRangeWarning`); with ``check_stability`` an
+    unstable system warns (:class:`UnstableSystemWarning`) that the steady state is never reached.
     """
+    config = as_config(config)
     model = build_model(config) if model is None else model
     system = model.system() if system is None else system
     terminal = "steady"
     if config.trim.mode == "load-sharing":
-        return pitch_for_loads(system, model.load_targets(config.trim), terminal=terminal)
-    if config.trim.mode == "wind-turbine":
-        pitch = np.asarray(model.wind_turbine_pitch(), dtype=float)
+        tr = pitch_for_loads(system, model.load_targets(config.trim), terminal=terminal)
     else:
-        pitch = np.array([config.trim.theta_U] + ([config.trim.theta_L] if len(model.inputs) == 2 else []), dtype=float)
-    return Trim(pitch=pitch, steady=operating_point(system, system.full_input(pitch), terminal=terminal))
+        if config.trim.mode == "wind-turbine":
+            pitch = np.asarray(model.wind_turbine_pitch(), dtype=float)
+        else:
+            pitch = np.array([config.trim.theta_U] + ([config.trim.theta_L] if len(model.inputs) == 2 else []), dtype=float)
+        tr = Trim(pitch=pitch, steady=operating_point(system, system.full_input(pitch), terminal=terminal))
+    _check_pitch(config, model, tr.pitch)
+    if check_stability:
+        msg = _stability(system)
+        if msg:
+            msg = msg.removesuffix("; the run will diverge")
+            warnings.warn(f"{msg}; the trimmed steady state is never reached (any disturbance of it grows)",
+                          UnstableSystemWarning, stacklevel=2)
+    return tr
 
 
 def pitch_signal(config: Config, pitch, fixed=()):
@@ -55,11 +279,76 @@ def pitch_signal(config: Config, pitch, fixed=()):
     return WithFixed(sig, tuple(float(v) for v in fixed)) if len(fixed) else sig
 
 
-def run(config: Config, *, progress: bool = False) -> xr.Dataset:
-    """Run one simulation from rest with the pitch of ``[input]`` about the trim; return the result Dataset."""
+def _first_beyond(arrays, t) -> float | None:
+    """The first time at which any of ``arrays`` (rows over ``t``) is non-finite or beyond the limit."""
+    first = None
+    for arr in arrays:
+        if arr.size == 0:
+            continue
+        hi, lo = arr.max(), arr.min()  # no temporaries in the common case (NaN propagates)
+        if math.isfinite(hi) and math.isfinite(lo) and max(hi, -lo) <= DIVERGENCE_LIMIT:
+            continue
+        big = ~np.isfinite(arr) | (np.abs(arr) > DIVERGENCE_LIMIT)
+        rows = np.nonzero(big.reshape(arr.shape[0], -1).any(axis=1))[0]
+        if rows.size:
+            first = rows[0] if first is None else min(first, rows[0])
+    return None if first is None else float(t[first])
+
+
+def _diverged(config: Config, when: float | None, reason: str, unstable: bool, what: str | None = None) -> DivergenceError:
+    s = config.solver
+    at = f"at t = {when:.6g} (of t_end = {s.t_end:g})" if when is not None else f"before t_end = {s.t_end:g}"
+    if unstable and when is not None and what is None:
+        fix = f"shorten solver.t_end to below {when:.4g} or change the model parameters"
+    else:
+        fix = "change the model parameters" + (" or shorten solver.t_end" if unstable else "")
+    return DivergenceError(f"the solution {what or f'leaves ±{DIVERGENCE_LIMIT:.0e}'} {at}: {reason}; nothing was written — {fix}")
+
+
+def _divergence_reason(config: Config, system, checked: bool, unstable: str | None) -> str:
+    if unstable:
+        return "the system is unstable (see the warning; `coaxflow stability CONFIG` lists its roots)"
+    if not checked:
+        return "the system may be unstable (not decided before this run; see `coaxflow stability CONFIG`)"
+    s = config.solver
+    what = "Floquet multipliers" if system.is_periodic else "characteristic roots"
+    if s.method == "fast":
+        return f"the system is stable by its {what}, so the step fails numerically; try a smaller solver.dt (now {s.dt:g})"
+    return f"the system is stable, so method '{s.method}' is unstable at dt = {s.dt:g}; use a smaller solver.dt or method = 'fast'"
+
+
+def _solver_time(msg: str) -> float | None:
+    import re
+
+    m = re.search(r"t = ([-+0-9.eE]+)", msg)
+    try:
+        return float(m.group(1)) if m else None
+    except ValueError:
+        return None
+
+
+def run(config, *, progress: bool = False, check_stability: bool = True, max_bytes: float = MAX_RESULT_BYTES,
+        preflight=None) -> xr.Dataset:
+    """Run one simulation from rest with the pitch of ``[input]`` about the trim; return the result Dataset.
+
+    ``config``: a :class:`Config`, a mapping of tables or the path of a TOML file (anything else:
+    :class:`TypeError`).  Before running: the trim's pitch range, the result's size against
+    ``max_bytes`` (:class:`ConfigError` beyond it) and, with ``check_stability``, the stability
+    of the system (:class:`UnstableSystemWarning`).  A run whose values leave
+    ±:data:`DIVERGENCE_LIMIT` raises :class:`DivergenceError`.  ``preflight(size)``, if given, is
+    called with the :class:`ResultSize` before any work (the command line checks the disk there).
+    """
+    config = as_config(config)
     model = build_model(config)
     system = model.system()
-    tr = trim(config, model=model, system=system)
+    size = estimate_result(config, model, system)
+    _check_size(config, size, max_bytes)
+    if preflight is not None:
+        preflight(size)
+    tr = trim(config, model=model, system=system, check_stability=False)
+    unstable = _stability(system) if check_stability else None
+    if unstable:
+        warnings.warn(unstable, UnstableSystemWarning, stacklevel=2)
     pitch = tr.pitch
     inputs = pitch_signal(config, pitch, system.fixed_values)
     delta_T = tr.steady.terminal if config.solver.terminal == "steady" else np.zeros(system.n_costates)
@@ -69,6 +358,12 @@ def run(config: Config, *, progress: bool = False) -> xr.Dataset:
                      progress=progress, model=model)  # fmt: skip
     except StepSizeError as err:
         raise ConfigError(f"solver.dt: {err}") from None
+    except FloatingPointError as err:  # the solver met a non-finite value
+        reason = _divergence_reason(config, system, check_stability, unstable)
+        raise _diverged(config, _solver_time(str(err)), reason, bool(unstable), "becomes non-finite") from None
+    when = _first_beyond((traj.x, traj.costate), traj.t)
+    if when is not None:
+        raise _diverged(config, when, _divergence_reason(config, system, check_stability, unstable), bool(unstable))
     profiles = None
     if config.output.profile_times:
         span = max(max(config.output.profile_times), system.delay)
@@ -87,8 +382,4 @@ def run(config: Config, *, progress: bool = False) -> xr.Dataset:
                     tp: (lag, np.column_stack([np.interp(lag, p[0], p[1][:, j]) for j in range(p[1].shape[1])]))
                     for tp, p in profiles.items()
                 }
-    for name in ("x", "costate"):
-        arr = getattr(traj, name)
-        if not np.all(np.isfinite(arr)):
-            raise FloatingPointError(f"solution has non-finite {name}; the run is numerically unstable")
     return to_dataset(model=model, system=system, traj=traj, pitch=pitch, config=config, profiles=profiles)

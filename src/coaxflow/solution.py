@@ -20,10 +20,23 @@ from coaxflow.solvers.march import BackwardMarch
 from coaxflow.solvers.trajectory import Trajectory
 from coaxflow.system import DelaySystem
 
-__all__ = ["to_dataset", "costate_profile", "velocity_profile"]
+__all__ = ["to_dataset", "costate_profile", "velocity_profile", "result_config", "to_table", "table_rows", "REFERENCE", "CONVENTIONS"]
 
-def _describe(name: str, roles) -> tuple[str, str]:
-    """(long_name, units) of a result variable named with the model's role letters."""
+#: The dissertation behind the model (the ``references`` attribute of every result).
+REFERENCE = (
+    "C. Seidel, Coupled Inflow and Structural Dynamics of Rotors with Time Delays and Adjoint Variables, "
+    "PhD dissertation, Washington University in St. Louis, 2020"
+)
+#: Conventions the result follows (CF for variables and units, ACDD for the global attributes).
+CONVENTIONS = "CF-1.10, ACDD-1.3"
+
+
+def _describe(name: str, roles, pitch_units: str = "rad") -> tuple[str, str]:
+    """(long_name, units) of a result variable named with the model's role letters.
+
+    Units are UDUNITS strings (CF): ``"1"`` for the nondimensional quantities — velocities are per
+    ΩR, loads per ρΩ²R², time Ωt is the rotor azimuth in rad — ``"rad"`` for angles.
+    """
     from coaxflow.models.base import ROLE_NAMES
 
     up = roles[0]
@@ -31,34 +44,113 @@ def _describe(name: str, roles) -> tuple[str, str]:
     rn = lambda r: ROLE_NAMES.get(r, r)  # noqa: E731
     base, _, suffix = name.partition("_")
     if name == f"alpha_{up}_delayed":
-        return f"{rn(up)} inflow states delayed, alpha(t - d)", "1"
+        return f"{rn(up)} inflow states delayed by the convection time, α(t − d̄)", "1"
     if name == f"delta_{up}":
-        return f"{rn(up)} co-states delta(t - d | t) felt by the {rn(low) if low else 'flow below'}", "1"
+        return f"{rn(up)} co-states δ(t − d̄ | t) felt by the {rn(low) if low else 'flow below'}", "1"
     if name == f"delta_{up}_terminal":
-        return f"{rn(up)} co-state terminal value delta(t | t)", "1"
+        return f"{rn(up)} co-state terminal value δ(t | t)", "1"
     if base == "alpha":
-        return f"{rn(suffix)} inflow states", "1"
+        return f"{rn(suffix)} inflow states α", "1"
     if base == "V" and len(suffix) == 1:
-        return f"induced velocity on the {rn(suffix)} disk", "1 (per OmegaR)"
+        return f"induced velocity on the {rn(suffix)} disk, V/ΩR", "1"
     if base == "V" and len(suffix) == 2:
-        return f"velocity on the {rn(suffix[0])} disk due to the {rn(suffix[1])}", "1 (per OmegaR)"
+        return f"velocity on the {rn(suffix[0])} disk due to the {rn(suffix[1])}, V/ΩR", "1"
     if name == "V_below":
-        return "velocity at depth d below the rotor, by the adjoint theorem", "1 (per OmegaR)"
+        return "velocity at depth d below the rotor by the adjoint theorem, V/ΩR", "1"
     if base == "tau":
-        return f"{rn(suffix)} pressure coefficients (loads)", "1"
+        return f"{rn(suffix)} pressure coefficients (loads) τ, per ρΩ²R²", "1"
     if name.startswith("C_T_"):
-        return f"{rn(name[4:])} thrust coefficient", "1"
+        return f"{rn(name[4:])} thrust coefficient C_T", "1"
     if base == "F":
-        return f"{rn(suffix)} lift (model units)", "1"
+        return f"{rn(suffix)} lift F (scaled model units)", "1"
     if base == "b":
-        return f"{rn(suffix)} blade flapping angle", "rad"
+        return f"{rn(suffix)} blade flapping angle b", "rad"
     if base == "bdot":
-        return f"{rn(suffix)} blade flapping rate db/dOmegat", "rad"
+        return f"{rn(suffix)} blade flapping rate db/d(Ωt)", "1"
     if base == "flap":
-        return f"{rn(suffix)} flapping in multiblade coordinates", "rad"
+        return f"{rn(suffix)} flapping angles in multiblade coordinates", "rad"
     if base == "flaprate":
-        return f"{rn(suffix)} flapping rate in multiblade coordinates", "rad"
+        return f"{rn(suffix)} flapping rates in multiblade coordinates, d/d(Ωt)", "1"
+    if name == "pitch":
+        if pitch_units == "rad":
+            return "collective pitch input θ(t) of each rotor", "rad"
+        return "collective pitch input θ(t) of each rotor (scaled model units)", "1"
+    if name == "delta_profile":
+        return f"co-state profile δ_{up}(t − lag | t) at each profile time", "1"
     return name, "1"
+
+
+#: long_name and units of the coordinates (label coordinates are strings and carry no units).
+_COORDS = {
+    "t": ("time Ωt (rotor azimuth)", "rad"),
+    "r": ("radial station r/R", "1"),
+    "psi": ("azimuth of the station in the fixed frame", "degree"),
+    "state": ("inflow-state label: c{m}_{n} cosine, s{m}_{n} sine (multi-state); n1_m0 (proof of concept)", None),
+    "rotor": ("rotor: upstream first", None),
+    "blade": ("blade label", None),
+    "mode": ("multiblade coordinate: 0 collective, kc/ks cyclic, d differential", None),
+    "profile_time": ("time Ωt at which the co-state profile is taken", "rad"),
+    "lag": ("reverse time s = t − t' behind the profile time, Ω·s", "rad"),
+}
+
+
+def _attr(v):
+    """A config value as a netCDF attribute: booleans as the strings ``"true"``/``"false"`` (netCDF
+    has no boolean type), lists as arrays; None has no attribute at all (see ``config_json``)."""
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, (list, tuple)):
+        if all(isinstance(x, bool) for x in v):
+            return ["true" if x else "false" for x in v]
+        return np.asarray(v, dtype=float)
+    return v
+
+
+def result_config(ds: xr.Dataset):
+    """The validated :class:`~coaxflow.config.Config` a result was run with (from ``config_json``).
+
+    Raises :class:`~coaxflow.config.ConfigError` (one line) when the attribute is missing, is not
+    JSON, or is not a valid configuration.
+    """
+    from coaxflow.config import ConfigError, parse_config
+
+    raw = ds.attrs.get("config_json")
+    if raw is None:
+        raise ConfigError("config_json: the result has no config_json attribute (not written by coaxflow run?)")
+    try:
+        data = json.loads(raw)
+    except (TypeError, ValueError) as err:
+        raise ConfigError(f"config_json: the result's config_json is not valid JSON ({err})") from None
+    try:
+        return parse_config(data)
+    except ConfigError as err:
+        raise ConfigError(f"config_json: the result's configuration is not valid: {err}") from None
+
+
+def _global_attrs(config, kind: str, method: str, t_end: float) -> dict:
+    import datetime
+
+    now = datetime.datetime.now(datetime.timezone.utc).replace(microsecond=0).isoformat().replace("+00:00", "Z")
+    m = config.model
+    what = {"poc-single": "single rotor, one inflow state (proof of concept)",
+            "poc-coaxial": "coaxial rotor, one inflow state per rotor (proof of concept)",
+            "infinite-blade": "coaxial rotor, axisymmetric inflow states, infinite blades",
+            "finite-blade": "coaxial rotor or tandem turbines with finite blades"}.get(kind, kind)  # fmt: skip
+    return {
+        "Conventions": CONVENTIONS,
+        "title": f"coaxflow run: {what}, spacing d = {getattr(m, 'spacing', float('nan')):g}, {config.trim.mode} trim",
+        "summary": (
+            "Coupled finite-state inflow (and blade flapping) of two rotors on one axis, the flow below the upper "
+            "rotor from its adjoint co-states over the convection delay; nondimensional (lengths per R, velocities "
+            "per ΩR, time Ωt)."
+        ),
+        "keywords": "rotor inflow, coaxial rotor, finite-state inflow, adjoint theorem, time delay, blade flapping",
+        "history": f"{now} coaxflow {__version__}: run of kind {kind}, method {method}, t = 0 to {t_end:g}",
+        "source": f"coaxflow {__version__}",
+        "references": REFERENCE,
+        "date_created": now,
+        "product_version": __version__,
+    }
 
 
 def state_derivatives(system: DelaySystem, traj: Trajectory, chunk: int = 2048) -> np.ndarray:
@@ -94,16 +186,6 @@ def costate_profile(system: DelaySystem, traj: Trajectory, inputs, t: float, spa
     span = max(t, system.delay) if span is None else span
     bm = BackwardMarch(system, traj.terminal, inputs, dt)
     return bm.profile(t, _history_from(system, traj), span)
-
-
-def _attr(v):
-    if v is None:
-        return "none"
-    if isinstance(v, bool):
-        return int(v)
-    if isinstance(v, (list, tuple)):
-        return np.asarray(v, dtype=float)
-    return v
 
 
 def to_dataset(
@@ -159,21 +241,12 @@ def to_dataset(
         coords["r"] = ("r", np.asarray(stations.r, dtype=float))
         coords["psi"] = ("psi", np.asarray(stations.psi_deg, dtype=float))
     ds = xr.Dataset(data, coords=coords)
-    if stations is not None:
-        ds["r"].attrs.update(long_name="radial station r/R", units="1")
-        ds["psi"].attrs.update(long_name="azimuth of the station in the fixed frame", units="degree")
     if profiles:
         times = sorted(profiles)
         s = profiles[times[0]][0]
         prof = np.stack([profiles[tp][1] for tp in times])
         ds["delta_profile"] = (("profile_time", "lag", "state"), prof)
         ds = ds.assign_coords(profile_time=("profile_time", np.asarray(times)), lag=("lag", s))
-        ds["delta_profile"].attrs.update(long_name=f"co-state profile delta_{up}(t - lag | t) at each profile time", units="1")
-        ds["lag"].attrs.update(long_name="reverse time s = t - t' behind the profile time", units="1 (Omegat)")
-    for name in ds.data_vars:
-        long_name, units = _describe(name, roles)
-        ds[name].attrs.update(long_name=long_name, units=units)
-    ds["t"].attrs.update(long_name="nondimensional time Omega t", units="1 (rad of rotor azimuth)")
     for label, val in zip(model.inputs, pitch):
         ds.attrs[label] = float(val)
         if roles != ("U", "L")[: len(roles)]:  # e.g. wind turbines: theta_F, theta_T as well
@@ -181,7 +254,18 @@ def to_dataset(
     n_c = len(model.inputs)
     ds["pitch"] = (("t", "rotor"), traj.u[:, :n_c])
     ds = ds.assign_coords(rotor=("rotor", list(roles[:n_c])))
-    ds["pitch"].attrs.update(long_name="collective pitch input theta(t) of each rotor", units="rad")
+    from coaxflow.simulation import pitch_in_radians
+
+    pitch_units = "rad" if pitch_in_radians(model) else "1"
+    for name in ds.data_vars:
+        long_name, units = _describe(name, roles, pitch_units)
+        ds[name].attrs.update(long_name=long_name, units=units)
+    for name in ds.coords:
+        long_name, units = _COORDS.get(name, (name, None))
+        ds[name].attrs.update(long_name=long_name)
+        if units is not None:
+            ds[name].attrs["units"] = units
+    ds.attrs.update(_global_attrs(config, config.model.kind, traj.method, float(t[-1])))
     ds.attrs["delay"] = float(system.delay)
     ds.attrs["method"] = traj.method
     ds.attrs["terminal"] = config.solver.terminal
@@ -189,7 +273,8 @@ def to_dataset(
     ds.attrs["roles"] = "".join(roles)
     ds.attrs["coaxflow_version"] = __version__
     for key, val in config.as_flat_dict().items():
-        ds.attrs[key] = _attr(val)
+        if val is not None:  # netCDF attributes cannot hold None: absent means "not set" (config_json has null)
+            ds.attrs[key] = _attr(val)
     ds.attrs["config_json"] = json.dumps(config.model_dump(by_alias=True, mode="json"))
     return ds
 
@@ -202,10 +287,9 @@ def velocity_profile(ds: xr.Dataset, r, psi_deg: float = 0.0) -> xr.Dataset:
     ``V_LU = Σ α_U(t−d̄) P̄(ν_on) + Σ δ_U(t−d̄|t) P̄(ν_on*) − Σ δ_U(t|t) P̄Q̄(off*)``.
     Returns a Dataset over (``t``, ``r``) with ``V_UU, V_UL, V_LU, V_LL, V_U, V_L``.
     """
-    from coaxflow.config import parse_config
     from coaxflow.models import build_model
 
-    model = build_model(parse_config(json.loads(ds.attrs["config_json"])))
+    model = build_model(result_config(ds))
     if not hasattr(model, "velocity_shapes"):
         raise ValueError(f"velocity profiles need a multi-state model, not kind = {ds.attrs.get('kind')!r}")
     r = np.atleast_1d(np.asarray(r, dtype=float))
@@ -226,3 +310,58 @@ def velocity_profile(ds: xr.Dataset, r, psi_deg: float = 0.0) -> xr.Dataset:
     res = xr.Dataset({k: (("t", "r"), v) for k, v in out.items()}, coords={"t": ds.t.values, "r": r})
     res.attrs["psi_deg"] = float(psi_deg)
     return res
+
+
+#: Column order of :func:`to_table` for the dimensions it knows (others follow, then ``value``).
+TABLE_DIMS = ("t", "profile_time", "lag", "state", "rotor", "blade", "mode", "r", "psi")
+
+
+def _table_vars(ds: xr.Dataset, variables=None) -> list[str]:
+    names = list(ds.data_vars) if not variables else list(variables)
+    missing = [n for n in names if n not in ds.data_vars]
+    if missing:
+        raise KeyError(f"no variable {', '.join(missing)} in the result; it has {', '.join(ds.data_vars)}")
+    return names
+
+
+def table_rows(ds: xr.Dataset, variables=None) -> int:
+    """Rows :func:`to_table` would give (one per value)."""
+    return int(sum(ds[n].size for n in _table_vars(ds, variables)))
+
+
+def to_table(ds: xr.Dataset, variables=None):
+    """A tidy (long) :class:`pandas.DataFrame` of a result: one row per value.
+
+    Columns: ``variable``, one column per dimension of the result (``t``, ``state``, ``r``,
+    ``psi``, …; empty where a variable does not have that dimension), ``value`` and ``units``.
+    ``variables`` picks some variables (default: all).  ``df.attrs`` holds the result's attributes.
+    """
+    import pandas as pd
+
+    names = _table_vars(ds, variables)
+    dims = [d for d in TABLE_DIMS if any(d in ds[n].dims for n in names)]
+    dims += sorted({d for n in names for d in ds[n].dims} - set(dims))
+    frames = []
+    for name in names:
+        da = ds[name]
+        if da.ndim == 0:
+            frame = pd.DataFrame({"value": [da.values.item()]})
+        else:
+            grids = np.meshgrid(*[ds[d].values for d in da.dims], indexing="ij")
+            frame = pd.DataFrame({d: g.reshape(-1) for d, g in zip(da.dims, grids)})
+            frame["value"] = np.asarray(da.values, dtype=float).reshape(-1)
+        frame.insert(0, "variable", name)
+        frame["units"] = da.attrs.get("units", "")
+        frames.append(frame)
+    df = pd.concat(frames, ignore_index=True, sort=False)
+    for d in dims:
+        if d not in df:
+            df[d] = np.nan
+    df = df[["variable", *dims, "value", "units"]]
+    df["variable"] = df["variable"].astype("category")
+    df["units"] = df["units"].astype("category")
+    for d in dims:
+        if df[d].dtype == object:
+            df[d] = df[d].astype("category")
+    df.attrs = {k: (v.tolist() if isinstance(v, np.ndarray) else v.item() if isinstance(v, np.generic) else v) for k, v in ds.attrs.items()}
+    return df
