@@ -53,9 +53,10 @@ PITCH_WARN_RAD = 0.5
 #: A trimmed pitch beyond this (rad, ≈ 57.3°; sin θ ≈ θ off by 16 %, the blade far past stall)
 #: is refused: the linear theory means nothing there.
 PITCH_MAX_RAD = 1.0
-#: Largest estimated result (bytes of the Dataset) a run may produce.  The peak memory of a run is
-#: about 2.5 times the result (the solver's trajectory, the Dataset, and the netCDF image written
-#: by the command line).
+#: Largest estimated result (bytes of the Dataset) a run may produce.  The peak memory of
+#: ``coaxflow run`` is about 2.7 times the result above the interpreter's own (the solver's
+#: trajectory, the Dataset and the netCDF image in memory): measured 835 MB peak RSS for the
+#: 226 MB result of 20 states, dt = 0.01, t_end = 2000 (235 MB of it the loaded libraries).
 MAX_RESULT_BYTES = 2**30
 
 
