@@ -43,17 +43,17 @@ I_RG = 17  # ring length of g and the suffix sums
 I_DCOL = 18  # offset in I of the n_d delayed-state column indices
 I_SPLIT = 19  # segment boundary at d̄ for the load stencils (1 if φ = 0, i.e. d̄ is a node)
 # ---- offsets into F (per-phase blocks carry a stride) -----------------------------------------
-O_PHIA = 20  # Φ_p, transition over the step from phase p          (n, n) per phase
-O_JAD = 21  # ∫Φ A_d H_i, i = 0..3 (x_d, ẋ_d at both ends)        (4, n, n_d) per phase
-O_JE = 22  # ∫Φ E H_i, i = 0..3 (c, ċ at both ends)               (4, n, nc) per phase
+O_PHIA = 20  # M1 = [Φ_p | ∫ΦA_d H_0..3 | ∫ΦE H_0 | ∫ΦE H_1] per phase, row-major  (n, n + 4n_d + 2nc)
+O_JAD = 21  # M2 = [∫ΦE H_2 | ∫ΦE H_3] per phase (the end of the step)             (n, 2nc)
+O_JE = 22  # unused (kept for the layout)
 O_QU = 23  # input-hold weights, 6 stencil types × 4               (6, 4, n, p) per phase
 O_JT = 24  # ∫Φ E_T δ_T                                           (n,) per phase
 O_ZV = 25  # implicit coupling Z per phase, then per variant        (n, nc)
-O_MINV = 26  # (I − G Z)⁻¹ per phase, then per variant              (nc, nc)
+O_MINV = 26  # (I − G Z)⁻¹ [G | H] per phase, then per variant     (nc, n + p)
 O_WNEW = 27  # weight of the newest load node per variant (0: standard)  (nc, nc)
 O_G = 28  # load map G at the node's phase                          (nc, n) per phase
 O_H = 29  # load map H                                              (nc, p) per phase
-O_AS = 30  # rows dcols of A at the node's phase                   (n_d, n) per phase
+O_AS = 30  # rows dcols of [A | A_d(dcols) | E] at the node's phase (n_d, n + n_d + nc) per phase
 O_ADS = 31  # rows dcols of A_d, columns dcols                     (n_d, n_d) per phase
 O_ES = 32  # rows dcols of E                                        (n_d, nc) per phase
 O_BS = 33  # rows dcols of B                                        (n_d, p) per phase
@@ -109,6 +109,7 @@ O_XI = 101  # Ξ_m, m = XI0..XI1: c_m += Ξ_m Δf''(d̄)                        
 O_CXD = 102  # x_d(t_{2N+1}) += cx Δẍ, ẋ_d += cd Δẍ; then L₂ = t_{N2+1} − 2d̄   (3,)
 O_SPX2 = 103  # ∫_{2d̄} Φ A_d (τ − 2d̄)²/2 (delayed columns)                  (n, n_d)
 I_DIAG = 104  # 1: modal co-states, e^{−Λah} stored as diagonals (N+1, nc)
+# S_CK holds [ck | ċk]: the operand of M2
 # ---- offsets into S ---------------------------------------------------------------------------
 S_X = 80  # ring of x, R × n
 S_XD = 81  # ring of ẋ (dcols, right limits), R × n_d
@@ -129,6 +130,8 @@ S_TMP2 = 95  # scratch (nc)
 S_LEN = 96  # length of S
 S_DXX = 97  # Δẍ(d̄), delayed columns (n_d)
 S_DFF = 98  # Δf''(d̄) (nc)
+S_OP1 = 99  # [x_n | x_d, ẋ_d at t_n, t_{n+1} (= S_DX) | c_n | ċ_n (= S_CD)]: operand of M1
+S_OP3 = 105  # [x_m | x_d(t_m) | c_m]: operand of the ẋ rows
 I_VBASE = 110  # variant k's node m at I[I_VBASE + k] (k = 0 is the standard variant, node −1)
 
 STENCIL_TYPES = 6  # (offset, degree) = (0,1), (−1,2), (0,2), (−2,3), (−1,3), (0,3)
@@ -216,6 +219,18 @@ def _mv(F, off, rows, cols, x, xo, y, yo, scale):
     xv = x[xo : xo + cols]
     for i in range(rows):
         row = F[off + i * cols : off + (i + 1) * cols]
+        acc = 0.0
+        for k in range(cols):
+            acc += row[k] * xv[k]
+        y[yo + i] += scale * acc
+
+
+@njit(cache=True, fastmath=_FM)
+def _mv_cols(F, off, rows, ld, c0, cols, x, xo, y, yo, scale):
+    """``y += scale · M[:, c0:c0+cols] @ x[xo:]`` for a row-major ``M`` with ``ld`` columns."""
+    xv = x[xo : xo + cols]
+    for i in range(rows):
+        row = F[off + i * ld + c0 : off + i * ld + c0 + cols]
         acc = 0.0
         for k in range(cols):
             acc += row[k] * xv[k]
@@ -630,11 +645,16 @@ def _xdot(F, I, S, m, U, urow):
     q = _ph(I, m)
     xo = I[S_X] + _slot(m, R) * n
     xdo = I[S_XD] + _slot(m, R) * nd
+    op = I[S_OP3]
+    for i in range(n):
+        S[op + i] = S[xo + i]
+    for i in range(nd):
+        S[op + n + i] = S[I[S_DX] + 2 * nd + i]  # x_d(t_m) (right limit)
+    for i in range(nc):
+        S[op + n + nd + i] = S[I[S_C] + i]
     for i in range(nd):
         S[xdo + i] = F[I[O_ETS] + q * I[T_ETS] + i]
-    _mv(F, I[O_AS] + q * I[T_AS], nd, n, S, xo, S, xdo, 1.0)
-    _mv(F, I[O_ADS] + q * I[T_ADS], nd, nd, S, I[S_DX] + 2 * nd, S, xdo, 1.0)  # x_d(t_m) (right limit)
-    _mv(F, I[O_ES] + q * I[T_ES], nd, nc, S, I[S_C], S, xdo, 1.0)
+    _mv(F, I[O_AS] + q * I[T_AS], nd, n + nd + nc, S, op, S, xdo, 1.0)
     _mv_u(F, I[O_BS] + q * I[T_BS], nd, p, U, urow, S, xdo)
 
 
@@ -683,7 +703,6 @@ def advance(F, I, S, nstep, U, umod, u_hi):
     nd = I[I_ND]
     m = nstep + 1
     q = _ph(I, nstep)  # phase of the step
-    qm = _ph(I, m)  # phase of the new node
     r = I[S_R]
     ck = I[S_CK]
     rhs = I[S_RHS]
@@ -700,45 +719,50 @@ def advance(F, I, S, nstep, U, umod, u_hi):
     if I[I_FRAC] == 0 and m - N == 0:  # left limit at t_m − d̄ = 0: ẋ(0⁻) = 0
         _zero(S, dx + 3 * nd, nd)
     special = I[I_FRAC] == 1 and nstep == N  # the step that contains d̄ (φ > 0)
-    # ---- the state step: x_{m} = Φ x_n + holds of x_d, c, u, E_T δ_T -------------------------------
+    # ---- the state step: x_m = Φ x_n + holds of x_d, c, u, E_T δ_T -------------------------------
+    # one product of M1 = [Φ | ∫ΦA_dH_0..3 | ∫ΦEH_0 | ∫ΦEH_1] with [x_n | x_d data | c_n | ċ_n]
+    op = I[S_OP1]
+    xn = I[S_X] + sn * n
+    for i in range(n):
+        S[op + i] = S[xn + i]
+    for i in range(nc):
+        S[op + n + 4 * nd + i] = S[I[S_C] + i]
+    _f_delayed(F, I, S, nstep, False, tmp)
+    _cdot(F, I, S, I[S_C], I[S_F] + sn * nc, tmp, cd)  # ċ_n, in place after c_n
     for i in range(n):
         S[r + i] = F[I[O_JT] + q * I[T_JT] + i]
-    _mv(F, I[O_PHIA] + q * I[T_PHIA], n, n, S, I[S_X] + sn * n, S, r, 1.0)
-    jad = I[O_JAD] + q * I[T_JAD]
+    L1 = n + 4 * nd + 2 * nc
+    m1 = I[O_PHIA] + q * I[T_PHIA]
+    _mv(F, m1, n, L1, S, op, S, r, 1.0)
     if special:  # x_d = 0 before d̄, the shifted Hermite piece of [0, h] after (exact)
+        for i in range(4):  # take the ordinary hold of x_d back out
+            _mv_cols(F, m1, n, L1, n + i * nd, nd, S, dx + i * nd, S, r, -1.0)
         h = F[I[O_STEP]]
         x1 = I[S_X] + _slot(1, R) * n
         d0 = I[S_XD] + _slot(0, R) * nd
         d1 = I[S_XD] + _slot(1, R) * nd
         spx = I[O_SPX]
-        for i in range(nd):  # data h ẋ_0, x_1, then h ẋ_1 (delayed columns), in the start slots
-            S[dx + i] = h * S[d0 + i]
-            S[dx + nd + i] = S[x1 + I[I[I_DCOL] + i]]
-        _mv(F, spx, n, nd, S, dx, S, r, 1.0)
-        _mv(F, spx + n * nd, n, nd, S, dx + nd, S, r, 1.0)
+        tm = I[S_TMP2]
+        for i in range(nd):  # data h ẋ_0, x_1, h ẋ_1 (delayed columns)
+            S[tm + i] = h * S[d0 + i]
+        _mv(F, spx, n, nd, S, tm, S, r, 1.0)
         for i in range(nd):
-            S[dx + i] = h * S[d1 + i]
-        _mv(F, spx + 2 * n * nd, n, nd, S, dx, S, r, 1.0)
+            S[tm + i] = S[x1 + I[I[I_DCOL] + i]]
+        _mv(F, spx + n * nd, n, nd, S, tm, S, r, 1.0)
+        for i in range(nd):
+            S[tm + i] = h * S[d1 + i]
+        _mv(F, spx + 2 * n * nd, n, nd, S, tm, S, r, 1.0)
         _zero(S, dx, 2 * nd)  # x_d(t_N) = ẋ_d(t_N) = 0
-    else:
-        for i in range(4):
-            _mv(F, jad + i * n * nd, n, nd, S, dx + i * nd, S, r, 1.0)
-        if nstep == I[I_N2]:  # x_d's ẍ jumps at 2d̄ inside this step: hold x_d − ½Δẍ(τ−2d̄)₊², add it exactly
-            L2 = F[I[O_CXD] + 2]
-            tm = I[S_TMP2]
-            _mv(F, I[O_SPX2], n, nd, S, I[S_DXX], S, r, 1.0)
-            for i in range(nd):
-                S[tm + i] = 0.5 * L2 * L2 * S[I[S_DXX] + i]
-            _mv(F, jad + 2 * n * nd, n, nd, S, tm, S, r, -1.0)
-            for i in range(nd):
-                S[tm + i] = L2 * S[I[S_DXX] + i]
-            _mv(F, jad + 3 * n * nd, n, nd, S, tm, S, r, -1.0)
-    # ċ_n, then the co-state hold at the start of the step
-    _f_delayed(F, I, S, nstep, False, tmp)
-    _cdot(F, I, S, I[S_C], I[S_F] + sn * nc, tmp, cd)
-    je = I[O_JE] + q * I[T_JE]
-    _mv(F, je, n, nc, S, I[S_C], S, r, 1.0)
-    _mv(F, je + n * nc, n, nc, S, cd, S, r, 1.0)
+    if nstep == I[I_N2]:  # x_d's ẍ jumps at 2d̄ inside this step: hold x_d − ½Δẍ(τ−2d̄)₊², add it exactly
+        L2 = F[I[O_CXD] + 2]
+        tm = I[S_TMP2]
+        _mv(F, I[O_SPX2], n, nd, S, I[S_DXX], S, r, 1.0)
+        for i in range(nd):
+            S[tm + i] = 0.5 * L2 * L2 * S[I[S_DXX] + i]
+        _mv_cols(F, m1, n, L1, n + 2 * nd, nd, S, tm, S, r, -1.0)
+        for i in range(nd):
+            S[tm + i] = L2 * S[I[S_DXX] + i]
+        _mv_cols(F, m1, n, L1, n + 3 * nd, nd, S, tm, S, r, -1.0)
     # input hold: the Lagrange polynomial through up to four samples around [t_n, t_m]
     deg = u_hi if u_hi < 3 else 3
     us = nstep - 1
@@ -760,13 +784,13 @@ def advance(F, I, S, nstep, U, umod, u_hi):
     _window_known(F, I, S, m, ck)
     if m == 1 or (I[I_SPLIT] == 1 and m == N + 1):
         _segment_start(F, I, S, U, umod, u_hi, m - 1, ck)
-    # ċ_m without the newest load: −K f(t_m − d̄) + Λ (ck − Φ_d δ_T)
+    # ċ_m without the newest load: −K f(t_m − d̄) + Λ (ck − Φ_d δ_T), after ck
     _f_delayed(F, I, S, m, True, tmp)
-    _cdot(F, I, S, ck, -1, tmp, cd + nc)
-    _mv(F, je + 2 * n * nc, n, nc, S, ck, S, r, 1.0)
-    _mv(F, je + 3 * n * nc, n, nc, S, cd + nc, S, r, 1.0)
+    _cdot(F, I, S, ck, -1, tmp, ck + nc)
+    m2 = I[O_JAD] + q * I[T_JAD]
+    _mv(F, m2, n, 2 * nc, S, ck, S, r, 1.0)
     if special:  # the kink of c at d̄: c = ĉ + κ, κ = [Δ₁(τ−d̄) + Δ₂(τ−d̄)²/2]₊ (exact moments)
-        _kink(F, I, S, je, r)
+        _kink(F, I, S, m2, r)
     # ---- implicit coupling through the newest load f_m, solved exactly ---------------------------
     # q = r;  f_m = (I − G Z_v)⁻¹ (G q + H u_m);  x_m = q + Z_v f_m;  c_m = ck + W_v f_m
     v = _variant(I, m)
@@ -775,12 +799,15 @@ def advance(F, I, S, nstep, U, umod, u_hi):
         mo = I[O_MINV] + q * I[T_MINV]
     else:
         zo = I[O_ZV] + I[I_PH] * I[T_ZV] + (v - 1) * n * nc
-        mo = I[O_MINV] + I[I_PH] * I[T_MINV] + (v - 1) * nc * nc
-    _zero(S, tmp, nc)
-    _mv(F, I[O_G] + qm * I[T_G], nc, n, S, r, S, tmp, 1.0)
-    _mv_u(F, I[O_H] + qm * I[T_H], nc, p, U, _urow(m, umod), S, tmp)
+        mo = I[O_MINV] + I[I_PH] * I[T_MINV] + (v - 1) * nc * (n + p)
     _zero(S, rhs, nc)
-    _mv(F, mo, nc, nc, S, tmp, S, rhs, 1.0)  # rhs = f_m
+    _mv(F, mo, nc, n, S, r, S, rhs, 1.0)  # f_m = (I − G Z)⁻¹ (G q + H u_m), in two products
+    for i in range(nc):
+        acc = 0.0
+        base = mo + nc * n + i * p
+        for k in range(p):
+            acc += F[base + k] * U[_urow(m, umod), k]
+        S[rhs + i] += acc
     xo = I[S_X] + sm * n
     for i in range(n):
         S[xo + i] = S[r + i]
@@ -828,10 +855,10 @@ def _kink(F, I, S, je, r):
     tm = I[S_TMP2]
     for i in range(nc):  # κ(t_m)
         S[tm + i] = S[d1 + i] * L + 0.5 * S[d2 + i] * L * L
-    _mv(F, je + 2 * n * nc, n, nc, S, tm, S, r, -1.0)
+    _mv_cols(F, je, n, 2 * nc, 0, nc, S, tm, S, r, -1.0)
     for i in range(nc):  # κ'(t_m)
         S[tm + i] = S[d1 + i] + S[d2 + i] * L
-    _mv(F, je + 3 * n * nc, n, nc, S, tm, S, r, -1.0)
+    _mv_cols(F, je, n, 2 * nc, nc, nc, S, tm, S, r, -1.0)
 
 
 @njit(cache=True)

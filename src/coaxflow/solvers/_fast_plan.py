@@ -648,17 +648,21 @@ def build_plan(system: DelaySystem, dt: float, delta_T, outputs=(), *, window: s
 
     Wstd = weights[: N + e]
     blocks_f = {
-        K.O_PHIA: per_phase("Phi"),
-        K.O_JAD: per_phase("jad"),
-        K.O_JE: per_phase("je"),
+        K.O_PHIA: np.concatenate([np.hstack([ph_["Phi"], *ph_["jad"], ph_["je"][0], ph_["je"][1]]).ravel() for ph_ in phases]),
+        K.O_JAD: np.concatenate([np.hstack([ph_["je"][2], ph_["je"][3]]).ravel() for ph_ in phases]),
+        K.O_JE: np.zeros(0),
         K.O_QU: per_phase("qu"),
         K.O_JT: per_phase("jt"),
         K.O_ZV: np.concatenate([z.ravel() for z, _ in std] + [v[1].ravel() for v in var_list]),
-        K.O_MINV: np.concatenate([mi.ravel() for _, mi in std] + [v[2].ravel() for v in var_list]),
+        K.O_MINV: np.concatenate(
+            [np.concatenate([(mi @ G_at[(ph + 1) % P]).ravel(), (mi @ H_at[(ph + 1) % P]).ravel()]) for ph, (_, mi) in enumerate(std)]
+            + [np.concatenate([(v[2] @ G_at[m % P]).ravel(), (v[2] @ H_at[m % P]).ravel()]) for m, v in zip(var_nodes, var_list)]
+        ),
         K.O_WNEW: np.concatenate([std_new.ravel()] + [v[0].ravel() for v in var_list]),
         K.O_G: np.concatenate([g.ravel() for g in G_at]),
         K.O_H: np.concatenate([hh.ravel() for hh in H_at]),
-        K.O_AS: np.concatenate([system.block("A", ph * h)[dcols].ravel() for ph in range(P)]),
+        K.O_AS: np.concatenate([np.hstack([system.block("A", ph * h)[dcols], system.block("A_delay", ph * h)[np.ix_(dcols, dcols)],
+                                           system.block("E_costate", ph * h)[dcols]]).ravel() for ph in range(P)]),  # fmt: skip
         K.O_ADS: np.concatenate([system.block("A_delay", ph * h)[np.ix_(dcols, dcols)].ravel() for ph in range(P)]),
         K.O_ES: np.concatenate([system.block("E_costate", ph * h)[dcols].ravel() for ph in range(P)]),
         K.O_BS: np.concatenate([system.block("B", ph * h)[dcols].ravel() for ph in range(P)]),
@@ -690,8 +694,8 @@ def build_plan(system: DelaySystem, dt: float, delta_T, outputs=(), *, window: s
         K.O_CXD: cxd,
         K.O_SPX2: spx2,
     }
-    strides = {K.T_PHIA: n * n, K.T_JAD: 4 * n * nd, K.T_JE: 4 * n * nc, K.T_QU: len(_TYPES) * 4 * n * p, K.T_JT: n,
-               K.T_ZV: n * nc, K.T_MINV: nc * nc, K.T_G: nc * n, K.T_H: nc * p, K.T_AS: nd * n, K.T_ADS: nd * nd,
+    strides = {K.T_PHIA: n * (n + 4 * nd + 2 * nc), K.T_JAD: 2 * n * nc, K.T_JE: 0, K.T_QU: len(_TYPES) * 4 * n * p, K.T_JT: n,
+               K.T_ZV: n * nc, K.T_MINV: nc * (n + p), K.T_G: nc * n, K.T_H: nc * p, K.T_AS: nd * (n + nd + nc), K.T_ADS: nd * nd,
                K.T_ES: nd * nc, K.T_BS: nd * p, K.T_ETS: nd, K.T_O: ny * (n + nd + nc + p + 1)}  # fmt: skip
     Rg = L_w + 2 * Bk + 8
     R = N + e + 6  # the window's N + e + 1 nodes, the transient stencils' extra ones, the new slot
@@ -719,9 +723,11 @@ def build_plan(system: DelaySystem, dt: float, delta_T, outputs=(), *, window: s
         off += a.size
     Fv = np.concatenate(parts)
     Fv.setflags(write=False)
-    so = 0
+    # the operand of M1 first: [x_n | x_d, ẋ_d at both ends (S_DX) | c_n | ċ_n (S_CD)]
+    I[K.S_OP1], I[K.S_DX], I[K.S_CD] = 0, n, n + 4 * nd + nc
+    so = n + 4 * nd + 2 * nc
     for key, size in ((K.S_X, R * n), (K.S_XD, R * nd), (K.S_F, 2 * R * nc), (K.S_C, nc), (K.S_R, n),
-                      (K.S_CK, nc), (K.S_TMP, nc), (K.S_RHS, nc), (K.S_DX, 4 * nd), (K.S_CD, 2 * nc),
+                      (K.S_CK, 2 * nc), (K.S_TMP, nc), (K.S_RHS, nc), (K.S_OP3, n + nd + nc),
                       (K.S_G, Rg * nc), (K.S_SUF, Rg * nc), (K.S_PRE, nc), (K.S_AGG, 4 * nc), (K.S_FP0, nc),
                       (K.S_TMP2, max(nc, nd)), (K.S_DXX, nd), (K.S_DFF, nc)):  # fmt: skip
         I[key] = so
