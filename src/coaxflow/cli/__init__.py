@@ -10,5 +10,6 @@ from coaxflow.cli import core  # noqa: F401  (registers run, trim, plot, reprodu
 from coaxflow.cli import sweep  # noqa: F401  (registers sweep)
 from coaxflow.cli import analysis  # noqa: F401  (registers stability, response, fmu)
 from coaxflow.cli import surrogate  # noqa: F401  (registers surrogate train, evaluate, models)
+from coaxflow.cli import tools  # noqa: F401  (registers init, schema, export)
 
 __all__ = ["app"]

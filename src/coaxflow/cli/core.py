@@ -3,16 +3,22 @@
 from __future__ import annotations
 
 import json
+import math
+import re
+import shlex
 import sys
+import time
 from pathlib import Path
 from typing import Annotated
 
 import typer
 
-from coaxflow._io import atomic_path
+from coaxflow._io import atomic_path, check_directory, check_free_space, write_bytes_atomic, write_netcdf
 from coaxflow._version import __version__
 from coaxflow.cli._app import _InputError, _guard, _out, app
-from coaxflow.config import load_config
+from coaxflow.config import ConfigError, load_config
+
+_FIGS = (".png", ".pdf", ".svg")
 
 
 def _version(value: bool):
@@ -23,9 +29,25 @@ def _version(value: bool):
 
 @app.callback()
 def main(
+    ctx: typer.Context,
     version: Annotated[bool, typer.Option("--version", callback=_version, is_eager=True, help="Print the version.")] = False,
 ):
     """coaxflow command line."""
+    if ctx.invoked_subcommand == "reproduce":  # list the figure sets in its help (imported only here)
+        _describe_studies(ctx)
+
+
+_STABILITY_HELP = ("Decide the system's stability from its characteristic roots first, and warn if unstable "
+                   "(measured here: 0.1 s for 4 inflow states per rotor, 0.7 s for 10, 7.6 s for 20).")
+
+
+def _command_line() -> str:
+    return "coaxflow " + " ".join(shlex.quote(a) for a in sys.argv[1:])
+
+
+# ---------------------------------------------------------------------------------------------
+# run
+# ---------------------------------------------------------------------------------------------
 
 
 @app.command()
@@ -33,40 +55,47 @@ def main(
 def run(
     config: Annotated[Path, typer.Argument(help="TOML configuration file.")],
     out: Annotated[Path, typer.Option("--out", "-o", help="Result file (netCDF, .nc).")],
-    progress: Annotated[bool, typer.Option("--progress/--no-progress", help="Show a progress bar.")] = True,
+    progress: Annotated[bool, typer.Option("--progress/--no-progress", help="Show a progress bar (on a terminal).")] = True,
+    stability: Annotated[bool, typer.Option("--stability/--no-stability", help=_STABILITY_HELP)] = True,
 ):
-    """Run one simulation and write the result Dataset as netCDF."""
+    """Run one simulation and write the result Dataset as netCDF.
+
+    Before running: the trimmed pitch, the result's size (at most 1 GiB) and the free disk space
+    are checked, and an unstable system is reported in one warning line.  A run that diverges
+    stops with exit status 3.
+    """
     from coaxflow.simulation import run as run_sim
 
     cfg = load_config(config)
     out = _out(out, suffixes=(".nc",))
-    ds = run_sim(cfg, progress=progress and sys.stderr.isatty())
-    with atomic_path(out) as tmp:
-        ds.to_netcdf(tmp, engine="h5netcdf")
+
+    def preflight(size):
+        try:
+            check_free_space(out, size.bytes * 1.05 + 2**16, "--out")
+        except ValueError as err:
+            raise _InputError(str(err)) from None
+
+    ds = run_sim(cfg, progress=progress and sys.stderr.isatty(), preflight=preflight, check_stability=stability)
+    ds.attrs["history"] = f"{ds.attrs.get('history', '')}; command: {_command_line()}"
+    write_netcdf(ds, out)
     typer.echo(f"wrote {out} (t = 0 … {float(ds.t[-1]):g}, {ds.sizes['t']} steps, method {ds.attrs['method']})")
 
 
-@app.command()
-@_guard
-def trim(
-    config: Annotated[Path, typer.Argument(help="TOML configuration file.")],
-    as_json: Annotated[bool, typer.Option("--json", help="Print JSON instead of text.")] = False,
-):
-    """Print the trimmed pitch angles (and the steady state)."""
-    from coaxflow.simulation import trim as trim_sim
-    from coaxflow.models import build_model
+# ---------------------------------------------------------------------------------------------
+# trim
+# ---------------------------------------------------------------------------------------------
 
-    cfg = load_config(config)
-    tr = trim_sim(cfg)
-    model = build_model(cfg)
-    system = model.system()
-    names = list(model.inputs)
+
+def _steady_report(cfg, model, system, tr) -> dict:
+    """The steady state of a trim as JSON-ready lists (the ``steady`` member of ``trim --json``)."""
     steady = {}
     stations = getattr(model, "stations", None)
     if stations is not None:
         steady["r"] = list(stations.r)
         steady["psi_deg"] = list(stations.psi_deg)
-    for name in ("V_UU", "V_UL", "V_LU", "V_LL", "V_U", "V_L", "V_below"):
+    roles = model.roles
+    names = [f"V_{a}{b}" for a in roles for b in roles] + [f"V_{a}" for a in roles] + ["V_below"]
+    for name in names:
         if name in system.outputs:
             val = tr.steady.output(system, name)
             if stations is not None:  # over r (and psi when several azimuths are asked for)
@@ -76,58 +105,379 @@ def trim(
     for name, rows in model.state_groups().items():
         if name.startswith("alpha"):
             steady[name] = tr.steady.x[rows].tolist()
-    steady["delta_U"] = tr.steady.terminal.tolist()
+    steady[f"delta_{roles[0]}"] = tr.steady.terminal.tolist()
+    i = getattr(model, "first_pressure_state", None)
+    for X in roles:
+        if i is not None and f"tau_{X}" in system.outputs:  # thrust from τ₁⁰ = (√3/4) C_T (eq. D.24)
+            steady[f"C_T_{X}"] = float(4.0 / math.sqrt(3.0) * tr.steady.output(system, f"tau_{X}")[i])
+        elif f"F_{X}" in system.outputs:
+            steady[f"F_{X}"] = float(tr.steady.output(system, f"F_{X}")[0])
+    return steady
+
+
+def _fmt_row(values, width=11) -> str:
+    return "".join(f"{v:>{width}.5g}" for v in values)
+
+
+def _pick(n: int, most: int = 8) -> list[int]:
+    if n <= most:
+        return list(range(n))
+    return sorted({round(k * (n - 1) / (most - 1)) for k in range(most)})
+
+
+@app.command()
+@_guard
+def trim(
+    config: Annotated[Path, typer.Argument(help="TOML configuration file.")],
+    as_json: Annotated[bool, typer.Option("--json", help="Print JSON instead of text.")] = False,
+    stability: Annotated[bool, typer.Option("--stability/--no-stability", help=_STABILITY_HELP)] = True,
+):
+    """Print the trimmed pitch angles and a one-screen summary of the steady state, with units.
+
+    For finite blades the steady state is periodic and the summary shows its revolution means.
+    """
+    from coaxflow.models import build_model
+    from coaxflow.simulation import pitch_in_radians
+    from coaxflow.simulation import trim as trim_sim
+
+    cfg = load_config(config)
+    model = build_model(cfg)
+    system = model.system()
+    tr = trim_sim(cfg, model=model, system=system, check_stability=stability)
+    names = list(model.inputs)
+    steady = _steady_report(cfg, model, system, tr)
+    extra = dict(model.trim_summary(cfg)) if hasattr(model, "trim_summary") else {}
+    rad = pitch_in_radians(model)
+    pitch_unit = "rad" if rad else "1 (scaled model units)"
+    periodic = bool(getattr(system, "is_periodic", False))
     if as_json:
-        typer.echo(json.dumps({**{n: float(v) for n, v in zip(names, tr.pitch)}, "steady": steady}))
-    else:
-        for n, v in zip(names, tr.pitch):
-            typer.echo(f"{n} = {v:.6f}")
+        units = {n: pitch_unit for n in names} | {"delay": "1 (Ωt, rad of rotor azimuth)", "r": "1 (r/R)", "psi_deg": "degree",
+                                                   "V": "1 (per ΩR)", "alpha": "1", "delta": "1", "C_T": "1", "F": "1 (model units)"}
+        body = {**{n: float(v) for n, v in zip(names, tr.pitch)}, "steady": steady, "kind": cfg.model.kind,
+                "mode": cfg.trim.mode, "delay": float(system.delay), "periodic": periodic, "units": units}
+        body.update({k: float(v) for k, v in extra.items() if k not in body})
+        typer.echo(json.dumps(body))
+        return
+    mode = cfg.trim.mode
+    target = ""
+    if mode == "load-sharing":
+        key = cfg.model.load_sharing_key
+        val = getattr(cfg.trim, key)
+        target = f" ({key} = {val if val is not None else 1.0:g}" + (" per rotor)" if key == "C_T" else " in total)")
+    typer.echo(f"{cfg.model.kind}, {mode} trim{target}; steady state with steady co-state terminal values"
+               + ("; finite blades: revolution means of the periodic steady state" if periodic else ""))
+    unit = "rad" if rad else "(model units)"
+    typer.echo("pitch    " + "   ".join(
+        f"{n} = {v:.6f} {unit}" + (f" ({math.degrees(v):.2f}°)" if rad else "") for n, v in zip(names, tr.pitch)))
+    typer.echo(f"delay    d̄ = {system.delay:g} (Ωt)")
+    for k, v in extra.items():
+        typer.echo(f"         {k} = {float(v):.6g}")
+    loads = [k for k in steady if k.startswith(("C_T_", "F_"))]
+    if loads:
+        typer.echo("loads    " + "   ".join(f"{k} = {steady[k]:.6g}" for k in loads) + ("" if loads[0].startswith("C_T") else " (model units)"))
+    vel = [k for k in steady if k.startswith("V_")]
+    if "r" in steady:
+        idx = _pick(len(steady["r"]))
+        psi = steady["psi_deg"]
+        note = f" (first of {len(psi)} azimuths)" if len(psi) > 1 else ""
+        shown = f", {len(idx)} of {len(steady['r'])} stations" if len(idx) < len(steady["r"]) else ""
+        typer.echo(f"velocity per ΩR at ψ = {psi[0]:g}°{note}{shown}")
+        typer.echo(f"  {'r/R':<6}" + _fmt_row([steady["r"][i] for i in idx]))
+        for k in vel:
+            row = steady[k] if len(psi) == 1 else [v[0] for v in steady[k]]
+            typer.echo(f"  {k:<6}" + _fmt_row([row[i] for i in idx]))
+    elif vel:
+        typer.echo("velocity " + "   ".join(f"{k} = {steady[k][0]:.6g}" for k in vel) + " (per ΩR)")
+    labels = list(getattr(model, "state_labels", ()))
+    for k in [k for k in steady if k.startswith(("alpha", "delta"))]:
+        vals = steady[k]
+        idx = _pick(len(vals), 6)
+        lab = [labels[i] if i < len(labels) else str(i) for i in idx]
+        more = f"  ({len(vals)} states, {len(idx)} shown)" if len(idx) < len(vals) else ""
+        typer.echo(f"{k:<9}" + "  ".join(f"{a} = {vals[i]:.5g}" for a, i in zip(lab, idx)) + more)
+
+
+# ---------------------------------------------------------------------------------------------
+# plot
+# ---------------------------------------------------------------------------------------------
+
+
+def _load_result(result: Path):
+    import xarray as xr
+
+    if not result.is_file():
+        raise _InputError(f"RESULT: file {str(result)!r} does not exist")
+    try:
+        ds = xr.load_dataset(result, engine="h5netcdf")
+    except Exception as err:  # noqa: BLE001 - any reader failure means the file is not a result
+        raise _InputError(f"RESULT: cannot read {str(result)!r} as a coaxflow netCDF result ({' '.join(str(err).split())[:200]})") from None
+    missing = [a for a in ("coaxflow_version", "kind") if a not in ds.attrs]
+    if missing:
+        raise _InputError(f"RESULT: {str(result)!r} is not a coaxflow result (missing {', '.join(missing)})")
+    return ds
+
+
+def _check_config_json(ds, result: Path) -> None:
+    from coaxflow.solution import result_config
+
+    try:
+        result_config(ds)
+    except ConfigError as err:
+        raise _InputError(f"RESULT: {str(result)!r}: {err}") from None
+
+
+def _figure_path(out: Path | None, default_stem: str, fmt: str | None) -> tuple[Path, str]:
+    from coaxflow.plots import FORMATS
+
+    if fmt is not None and fmt not in FORMATS:
+        raise _InputError(f"--format: choose one of {', '.join(FORMATS)}, got {fmt!r}")
+    if out is None:
+        out = Path(f"{default_stem}.{fmt or 'png'}")
+    elif out.suffix == "" and fmt is not None:
+        out = out.with_name(out.name + "." + fmt)
+    out = _out(out, suffixes=_FIGS)
+    suffix = out.suffix.lower().lstrip(".")
+    if fmt is not None and fmt != suffix:
+        raise _InputError(f"--format: {fmt} does not match --out {str(out)!r}; give one of them, or the same")
+    return out, suffix
+
+
+def _dpi(dpi: int | None) -> int | None:
+    if dpi is not None and not (10 <= dpi <= 2400):
+        raise _InputError(f"--dpi: give 10 to 2400 dots per inch, got {dpi}")
+    return dpi
+
+
+def _parse_sel(items: list[str] | None, da, ds) -> dict:
+    """``--sel NAME=VALUE`` items → an exact selection on ``da``'s dimensions (numeric: nearest
+    value within a relative 1e-9, time: within half a step; labels: exact)."""
+    import numpy as np
+
+    sel = {}
+    for item in items or []:
+        key, eq, raw = item.partition("=")
+        key, raw = key.strip(), raw.strip()
+        if not eq or not key or not raw:
+            raise _InputError(f"--sel: give NAME=VALUE, e.g. --sel r=0.8, got {item!r}")
+        if key not in da.dims:
+            where = f"its dimensions are {', '.join(da.dims)}" if da.dims else "it has no dimensions"
+            raise _InputError(f"--sel {key}: {da.name} has no dimension {key!r}; {where}")
+        coord = ds[key].values
+        if coord.dtype.kind in "fiu":
+            try:
+                v = float(raw)
+            except ValueError:
+                raise _InputError(f"--sel {key}: {raw!r} is not a number") from None
+            k = int(np.argmin(np.abs(coord - v)))
+            tol = 0.5 * float(coord[1] - coord[0]) if key == "t" and coord.size > 1 else 1e-9 * max(1.0, abs(v))
+            if not abs(coord[k] - v) <= tol:
+                have = ", ".join(f"{c:g}" for c in coord[:12]) + (", …" if coord.size > 12 else "")
+                raise _InputError(f"--sel {key}={raw}: no such {key} in the result; it has {key} = {have}")
+            sel[key] = coord[k]
+        else:
+            labels = [str(c) for c in coord]
+            if raw not in labels:
+                raise _InputError(f"--sel {key}={raw}: no such {key}; choose one of {', '.join(labels[:20])}")
+            sel[key] = coord[labels.index(raw)]
+    return sel
 
 
 @app.command()
 @_guard
 def plot(
     result: Annotated[Path, typer.Argument(help="Result file written by `coaxflow run`.")],
-    out: Annotated[Path, typer.Option("--out", "-o", help="Figure file (.png, .pdf, .svg).")],
+    out: Annotated[Path | None, typer.Option("--out", "-o", help="Figure file (.png, .pdf, .svg); default: RESULT_VAR.FORMAT here.")] = None,
+    var: Annotated[str | None, typer.Option("--var", "-v", help="One variable to plot (e.g. V_L); default: an overview.")] = None,
+    sel: Annotated[list[str] | None, typer.Option("--sel", "-s", help="Select along a dimension, NAME=VALUE (repeat): --sel r=0.8 --sel psi=0.")] = None,
+    format: Annotated[str | None, typer.Option("--format", "-f", help="png, pdf or svg (default: from --out, else png).")] = None,
+    dpi: Annotated[int | None, typer.Option("--dpi", help="Resolution of raster output (dots per inch).")] = None,
 ):
-    """Plot the usual views of a result: states, co-states, velocities, flapping."""
-    import xarray as xr
+    """Plot a result: one variable against Ωt (--var, with --sel), or the usual overview.
 
-    from coaxflow.plots import overview
+    Axis labels carry the symbols and units (velocities per ΩR, flapping in rad).
+    """
+    ds = _load_result(result)
+    dpi = _dpi(dpi)
+    if var is None:
+        if sel:
+            raise _InputError("--sel: needs --var (the overview shows every station)")
+        for v in ("delta_U", "alpha_U"):
+            if v not in ds:
+                raise _InputError(f"RESULT: {str(result)!r} is not a coaxflow result (missing {v})")
+        _check_config_json(ds, result)
+    elif var not in ds.data_vars:
+        raise _InputError(f"--var: no variable {var!r} in the result; choose one of {', '.join(ds.data_vars)}")
+    out, fmt = _figure_path(out, f"{result.stem}_{var or 'overview'}", format)
+    import matplotlib
 
-    if not result.is_file():
-        raise _InputError(f"RESULT: file {str(result)!r} does not exist")
-    out = _out(out, suffixes=(".png", ".pdf", ".svg"))
+    matplotlib.use("Agg")  # this process only writes files
+    from coaxflow import plots
+
+    if var is None:
+        fig = plots.overview(ds)
+    else:
+        da = ds[var]
+        picked = _parse_sel(sel, da, ds)
+        da = da.sel(picked) if picked else da
+        try:
+            fig = plots.plot_variable(da)
+        except ValueError as err:
+            raise _InputError(f"--var {var}: {err}") from None
+    path = plots.save(fig, out, dpi=dpi, format=fmt)
+    typer.echo(f"wrote {path}")
+
+
+# ---------------------------------------------------------------------------------------------
+# reproduce
+# ---------------------------------------------------------------------------------------------
+
+#: Figures each study writes (measured), for the time-left estimate of a first run; later runs
+#: take the count from the index.json they wrote.
+_EXPECTED_FIGURES = {"chapter3": 21, "chapter4": 73}
+
+
+def _study_names() -> list[str]:
+    from coaxflow.studies import STUDIES
+
+    return sorted(STUDIES)
+
+
+def _describe_studies(ctx: typer.Context) -> None:
+    cmd = ctx.command.get_command(ctx, "reproduce") if hasattr(ctx.command, "get_command") else None
+    if cmd is None:
+        return
+    names = ", ".join(_study_names())
+    for p in cmd.params:
+        if p.name == "chapter":
+            p.help = f"Which figure set: {names}."
+
+
+class _Progress:
+    """Per-figure progress: an updating line on a terminal, plain lines otherwise, with time left.
+
+    Time left comes from the previous run's timings in ``index.json`` when there are some (the
+    figures of a study come in bursts after long computations), else from the mean time per
+    figure and the expected count.
+    """
+
+    def __init__(self, label: str, expected: int | None, tty: bool, profile: list[float] | None = None):
+        self.label, self.expected, self.tty, self.profile = label, expected, tty, profile or []
+        self.t0 = time.perf_counter()
+        self.n = 0
+        self.elapsed: list[float] = []
+
+    def _left(self, spent: float) -> float | None:
+        n, prof = self.n, self.profile
+        if len(prof) > n and prof[n - 1] > 0:
+            return (prof[-1] - prof[n - 1]) * spent / prof[n - 1]
+        if self.expected and n < self.expected:
+            return spent / n * (self.expected - n)
+        return None
+
+    def __call__(self, saved) -> None:
+        self.n += 1
+        spent = time.perf_counter() - self.t0
+        self.elapsed.append(round(spent, 2))
+        total = f"/{self.expected}" if self.expected and self.n <= self.expected else ""
+        left = self._left(spent)
+        tail = f", about {left:.0f} s left" if left is not None and self.n < (self.expected or 0) else ""
+        line = f"{self.label}: figure {self.n}{total} {saved.path.name} ({spent:.1f} s{tail})"
+        if self.tty:
+            typer.echo("\r\033[K" + line, nl=False, err=True)
+        else:
+            typer.echo(line, err=True)
+
+    def close(self) -> None:
+        if self.tty and self.n:
+            typer.echo("", err=True)
+
+
+def _write_index(out: Path, chapter: str, figures, written, elapsed=None) -> list[Path]:
+    """``index.md`` and ``index.json``: every file written, figures with their number and caption."""
+    figs = {Path(f.path).name: f for f in figures}
+    records = []
+    for p in written:
+        name = Path(p).name
+        f = figs.get(name)
+        if f is not None:
+            text = f.caption
+            if f.number and text.startswith("Fig"):
+                text = text.split(":", 1)[-1].strip() if ":" in text else text
+            records.append({"file": name, "figure": f.number, "caption": text})
+        else:
+            records.append({"file": name, "figure": None, "caption": "summary of the study's numbers (JSON)" if name.endswith(".json") else ""})
+    def order(r):  # figures by number, then the other files
+        if not r["figure"]:
+            return (1, (), r["file"])
+        return (0, tuple(int(x) if x.isdigit() else x for x in re.split(r"[-.]", r["figure"])), r["file"])
+
+    records.sort(key=order)
+    lines = [f"# coaxflow reproduce {chapter}", "", f"Written by coaxflow {__version__}; {len(figs)} figures.", ""]
+    for r in records:
+        num = f"**Fig. {r['figure']}.** " if r["figure"] else ""
+        lines.append(f"- {num}[{r['file']}]({r['file']}){': ' + r['caption'] if r['caption'] else ''}")
+    md, js = out / "index.md", out / "index.json"
+    write_bytes_atomic(md, ("\n".join(lines) + "\n").encode())
+    body = {"chapter": chapter, "coaxflow_version": __version__, "files": records}
+    if elapsed:
+        body["elapsed_seconds"] = list(elapsed)  # at each figure: the next run's time-left estimate
+    write_bytes_atomic(js, json.dumps(body, indent=1, ensure_ascii=False).encode())
+    return [md, js]
+
+
+def _expected(out: Path, chapter: str) -> tuple[int | None, list[float]]:
+    """(figure count, elapsed seconds at each figure) of the previous run into ``out``, if any."""
     try:
-        ds = xr.load_dataset(result, engine="h5netcdf")
-    except Exception as err:  # noqa: BLE001
-        raise _InputError(f"RESULT: cannot read {str(result)!r} as a coaxflow netCDF result ({err})") from None
-    missing = [v for v in ("delta_U", "alpha_U") if v not in ds] + [a for a in ("coaxflow_version", "kind") if a not in ds.attrs]
-    if missing:
-        raise _InputError(f"RESULT: {str(result)!r} is not a coaxflow result (missing {', '.join(missing)})")
-    fig = overview(ds)
-    with atomic_path(out) as tmp:
-        fig.savefig(tmp, dpi=120)
-    typer.echo(f"wrote {out}")
+        old = json.loads((out / "index.json").read_text())
+        if old.get("chapter") == chapter:
+            count = sum(1 for r in old["files"] if r.get("figure") is not None or r["file"].endswith(_FIGS))
+            prof = [float(x) for x in old.get("elapsed_seconds", [])]
+            return count, prof if len(prof) == count else []
+    except (OSError, ValueError, KeyError, TypeError, AttributeError):
+        pass
+    return _EXPECTED_FIGURES.get(chapter), []
 
 
 @app.command()
 @_guard
 def reproduce(
-    chapter: Annotated[str, typer.Argument(help="Which figure set: chapter3 or chapter4.")],
+    chapter: Annotated[str, typer.Argument(help="Which figure set (e.g. chapter3, chapter4).")],
     out: Annotated[Path, typer.Option("--out", "-o", help="Directory for the figures (created).")],
-    progress: Annotated[bool, typer.Option("--progress/--no-progress")] = True,
+    progress: Annotated[bool, typer.Option("--progress/--no-progress", help="Report each figure (a line per figure when not on a terminal).")] = True,
+    format: Annotated[str, typer.Option("--format", "-f", help="Figure format: png, pdf or svg.")] = "png",
+    dpi: Annotated[int | None, typer.Option("--dpi", help="Resolution of raster figures (dots per inch).")] = None,
 ):
-    """Regenerate a chapter's figure set of the dissertation."""
+    """Regenerate a chapter's figure set of the dissertation, with index.md listing each file and caption."""
+    from coaxflow import plots
     from coaxflow.studies import STUDIES
 
     if chapter not in STUDIES:
         raise _InputError(f"CHAPTER: unknown figure set {chapter!r}; choose one of {', '.join(sorted(STUDIES))}")
-    if out.exists() and not out.is_dir():
-        raise _InputError(f"--out: {str(out)!r} exists and is not a directory")
-    out.mkdir(parents=True, exist_ok=True)
-    written = STUDIES[chapter](out, progress=progress and sys.stderr.isatty())
-    typer.echo(f"wrote {len(written)} files to {out}")
+    if format not in plots.FORMATS:
+        raise _InputError(f"--format: choose one of {', '.join(plots.FORMATS)}, got {format!r}")
+    dpi = _dpi(dpi)
+    try:
+        check_directory(out, "--out")
+    except ValueError as err:
+        raise _InputError(str(err)) from None
+    import matplotlib
+
+    matplotlib.use("Agg")
+    count, profile = _expected(out, chapter)
+    report = _Progress(chapter, count, sys.stderr.isatty(), profile) if progress else None
+    try:
+        with plots.output_options(format=format, dpi=dpi), plots.recording(report) as figures:
+            written = STUDIES[chapter](out, progress=False)
+    finally:
+        if report is not None:
+            report.close()
+    index = _write_index(out, chapter, figures, written, report.elapsed if report is not None else None)
+    typer.echo(f"wrote {len(written)} files to {out} ({len(figures)} figures; captions in {index[0].name})")
+
+
+# ---------------------------------------------------------------------------------------------
+# bench
+# ---------------------------------------------------------------------------------------------
 
 
 @app.command()
@@ -148,5 +498,3 @@ def bench(
         with atomic_path(json_out) as tmp:
             tmp.write_text(json.dumps(records, indent=2, default=float))
         typer.echo(f"wrote {json_out}")
-
-
