@@ -85,6 +85,7 @@ def test_run_writes_the_result_schema(tmp_path):
         assert key in ds.attrs
     assert ds.attrs["method"] == "convolution"
     assert ds.t[-1] == 2.0
+    assert ds.attrs["date_created"].endswith("Z") and f"coaxflow run {cfg} --out {out}:" in ds.attrs["history"]  # CF/ACDD
 
 
 def test_trim_json(tmp_path):

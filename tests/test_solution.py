@@ -89,9 +89,14 @@ def test_cf_acdd_metadata_on_every_variable_and_coordinate_survives_the_file(tmp
     import xarray as xr
 
     from coaxflow._io import write_netcdf
-    from coaxflow.solution import REFERENCE, result_config
+    from coaxflow.solution import REFERENCE, result_config, stamp
 
     ds = coaxflow.run(_cfg(t_end=3.0))
+    again = coaxflow.run(_cfg(t_end=3.0))
+    xr.testing.assert_identical(ds, again)  # no clock in run(): one config, one Dataset
+    assert "date_created" not in ds.attrs
+    stamp(ds, "coaxflow run c.toml --out r.nc")
+    assert ds.attrs["history"].endswith("Z coaxflow run c.toml --out r.nc: " + again.attrs["history"])
     write_netcdf(ds, tmp_path / "r.nc")
     back = xr.load_dataset(tmp_path / "r.nc", engine="h5netcdf")
     for res in (ds, back):

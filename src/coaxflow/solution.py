@@ -20,7 +20,8 @@ from coaxflow.solvers.march import BackwardMarch
 from coaxflow.solvers.trajectory import Trajectory
 from coaxflow.system import DelaySystem
 
-__all__ = ["to_dataset", "costate_profile", "velocity_profile", "result_config", "to_table", "table_rows", "REFERENCE", "CONVENTIONS"]
+__all__ = ["to_dataset", "costate_profile", "velocity_profile", "result_config", "stamp", "to_table", "table_rows", "REFERENCE",
+           "CONVENTIONS"]
 
 #: The dissertation behind the model (the ``references`` attribute of every result).
 REFERENCE = (
@@ -128,9 +129,8 @@ def result_config(ds: xr.Dataset):
 
 
 def _global_attrs(config, kind: str, method: str, t_end: float) -> dict:
-    import datetime
-
-    now = datetime.datetime.now(datetime.timezone.utc).replace(microsecond=0).isoformat().replace("+00:00", "Z")
+    """The CF/ACDD global attributes of a result that depend on the run only (no clock: the same
+    config gives an identical Dataset; :func:`stamp` adds the creation time when it is written)."""
     m = config.model
     what = {"poc-single": "single rotor, one inflow state (proof of concept)",
             "poc-coaxial": "coaxial rotor, one inflow state per rotor (proof of concept)",
@@ -145,12 +145,27 @@ def _global_attrs(config, kind: str, method: str, t_end: float) -> dict:
             "per ΩR, time Ωt)."
         ),
         "keywords": "rotor inflow, coaxial rotor, finite-state inflow, adjoint theorem, time delay, blade flapping",
-        "history": f"{now} coaxflow {__version__}: run of kind {kind}, method {method}, t = 0 to {t_end:g}",
+        "history": f"coaxflow {__version__}: run of kind {kind}, method {method}, t = 0 to {t_end:g}",
         "source": f"coaxflow {__version__}",
         "references": REFERENCE,
-        "date_created": now,
         "product_version": __version__,
     }
+
+
+def stamp(ds: xr.Dataset, command: str | None = None) -> xr.Dataset:
+    """Add the creation time to a result about to be written (in place; returns ``ds``).
+
+    Sets ``date_created`` (ISO 8601, UTC) and prefixes ``history`` with the time and ``command``
+    (CF: a time-stamped line per process).  ``coaxflow run`` does this when it writes its file;
+    :func:`coaxflow.run` itself leaves the clock out, so one config always gives an identical Dataset.
+    """
+    import datetime
+
+    now = datetime.datetime.now(datetime.timezone.utc).replace(microsecond=0).isoformat().replace("+00:00", "Z")
+    base = ds.attrs.get("history", "")
+    ds.attrs["date_created"] = now
+    ds.attrs["history"] = f"{now} {command}: {base}" if command else f"{now} {base}"
+    return ds
 
 
 def state_derivatives(system: DelaySystem, traj: Trajectory, chunk: int = 2048) -> np.ndarray:

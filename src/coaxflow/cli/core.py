@@ -76,8 +76,9 @@ def run(
             raise _InputError(str(err)) from None
 
     ds = run_sim(cfg, progress=progress and sys.stderr.isatty(), preflight=preflight, check_stability=stability)
-    ds.attrs["history"] = f"{ds.attrs.get('history', '')}; command: {_command_line()}"
-    write_netcdf(ds, out)
+    from coaxflow.solution import stamp
+
+    write_netcdf(stamp(ds, _command_line()), out)
     typer.echo(f"wrote {out} (t = 0 … {float(ds.t[-1]):g}, {ds.sizes['t']} steps, method {ds.attrs['method']})")
 
 
