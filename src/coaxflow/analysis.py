@@ -33,6 +33,14 @@ argument principle along a vertical line left of the last one listed (§2.4; whe
 too long, by repeating at 1.5× the nodes).  Stability counts the roots right of the imaginary
 axis the same way.
 
+Periodic coefficients (finite blades, Chapter 5): the Floquet multipliers ``μ = e^{sT}`` of the
+monodromy operator over the dynamics period ``T`` (2π/Q), from a piecewise Chebyshev collocation
+of that operator on the history segment [−d̄, 0] (the window's distributed kernel by
+Gauss-Legendre quadrature) at two resolutions, each listed multiplier polished by Newton's method
+on Hill's matrix, the harmonic-balance form of the characteristic matrix with the exact delay
+and window, at two truncations (:func:`floquet`, docs/analysis.md §7).  Frequency responses stay
+constant-coefficient only.
+
 Units: time is nondimensional ``Ωt``; a root ``s = σ + iω`` has growth rate ``σ`` and angular
 frequency ``ω`` per unit ``Ωt`` (``ω = 1`` is once per revolution).  Frequency responses take the
 same angular frequency; inputs are pitch angles (rad, or the proof of concept's scaled units),
@@ -115,8 +123,9 @@ def _system_of(obj) -> tuple[DelaySystem, object | None]:
 def as_system(config_or_system) -> DelaySystem:
     """The constant-coefficient :class:`DelaySystem` of a config, a model or a system.
 
-    Raises :class:`AnalysisError` for periodic (finite-blade) systems: their stability is a
-    Floquet problem, not a characteristic equation with constant coefficients.
+    Raises :class:`AnalysisInputError` for periodic (finite-blade) systems: they have no
+    characteristic equation with constant coefficients (:func:`roots` and :func:`stability`
+    treat them by :func:`floquet`).
     """
     system, _ = _system_of(config_or_system)
     _require_constant(system)
@@ -126,8 +135,8 @@ def as_system(config_or_system) -> DelaySystem:
 def _require_constant(system: DelaySystem) -> None:
     if getattr(system, "is_periodic", False):
         raise AnalysisInputError(
-            "model.kind: the system has periodic coefficients (finite blades); characteristic roots and "
-            "frequency responses need constant coefficients; Floquet multipliers are not implemented yet"
+            "model.kind: the system has periodic coefficients (finite blades); a characteristic equation and "
+            "frequency responses need constant coefficients (its stability: roots() / stability() give Floquet multipliers)"
         )
 
 
@@ -1109,11 +1118,12 @@ def stability(config_or_system, *, n: int = 3, points: int | None = None, verify
 
     Cheap enough to call before a run: one discretised generator of moderate size and one phase
     sweep along the imaginary axis (docs/analysis.md §3).  ``verify=True`` also checks that the
-    listed roots are the rightmost ones (as :func:`roots` does).
+    listed roots are the rightmost ones (as :func:`roots` does).  A periodic system is decided by
+    its Floquet multipliers (:func:`floquet_stability`, always at two collocation levels).
     """
     system, _ = _system_of(config_or_system)
-    if getattr(system, "is_periodic", False):
-        return floquet_stability(system, n=n, points=points, verify=verify)
+    if getattr(system, "is_periodic", False):  # always two collocation levels (no independent count)
+        return floquet_stability(system, n=n, points=points, verify=True)
     system = as_system(system)
     with _one_thread():
         count = count_roots(system, 0.0).count
