@@ -638,7 +638,7 @@ def test_cli_stability_finite_blade(tmp_path):
     res = CliRunner().invoke(app, ["stability", "examples/finite_blade.toml", "--json", "--roots", "2"])
     assert res.exit_code == 0, res.output
     out = json.loads(res.stdout)
-    assert out["stable"] is True and out["kind"] == "floquet" and out["unstable_count"] == 0
+    assert out["stable"] is True and out["kind"] == "finite-blade" and out["analysis"] == "floquet" and out["unstable_count"] == 0
     assert out["period"] == pytest.approx(T3) and out["spectral_radius"] == pytest.approx(0.7951249588, rel=1e-9)
     assert out["rightmost"]["dominant"][0].startswith("z_")
     text = CliRunner().invoke(app, ["stability", "examples/finite_blade.toml", "--roots", "2"])

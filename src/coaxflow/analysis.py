@@ -1723,7 +1723,7 @@ class FloquetSpectrum(Spectrum):
 
     def as_dict(self) -> dict:
         d = super().as_dict()
-        d.update(kind="floquet", period=self.period, spectral_radius=self.spectral_radius, harmonics=self.harmonics,
+        d.update(analysis="floquet", period=self.period, spectral_radius=self.spectral_radius, harmonics=self.harmonics,
                  levels=list(self.levels), level_change=self.level_change)
         return d
 
