@@ -296,3 +296,47 @@ def test_single_rotor_steady_state_with_flapping():
     zero = steady_state(s, [th], terminal="zero")  # c = (1 − e^{−λd})F with δ_T = 0; α does not feel it
     assert zero.costate[0] == pytest.approx((1 - math.exp(-s.window.generator[0, 0] * 0.7)) * F, rel=1e-13)
     assert zero.x[0] == pytest.approx(F, rel=1e-13)
+
+
+def _delta_334(t, k, th, lam):
+    """Eq. 3.34 written out: 2θ/(k+2) e^{λt} before the step, θ/(k+1) + θk/((k+1)(k+2)) e^{−(k+1)λt} after."""
+    t = np.asarray(t, dtype=float)
+    return np.where(t < 0, 2 * th / (k + 2) * np.exp(lam * np.minimum(t, 0)),
+                    th / (k + 1) + th * k / ((k + 1) * (k + 2)) * np.exp(-(k + 1) * lam * np.maximum(t, 0)))  # fmt: skip
+
+
+def _alpha_333(t, k, th, lam):
+    t = np.asarray(t, dtype=float)
+    return np.where(t > 0, th / (k + 1) * (1 - np.exp(-(k + 1) * lam * np.maximum(t, 0))), 0.0)
+
+
+def test_closed_form_solver_returns_the_signals_of_eqs_3_33_and_3_34():
+    k, th, lam, d, dT = K1, THETA1, 2.3, 0.9, 0.37
+    m = PocSingleRotor(k=k, lam=lam, depth=d)
+    s = m.system()
+    tr = solve(s, inputs=Step((th,)), terminal=[dT], method="closed-form", dt=0.05, t_end=3.0, model=m)
+    t = 0.05 * np.arange(61)
+    np.testing.assert_allclose(tr.t, t, rtol=1e-15)
+    np.testing.assert_allclose(tr.x[:, 0], _alpha_333(t, k, th, lam), rtol=1e-13, atol=1e-16)
+    np.testing.assert_allclose(tr.x_delay[:, 0], _alpha_333(t - d, k, th, lam), rtol=1e-13, atol=1e-16)
+    c = _delta_334(t - d, k, th, lam) + math.exp(-lam * d) * (dT - _delta_334(t, k, th, lam))
+    np.testing.assert_allclose(tr.costate[:, 0], c, rtol=1e-13)
+    np.testing.assert_array_equal(tr.u[:, 0], np.full(61, th))  # the pitch is on from t = 0
+    np.testing.assert_array_equal(tr.terminal, [dT])
+    assert tr.method == "closed-form"
+    # and the time-marching reference agrees (RK4 at dt = 0.05: measured 1.77e-5 in x, 1.63e-5 in c)
+    mr = solve(s, inputs=Step((th,)), terminal=[dT], method="march", dt=0.05, t_end=3.0)
+    assert np.abs(mr.x - tr.x).max() < 2.7e-5 and np.abs(mr.costate - tr.costate).max() < 2.5e-5
+    # the windowed profile at any lag: δ(t − s | t) = δ(t − s) + e^{−λs}(δ_T − δ(t))
+    lags = np.array([0.0, 0.3, 0.9, 2.5])
+    prof = m.closed_form_profile(2.0, th, dT, lags)
+    np.testing.assert_allclose(prof, _delta_334(2.0 - lags, k, th, lam) + np.exp(-lam * lags) * (dT - _delta_334(2.0, k, th, lam)), rtol=1e-13)
+    assert prof[0] == pytest.approx(dT, rel=1e-14)
+
+
+def test_closed_form_is_refused_with_flapping_or_without_a_model():
+    with pytest.raises(ValueError, match="flapping"):
+        PocSingleRotor(flapping=FLAP).closed_form(np.array([1.0]), 1.0)
+    s = PocSingleRotor().system()
+    with pytest.raises(ValueError, match="closed-form"):
+        solve(s, inputs=Step((1.0,)), terminal=[0.0], method="closed-form", dt=0.1, t_end=1.0)

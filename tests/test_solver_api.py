@@ -1,0 +1,92 @@
+"""The solver layer's contract: registry, step rules and their suggestions, RK4's stability bound,
+the closed-form method's plumbing (issue 15: found by mutation testing)."""
+
+import math
+
+import numpy as np
+import pytest
+
+from coaxflow.inputs import Step
+from coaxflow.models.finite import FiniteBladeCoaxial
+from coaxflow.models.poc import PocCoaxialRotor, PocSingleRotor
+from coaxflow.solvers import SOLVERS, StepSizeError, rk4_stable_step, solve
+
+#: The real stability interval of classical RK4: |1 + z + z²/2 + z³/6 + z⁴/24| ≤ 1 for z ∈ [−2.7853, 0];
+#: on the imaginary axis up to |z| = 2√2.
+RK4_REAL = 2.785293563405282
+RK4_IMAG = 2.0 * math.sqrt(2.0)
+
+
+def test_every_solver_describes_itself_the_same_way():
+    for name, solver in SOLVERS.items():
+        assert solver.name == name
+        assert repr(solver) == f"<solver {name!r}: order {solver.order}, periodic {solver.periodic}>"
+    assert (SOLVERS["march"].order, SOLVERS["convolution"].order, SOLVERS["fast"].order, SOLVERS["closed-form"].order) == (4, 2, 4, None)
+
+
+def test_rk4_stability_bound_is_the_edge_of_the_stability_region():
+    assert rk4_stable_step(np.array([-2.0])) == pytest.approx(RK4_REAL / 2.0, rel=1e-9)
+    assert rk4_stable_step(np.array([-0.5, -8.0])) == pytest.approx(RK4_REAL / 8.0, rel=1e-9)  # the fastest mode decides
+    # a lightly damped pair near the imaginary axis: close to 2√2/ω
+    assert rk4_stable_step(np.array([-1e-6 + 3j, -1e-6 - 3j])) == pytest.approx(RK4_IMAG / 3.0, rel=1e-3)
+    assert rk4_stable_step(np.array([0.5, 2j])) == math.inf  # growing and undamped modes are the system's own
+    h = rk4_stable_step(np.array([-400.0]))
+    z = -400.0 * h
+    assert abs(1 + z + z**2 / 2 + z**3 / 6 + z**4 / 24) <= 1 + 1e-11  # at the edge, to round-off
+    z = -400.0 * h * 1.001
+    assert abs(1 + z + z**2 / 2 + z**3 / 6 + z**4 / 24) > 1
+
+
+@pytest.mark.parametrize("method", ["march", "convolution"])
+def test_rk4_solvers_refuse_an_unstable_step_naming_the_bound(method):
+    s = PocCoaxialRotor(k=40.0, h=1.3, spacing=1.0).system()  # −λ(1 + k) ≈ −86: stable for dt ≤ 0.0324
+    bound = RK4_REAL / np.abs(np.linalg.eigvals(s.A)).max()
+    with pytest.raises(StepSizeError, match=rf"{method}: RK4 is unstable at dt = 0\.05 .*dt ≤ {bound:.4g}"):
+        solve(s, inputs=Step((1.0, 1.5)), terminal=[0.0], method=method, dt=0.05, t_end=1.0)
+    solve(s, inputs=Step((1.0, 1.5)), terminal=[0.0], method=method, dt=0.025, t_end=0.5)  # below the bound: runs
+
+
+def test_march_also_checks_the_backward_costate_march():
+    # the co-state march runs with −Λ: a generator larger than the states' rates sets the bound
+    s = PocSingleRotor(k=0.0, lam=60.0, depth=1.0).system()  # states: −60(1 + k); co-states −60
+    with pytest.raises(StepSizeError, match="RK4 is unstable"):
+        solve(s, inputs=Step((1.0,)), terminal=[0.0], method="march", dt=0.05, t_end=1.0)
+
+
+def test_fast_suggests_a_step_that_divides_the_period():
+    s = FiniteBladeCoaxial(blades=3, harmonics=2, states=1).system()
+    T = s.dynamics_period
+    assert T == pytest.approx(2 * math.pi / 3, rel=1e-15)
+    with pytest.raises(StepSizeError) as err:
+        SOLVERS["fast"].check_step(dt=0.05, delay=s.delay, period=T)
+    assert err.value.suggested == pytest.approx(T / 42, rel=1e-14)  # ceil(T/0.05) = 42 steps per period
+    assert "dt = 0.04986655006" in str(err.value)
+    with pytest.raises(StepSizeError) as err:
+        SOLVERS["fast"].check_step(dt=0.5, delay=1.0, period=None)  # fewer than 4 steps per delay
+    assert err.value.suggested == pytest.approx(0.25, rel=1e-14)
+    SOLVERS["fast"].check_step(dt=T / 42, delay=s.delay, period=T)  # the suggestion works
+
+
+def test_reference_solvers_refuse_nothing_fast_needs_and_fast_refuses_a_periodic_mismatch():
+    s = FiniteBladeCoaxial(blades=3, harmonics=2, states=1).system()
+    T = s.dynamics_period
+    u = lambda t: np.column_stack([np.where(t >= 0, 0.1, 0.0)] * 2 + [np.zeros_like(t)])  # noqa: E731
+    for method in ("march", "convolution"):  # any dt: they evaluate the coefficients at the stage times
+        tr = solve(s, inputs=u, terminal=np.zeros(s.n_costates), method=method, dt=0.05, t_end=0.5)
+        assert tr.t.size == 11
+    with pytest.raises(StepSizeError, match="divide the period"):
+        solve(s, inputs=u, terminal=np.zeros(s.n_costates), method="fast", dt=0.05, t_end=0.5)
+    tr = solve(s, inputs=u, terminal=np.zeros(s.n_costates), method="fast", dt=T / 40, t_end=T)
+    assert tr.t.size == 41 and tr.method == "fast"
+
+
+def test_closed_form_needs_its_model_and_returns_the_whole_grid():
+    m = PocSingleRotor(k=0.8, depth=0.5)
+    s = m.system()
+    with pytest.raises(ValueError, match="method 'closed-form' needs a model with a closed-form solution"):
+        solve(s, inputs=Step((1.0,)), terminal=[0.0], method="closed-form", dt=0.1, t_end=1.0)
+    with pytest.raises(ValueError, match="closed-form"):
+        solve(s, inputs=Step((1.0,)), terminal=[0.0], method="closed-form", dt=0.1, t_end=1.0, model=PocCoaxialRotor())
+    tr = solve(s, inputs=Step((1.3,)), terminal=[0.0], method="closed-form", dt=0.1, t_end=1.0, model=m)
+    np.testing.assert_allclose(tr.t, 0.1 * np.arange(11), rtol=1e-15)
+    assert tr.x.shape == (11, 1) and tr.u[-1, 0] == 1.3  # the step's final value
