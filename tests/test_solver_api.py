@@ -67,17 +67,16 @@ def test_fast_suggests_a_step_that_divides_the_period():
     SOLVERS["fast"].check_step(dt=T / 42, delay=s.delay, period=T)  # the suggestion works
 
 
-def test_reference_solvers_refuse_nothing_fast_needs_and_fast_refuses_a_periodic_mismatch():
+def test_reference_solvers_take_any_step_on_periodic_systems_and_fast_does_not():
     s = FiniteBladeCoaxial(blades=3, harmonics=2, states=1).system()
-    T = s.dynamics_period
     u = lambda t: np.column_stack([np.where(t >= 0, 0.1, 0.0)] * 2 + [np.zeros_like(t)])  # noqa: E731
     for method in ("march", "convolution"):  # any dt: they evaluate the coefficients at the stage times
         tr = solve(s, inputs=u, terminal=np.zeros(s.n_costates), method=method, dt=0.05, t_end=0.5)
         assert tr.t.size == 11
     with pytest.raises(StepSizeError, match="divide the period"):
         solve(s, inputs=u, terminal=np.zeros(s.n_costates), method="fast", dt=0.05, t_end=0.5)
-    tr = solve(s, inputs=u, terminal=np.zeros(s.n_costates), method="fast", dt=T / 40, t_end=T)
-    assert tr.t.size == 41 and tr.method == "fast"
+    with pytest.raises(StepSizeError, match="does not integrate periodic systems"):
+        SOLVERS["closed-form"].check_system(s)
 
 
 def test_closed_form_needs_its_model_and_returns_the_whole_grid():
