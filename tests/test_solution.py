@@ -148,3 +148,7 @@ def test_to_table_is_tidy_one_row_per_value():
     assert set(only.variable) == {"b_U"} and len(only) == ds.sizes["t"]
     with pytest.raises(KeyError, match="no variable nope"):
         to_table(ds, ["nope"])
+    swept = ds[["b_U"]].expand_dims(k=[0.5, 1.0]).assign(status=("k", ["ok", "failed"]))  # a sweep's kind of result
+    table = to_table(swept)
+    assert list(table.columns) == ["variable", "t", "k", "value", "text", "units"]
+    assert table[table.variable == "status"].text.tolist() == ["ok", "failed"]

@@ -348,7 +348,9 @@ def to_table(ds: xr.Dataset, variables=None):
     """A tidy (long) :class:`pandas.DataFrame` of a result: one row per value.
 
     Columns: ``variable``, one column per dimension of the result (``t``, ``state``, ``r``,
-    ``psi``, …; empty where a variable does not have that dimension), ``value`` and ``units``.
+    ``psi``, …, and a sweep's own dimensions; empty where a variable does not have that dimension),
+    ``value``, ``text`` (only when there are string variables, e.g. a sweep's ``status``: their
+    value is empty) and ``units``.
     ``variables`` picks some variables (default: all).  ``df.attrs`` holds the result's attributes.
     """
     import pandas as pd
@@ -359,12 +361,14 @@ def to_table(ds: xr.Dataset, variables=None):
     frames = []
     for name in names:
         da = ds[name]
-        if da.ndim == 0:
-            frame = pd.DataFrame({"value": [da.values.item()]})
+        grids = np.meshgrid(*[ds[d].values for d in da.dims], indexing="ij") if da.ndim else []
+        frame = pd.DataFrame({d: g.reshape(-1) for d, g in zip(da.dims, grids)}, index=range(int(da.size)))
+        values = np.asarray(da.values).reshape(-1)
+        if values.dtype.kind in "OUS":  # labels (a sweep's status and message): in the text column
+            frame["value"] = np.nan
+            frame["text"] = values.astype(str)
         else:
-            grids = np.meshgrid(*[ds[d].values for d in da.dims], indexing="ij")
-            frame = pd.DataFrame({d: g.reshape(-1) for d, g in zip(da.dims, grids)})
-            frame["value"] = np.asarray(da.values, dtype=float).reshape(-1)
+            frame["value"] = values.astype(float)
         frame.insert(0, "variable", name)
         frame["units"] = da.attrs.get("units", "")
         frames.append(frame)
@@ -372,7 +376,8 @@ def to_table(ds: xr.Dataset, variables=None):
     for d in dims:
         if d not in df:
             df[d] = np.nan
-    df = df[["variable", *dims, "value", "units"]]
+    text = ["text"] if "text" in df else []
+    df = df[["variable", *dims, "value", *text, "units"]]
     df["variable"] = df["variable"].astype("category")
     df["units"] = df["units"].astype("category")
     for d in dims:
