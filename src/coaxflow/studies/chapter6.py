@@ -337,6 +337,35 @@ def _passages(fig, run: _Run, *, sheets: bool):
     return fig
 
 
+def _power_figure(power: dict, phys: dict):
+    """C_P,wind of the front and trailing turbines and their sum vs d, Betz's limit, the isolated turbine."""
+    d = np.array([float(k) for k in power])
+    cF = np.array([v[F] for v in power.values()])
+    cT = np.array([v[T] for v in power.values()])
+    curves = {"front turbine": (d, cF), "trailing turbine": (d, cT), "sum (per disk area)": (d, cF + cT)}
+    styles = {lab: {"marker": "o", "ms": 3} for lab in curves}
+    fig = time_histories(curves, title="Power coefficients in the periodic steady state (Q = M = 3, a = "
+                         f"{phys.get('lift_slope', LIFT_SLOPE):g})", ylabel=r"$C_P = P/(\frac{1}{2}\rho A V_\infty^3)$", styles=styles)
+    ax = fig.axes[0]
+    ax.axhline(BETZ, color="black", lw=1.0, ls="--", label="Betz 16/27")
+    iso = [c for c in phys["cases"] if c["spacing"] == 100.0 and c["blades"] == 3 and c["harmonics"] == 3]
+    if iso:
+        ax.axhline(iso[0]["performance"][F]["C_P_wind"], color="0.5", lw=1.0, ls=":", label="front turbine alone (d = 100)")
+    ax.set_xlabel("spacing d (rotor radii)")
+    ax.legend(fontsize=7)
+    return fig
+
+
+def _max_to_min(run: _Run, name: str) -> float | None:
+    """Mean time (Ωt) from a local maximum to the next local minimum over the last revolution."""
+    t, y = run.t, run.out(name)
+    late = t >= t[-1] - 2.0 * math.pi
+    mx = np.nonzero(late[1:-1] & (y[1:-1] > y[:-2]) & (y[1:-1] >= y[2:]))[0] + 1
+    mn = np.nonzero(late[1:-1] & (y[1:-1] < y[:-2]) & (y[1:-1] <= y[2:]))[0] + 1
+    gaps = [float(t[mn[mn > i][0]] - t[i]) for i in mx if np.any(mn > i)]
+    return float(np.mean(gaps)) if gaps else None
+
+
 def _extrema(y: np.ndarray) -> dict:
     return {"max": float(y.max()), "min": float(y.min()), "mean": float(y.mean()), "peak_to_peak": float(np.ptp(y))}
 
@@ -381,7 +410,8 @@ FULL = _Plan(s1=(0.1, 0.3, 0.5, 0.7, 0.9), s2=(1.1, 1.3, 1.5, 1.7, 1.9), sf=(0.1
              fams=((3, 3), (3, 6), (4, 4), (4, 8)), harm={3: (3, 6, 9, 12), 4: (4, 8, 12, 16)}, t_end=T_END,
              phys_isolated_states=(2, 4, 6, 10),
              phys_cases=((3, 3, 0.1), (3, 3, 0.5), (3, 3, 1.0), (3, 3, 2.0), (3, 3, 100.0),
-                         (4, 4, 0.1), (4, 4, 0.5), (4, 4, 1.0), (4, 4, 2.0), (4, 4, 100.0), (3, 6, 100.0)),
+                         (4, 4, 0.1), (4, 4, 0.5), (4, 4, 1.0), (4, 4, 2.0), (4, 4, 100.0),
+                         (3, 0, 100.0), (3, 0, 0.5), (3, 6, 100.0), (3, 9, 100.0), (3, 12, 100.0), (4, 8, 100.0)),
              helicopter_spacings=tuple(round(0.1 * k, 1) for k in range(1, 21)))  # fmt: skip
 QUICK = _Plan(s1=(0.1, 0.5), s2=(1.1,), sf=(0.1, 0.5), hd=(0.1,), fams=((3, 3),), harm={3: (0, 3), 4: ()},
               t_end=25.0, phys_isolated_states=(2,), phys_cases=((3, 3, 0.5), (3, 3, 100.0)),
@@ -549,6 +579,7 @@ def reproduce_chapter6(out: Path, *, progress: bool = False, quick: bool = False
             "last_rev_rel_difference_to_highest_M": {lab: _rel_change(ref.last_rev(name), r.last_rev(name)) for lab, r in runs.items()},
             "whole_run_rel_difference_to_highest_M": {lab: _rel_change(ref.out(name), r.out(name)) for lab, r in runs.items()},
             "last_rev": {lab: _extrema(r.last_rev(name)) for lab, r in runs.items()},
+            "last_rev_max_to_next_min": {lab: _max_to_min(r, name) for lab, r in runs.items()},
         }  # fmt: skip
     summary["harmonic_families"] = harm_stats
 
@@ -588,14 +619,22 @@ def reproduce_chapter6(out: Path, *, progress: bool = False, quick: bool = False
     summary["key_numbers"] = key
 
     # ---- physical checks (periodic steady states) ---------------------------------------------------------
-    phys = {"betz": BETZ, "isolated_axisymmetric": [], "cases": []}
+    phys = {"betz": BETZ, "lift_slope": lift_slope, "isolated_axisymmetric": [], "cases": []}
     for N in plan.phys_isolated_states:
         m = turbine_model(3, 0, 100.0, lift_slope=lift_slope, flapping=False, states=N)
         phys["isolated_axisymmetric"].append(physical_check(m))
     for Q, M, d in plan.phys_cases:
         phys["cases"].append(physical_check(turbine_model(Q, M, d, lift_slope=lift_slope)))
+    # the wake's radial shape: axisymmetric tandem turbines (no flapping) with more radial states
+    phys["axisymmetric_tandem_vs_states"] = {
+        f"d={d:g}": {str(N): {X: c["performance"][X]["C_P_wind"] for X in (F, T)} | {"C_T_T_over_front": c["trailing"]["C_T_over_front"],
+                                                                                    "mean_V_T_over_mean_V_F": c["trailing"]["mean_V_T_over_mean_V_F"]}
+                     for N in plan.phys_isolated_states
+                     for c in (physical_check(turbine_model(3, 0, d, lift_slope=lift_slope, flapping=False, states=N)),)}
+        for d in (0.5, 2.0, 100.0)}  # fmt: skip
     phys["model_consistent_pitch_Q3M3_d0.5"] = model_consistent_pitch(turbine_model(3, 3, 0.5, lift_slope=lift_slope))
     # V_TF/V_FF (disk means) vs spacing beside the helicopter of Chapter 5 (θ = 0.1605, η = v = 0.1)
+    power: dict = {}
     sat = {"definition": "revolution means of V_TF/V_FF (V_LU/V_UU): over the disk, and at r = 0.8, psi = 0",
            "wind_turbine": {}, "helicopter_ch5": {}}
     for d in plan.helicopter_spacings:
@@ -604,6 +643,9 @@ def reproduce_chapter6(out: Path, *, progress: bool = False, quick: bool = False
         mean = disk_mean_velocities(m, s, ss)
         station = float(ss.output(s, f"V_{T}{F}")[0] / ss.output(s, f"V_{F}{F}")[0])
         sat["wind_turbine"][f"{d:g}"] = {"disk": mean[f"V_{T}{F}"] / mean[f"V_{F}{F}"], "station": station}
+        perf = turbine_performance(m, s, ss, m.wind_turbine_pitch())
+        power[f"{d:g}"] = {X: perf[X]["C_P_wind"] for X in (F, T)} | {"C_T_F_over_momentum": perf[F]["C_T_model"] / op["C_T"],
+                                                                      "mean_V_F_over_nu": mean[f"V_{F}"] / op["nu"]}  # fmt: skip
         h = FiniteBladeCoaxial(blades=3, harmonics=3, states=STATES, sigma=SIGMA, lift_slope=5.73, freestream=0.1, climb=0.1,
                                spacing=d, flapping=m.flapping, stations=m.stations)  # fmt: skip
         s, _, ss = steady(h, (0.1605, 0.1605))
@@ -611,6 +653,9 @@ def reproduce_chapter6(out: Path, *, progress: bool = False, quick: bool = False
         station = float(ss.output(s, "V_LU")[0] / ss.output(s, "V_UU")[0])
         sat["helicopter_ch5"][f"{d:g}"] = {"disk": mean["V_LU"] / mean["V_UU"], "station": station}
     phys["V_TF_over_V_FF_vs_spacing"] = sat
+    phys["power_vs_spacing_Q3M3"] = power
+    write(_power_figure(power, phys), "chapter6_power_vs_spacing.png",
+          "C_P,wind = P/(½ρAV∞³) of each turbine and their sum against the spacing (Q = M = 3, periodic steady state), beside Betz's 16/27")
     # sensitivity of the figures to a (Q = 3, M = 3): eq. 6.3 with a = 5.73 or 6.0, and the printed θ with a = 5.73
     sens = {}
     for d in ((0.5,) if quick else (0.1, 0.5, 2.0)):
