@@ -1,0 +1,209 @@
+"""The result layer's physics and bookkeeping (solution.py), against independent references (issue 15).
+
+* ``state_derivatives`` (used for results of ``fast``, which stores no ẋ) against the march's own
+  stage derivatives at the nodes, constant and periodic systems, in several chunks;
+* co-state profiles of a ``fast`` run against the window value the run used;
+* ``velocity_profile`` at radii and azimuths off the output grid against the shape functions
+  written out by hand for one state per harmonic (tests/oracles.py);
+* ``to_dataset``: every signal in its place (stations r × ψ, states, modes, blades, rotors), the
+  pitch attributes per role, and labels that name the rotors they concern.
+"""
+
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+
+import coaxflow
+from coaxflow.inputs import Step, WithFixed
+from coaxflow.models import ROLE_NAMES, build_model
+from coaxflow.models.finite import FiniteBladeCoaxial
+from coaxflow.models.infinite import InfiniteBladeCoaxial, Stations
+from coaxflow.models.poc import Flapping, PocCoaxialRotor
+from coaxflow.solution import costate_profile, state_derivatives, to_dataset, velocity_profile
+from coaxflow.solvers import solve
+from tests.oracles import off_shape1, off_shape21, pbar1, pbar21
+
+FLAP = Flapping(lock_number=6.2, p_squared=1.15)
+
+
+def _inputs(system, pitch):
+    return WithFixed(Step(tuple(pitch)), tuple(system.fixed_values)) if system.fixed_inputs else Step(tuple(pitch))
+
+
+@pytest.mark.parametrize(
+    "model, pitch, dt",
+    [(PocCoaxialRotor(k=0.8, h=1.3, spacing=0.5, flapping=FLAP), (1.0, 1.4), 0.05),
+     (InfiniteBladeCoaxial(states=3, spacing=0.4, freestream=0.13, flapping=FLAP), (0.2, 0.25), 0.05),
+     (FiniteBladeCoaxial(blades=3, harmonics=2, states=1, spacing=0.4, freestream=0.13, climb=0.03, flapping=FLAP), (0.2, 0.25), 0.05)],
+    ids=["poc", "infinite", "finite-periodic"],
+)  # fmt: skip
+def test_state_derivatives_are_the_state_equation_at_the_nodes(model, pitch, dt):
+    s = model.system()
+    tr = solve(s, inputs=_inputs(s, pitch), terminal=np.full(s.n_costates, 0.01), method="march", dt=dt, t_end=4.0)
+    bare = dataclasses.replace(tr, xdot=None)  # what a fast result looks like
+    for chunk in (7, 2048):
+        sd = state_derivatives(s, bare, chunk=chunk)
+        np.testing.assert_allclose(sd, tr.xdot, rtol=0, atol=1e-12 * np.abs(tr.xdot).max())
+    assert state_derivatives(s, tr) is tr.xdot  # given derivatives are used as they are
+
+
+def test_costate_profile_of_a_fast_run_ends_at_the_window_value_it_used():
+    m = InfiniteBladeCoaxial(states=3, spacing=0.4, freestream=0.13, flapping=FLAP)
+    s = m.system()
+    dT = np.array([0.02, -0.01, 0.005])
+    inputs = Step((0.2, 0.25))
+    fast = solve(s, inputs=inputs, terminal=dT, method="fast", dt=0.05, t_end=6.0)
+    assert fast.xdot is None
+    lag, prof = costate_profile(s, fast, inputs, 6.0, span=s.delay)
+    assert lag[0] == 0.0 and lag[-1] == pytest.approx(s.delay, rel=1e-12)
+    np.testing.assert_allclose(prof[0], dT, rtol=1e-14)  # the terminal value at lag 0
+    # at lag d̄ the re-marched profile is the co-state the run used (RK4 at dt = 0.05: measured 1.3e-8 relative)
+    np.testing.assert_allclose(prof[-1], fast.costate[-1], rtol=0, atol=2e-8 * np.abs(fast.costate[-1]).max())
+    march = solve(s, inputs=inputs, terminal=dT, method="march", dt=0.05, t_end=6.0)
+    lag_m, prof_m = costate_profile(s, march, inputs, 6.0, span=s.delay)
+    np.testing.assert_array_equal(lag, lag_m)
+    np.testing.assert_allclose(prof, prof_m, rtol=0, atol=6.2e-8 * np.abs(prof_m).max())  # measured 4.1e-8
+    # the default span is the whole history (at least d̄), and the march nodes are the run's step
+    lag_all, _ = costate_profile(s, fast, inputs, 6.0)
+    assert lag_all[-1] == pytest.approx(6.0) and np.diff(lag_all).max() <= 0.05 + 1e-12
+
+
+# ---- velocity profiles off the output grid ----------------------------------------------------------
+def _dataset(model, pitch, *, method="march", dt=0.05, t_end=3.0, config=None, profiles=None):
+    s = model.system()
+    tr = solve(s, inputs=_inputs(s, pitch), terminal=np.full(s.n_costates, 0.01), method=method, dt=dt, t_end=t_end)
+    return s, tr, to_dataset(model=model, system=s, traj=tr, pitch=np.asarray(pitch), config=config, profiles=profiles)
+
+
+def _config(model_table, **extra):
+    return coaxflow.parse_config({"model": model_table, "trim": {"mode": "pitch", "theta_U": 0.2, "theta_L": 0.25}, **extra})
+
+
+def test_velocity_profile_of_one_state_is_eqs_4_12_to_4_17():
+    cfg = _config({"kind": "infinite-blade", "states": 1, "spacing": 0.4, "freestream": 0.13}, output={"r": [0.6]})
+    model = build_model(cfg)
+    _, _, ds = _dataset(model, (0.2, 0.25), config=cfg)
+    r = np.array([0.0, 0.35, 0.97])
+    prof = velocity_profile(ds, r)
+    on = np.array([pbar1(math.sqrt(1 - x * x)) for x in r])
+    off = np.array([off_shape1(x, 0.4) for x in r])
+    aU, aL, aUd = (ds[n].values[:, 0] for n in ("alpha_U", "alpha_L", "alpha_U_delayed"))
+    c, T = ds.delta_U.values[:, 0], ds.delta_U_terminal.values[0]
+    expect = {"V_UU": np.outer(aU, on), "V_LL": np.outer(aL, on), "V_UL": np.outer(aL, off),
+              "V_LU": np.outer(aUd, on) + np.outer(c, on) - T * off[None, :]}  # fmt: skip
+    expect["V_U"], expect["V_L"] = expect["V_UU"] + expect["V_UL"], expect["V_LL"] + expect["V_LU"]
+    for name, val in expect.items():
+        np.testing.assert_allclose(prof[name].values, val, rtol=1e-12, atol=1e-16, err_msg=name)
+    assert prof.V_U.dims == ("t", "r")
+    with pytest.raises(ValueError, match="r:"):
+        velocity_profile(ds, [-0.1])
+    with pytest.raises(ValueError, match="r:"):
+        velocity_profile(ds, [1.01])
+
+
+def test_velocity_profile_of_the_first_harmonic_carries_cos_sin_and_the_adjoint_azimuth():
+    cfg = _config({"kind": "finite-blade", "blades": 3, "harmonics": 1, "states": 1, "spacing": 0.4, "freestream": 0.13,
+                   "climb": 0.03}, output={"r": [0.6], "psi_deg": [0.0]}, solver={"dt": 2 * math.pi / 3 / 40, "t_end": 2 * math.pi / 3})  # fmt: skip
+    model = build_model(cfg)
+    _, _, ds = _dataset(model, (0.2, 0.25), config=cfg, dt=2 * math.pi / 3 / 40, t_end=2 * math.pi / 3)
+    r, psi = np.array([0.25, 0.8]), 50.0
+    p = math.radians(psi)
+
+    def shapes(x, sign=1.0):
+        nu = math.sqrt(1 - x * x)
+        on = np.array([pbar1(nu), sign * pbar21(nu) * math.cos(p), sign * pbar21(nu) * math.sin(p)])
+        off = np.array([off_shape1(x, 0.4), sign * off_shape21(x, 0.4) * math.cos(p), sign * off_shape21(x, 0.4) * math.sin(p)])
+        return on, off
+
+    prof = velocity_profile(ds, r, psi_deg=psi)
+    aU, aL, aUd, c = (ds[n].values for n in ("alpha_U", "alpha_L", "alpha_U_delayed", "delta_U"))
+    T = ds.delta_U_terminal.values
+    for j, x in enumerate(r):
+        on, off = shapes(x)
+        on_a, off_a = shapes(x, -1.0)  # ψ* = ψ + π: (−1)^m
+        np.testing.assert_allclose(prof.V_UU.values[:, j], aU @ on, rtol=1e-12, atol=1e-16)
+        np.testing.assert_allclose(prof.V_UL.values[:, j], aL @ off, rtol=1e-12, atol=1e-16)
+        np.testing.assert_allclose(prof.V_LU.values[:, j], aUd @ on + c @ on_a - off_a @ T, rtol=1e-12, atol=1e-16)
+    assert prof.attrs["psi_deg"] == psi
+
+
+def test_velocity_profile_needs_a_multi_state_result():
+    cfg = coaxflow.parse_config({"model": {"kind": "poc-coaxial"}})
+    _, _, ds = _dataset(build_model(cfg), (1.0, 1.4), config=cfg)
+    with pytest.raises(ValueError, match="multi-state"):
+        velocity_profile(ds, [0.5])
+
+
+# ---- to_dataset: every signal in its place ------------------------------------------------------------
+def test_dataset_places_every_signal_of_a_finite_blade_run():
+    T = math.pi  # Q = 4 with flapping: 4π/Q
+    stations = {"r": [0.3, 0.85], "psi_deg": [20.0, 130.0, 250.0]}
+    cfg = _config({"kind": "finite-blade", "blades": 4, "harmonics": 1, "states": 1, "spacing": 0.4, "freestream": 0.13,
+                   "climb": 0.03, "flapping": True, "lock_number": 6.2, "p_squared": 1.15},
+                  output=stations, solver={"dt": T / 40, "t_end": T})  # fmt: skip
+    model = build_model(cfg)
+    lag = np.linspace(0.0, 1.0, 5)
+    profiles = {2.0: (lag, np.full((5, 3), 0.1)), 1.0: (lag, np.full((5, 3), 0.2))}
+    s, tr, ds = _dataset(model, (0.2, 0.25), config=cfg, dt=T / 40, t_end=T, profiles=profiles)
+    groups = model.state_groups()
+    np.testing.assert_array_equal(ds.alpha_U.values, tr.x[:, groups["alpha_U"]])
+    np.testing.assert_array_equal(ds.alpha_L.values, tr.x[:, groups["alpha_L"]])
+    np.testing.assert_array_equal(ds.alpha_U_delayed.values, tr.x_delay[:, groups["alpha_U"]])
+    np.testing.assert_array_equal(ds.flap_L.values, tr.x[:, groups["flap_L"]])
+    np.testing.assert_array_equal(ds.flaprate_U.values, tr.x[:, groups["flaprate_U"]])
+    assert ds.flap_U.dims == ("t", "mode") and list(ds.mode.values) == ["0", "1c", "1s", "d"]
+    np.testing.assert_array_equal(ds.delta_U.values, tr.costate)
+    np.testing.assert_array_equal(ds.delta_U_terminal.values, tr.terminal)
+    assert ds.delta_U_terminal.dims == ("state",) and list(ds.state.values) == ["c0_1", "c1_2", "s1_2"]
+    rows = {lab: i for i, lab in enumerate(s.output_coords["V_L"])}
+    V_L = tr.output(s, "V_L")
+    for r in stations["r"]:
+        for p in stations["psi_deg"]:
+            np.testing.assert_array_equal(ds.V_L.sel(r=r, psi=p).values, V_L[:, rows[f"r={r:g},psi={p:g}"]])
+    assert ds.V_LU.dims == ("t", "r", "psi") and list(ds.psi.values) == stations["psi_deg"]
+    np.testing.assert_array_equal(ds.b_L.values, tr.output(s, "b_L"))
+    assert ds.b_L.dims == ("t", "blade") and list(ds.blade.values) == ["1", "2", "3", "4"]
+    np.testing.assert_array_equal(ds.tau_U.values, tr.output(s, "tau_U"))
+    assert ds.tau_U.dims == ("t", "state")
+    np.testing.assert_array_equal(ds.pitch.values, tr.u[:, :2])
+    assert list(ds.rotor.values) == ["U", "L"] and ds.pitch.dims == ("t", "rotor")
+    assert (ds.attrs["theta_U"], ds.attrs["theta_L"]) == (0.2, 0.25) and "theta_F" not in ds.attrs
+    assert ds.attrs["delay"] == s.delay and ds.attrs["method"] == "march" and ds.attrs["roles"] == "UL"
+    assert ds.attrs["kind"] == "finite-blade" and ds.attrs["terminal"] == cfg.solver.terminal
+    assert ds.attrs["model.blades"] == 4 and ds.attrs["model.spacing"] == 0.4
+    # profiles sorted by time, on the lag coordinate
+    assert list(ds.profile_time.values) == [1.0, 2.0] and ds.delta_profile.dims == ("profile_time", "lag", "state")
+    np.testing.assert_array_equal(ds.delta_profile.values[0], np.full((5, 3), 0.2))
+    np.testing.assert_array_equal(ds.lag.values, lag)
+
+
+def test_wind_turbine_results_name_the_turbines():
+    T = 2 * math.pi / 3
+    cfg = coaxflow.parse_config({"model": {"kind": "finite-blade", "harmonics": 1, "states": 1, "climb": 0.12, "spacing": 2.0},
+                                 "trim": {"mode": "wind-turbine"}, "solver": {"dt": T / 40, "t_end": T}})  # fmt: skip
+    model = build_model(cfg)
+    th = model.wind_turbine_pitch()
+    s, tr, ds = _dataset(model, th, config=cfg, dt=T / 40, t_end=T)
+    assert {"alpha_F", "alpha_T", "delta_F", "alpha_F_delayed", "V_TF", "V_FT", "tau_T"} <= set(ds.data_vars)
+    assert (ds.attrs["theta_F"], ds.attrs["theta_T"]) == th == (ds.attrs["theta_U"], ds.attrs["theta_L"])
+    assert list(ds.rotor.values) == ["F", "T"] and ds.attrs["roles"] == "FT"
+
+
+def test_labels_name_the_rotors_they_concern():
+    cfg = _config({"kind": "infinite-blade", "states": 2, "spacing": 0.4, "flapping": True, "lock_number": 6.2, "p_squared": 1.15})
+    _, _, ds = _dataset(build_model(cfg), (0.2, 0.25), config=cfg)
+    up, low = ROLE_NAMES["U"], ROLE_NAMES["L"]
+    for name in ("alpha_U", "alpha_U_delayed", "V_U", "V_UU", "tau_U", "b_U", "bdot_U"):
+        assert up in ds[name].attrs["long_name"] and low not in ds[name].attrs["long_name"], name
+    for name in ("alpha_L", "V_L", "V_LL", "tau_L", "b_L"):
+        assert low in ds[name].attrs["long_name"] and up not in ds[name].attrs["long_name"], name
+    for name in ("V_UL", "V_LU", "delta_U"):  # one disk, the other rotor's field (or the rotor that feels it)
+        assert up in ds[name].attrs["long_name"] and low in ds[name].attrs["long_name"], name
+    names = [ds[v].attrs["long_name"] for v in ds.data_vars]
+    assert len(set(names)) == len(names)  # no two variables share a description
+    for name in ("b_U", "b_L"):
+        assert ds[name].attrs["units"] == "rad"
+    for name in ("alpha_U", "tau_L", "delta_U"):
+        assert ds[name].attrs["units"] == "1"
