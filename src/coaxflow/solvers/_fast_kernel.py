@@ -631,7 +631,12 @@ def _cdot(F, I, S, c_off, fnow_off, fdel_off, out):
     if fnow_off >= 0:
         _mv(F, I[O_PHIDK], nc, nc, S, fnow_off, S, out, 1.0)
     _mv(F, I[O_KF], nc, nc, S, fdel_off, S, out, -1.0)
-    _mv(F, I[O_LAM], nc, nc, S, c_off, S, out, 1.0)
+    if I[I_DIAG] == 1:  # modal co-states: Λ is diagonal
+        lam = I[O_LAM]
+        for i in range(nc):
+            S[out + i] += F[lam + i * (nc + 1)] * S[c_off + i]
+    else:
+        _mv(F, I[O_LAM], nc, nc, S, c_off, S, out, 1.0)
 
 
 @njit(cache=True)
@@ -818,14 +823,12 @@ def advance(F, I, S, nstep, U, umod, u_hi):
     _mv(F, I[O_WNEW] + v * nc * nc, nc, nc, S, rhs, S, c, 1.0)
     _write_f(I, S, m, rhs)
     _xdot(F, I, S, m, U, _urow(m, umod))
-    ok = True
+    acc = 0.0  # a NaN or an overflow anywhere makes the sum non-finite
     for i in range(n):
-        if not np.isfinite(S[xo + i]):
-            ok = False
+        acc += 0.0 * S[xo + i]
     for i in range(nc):
-        if not np.isfinite(S[c + i]):
-            ok = False
-    return OK if ok else NONFINITE
+        acc += 0.0 * S[c + i]
+    return OK if np.isfinite(acc) else NONFINITE
 
 
 @njit(cache=True)
