@@ -581,9 +581,11 @@ def test_finite_blade_multipliers_match_long_fast_runs():
 
 
 def test_unstable_flapping_in_edgewise_flow():
-    # μ = 1 with soft flapping p² = 0.25 (p = 1/2 rev): the 1/rev stiffness μ cos ψ of eq. 5.40
-    # pumps the flapping at half its frequency (parametric resonance); the hover case is stable
-    model = {**SMALL, "advance_ratio": 1.0, "lock_number": 12.0, "p_squared": 0.25}
+    # μ = 1 with light blades γ = 50: the 1/rev stiffness and damping μ cos ψ, μ sin ψ of eq. 5.40
+    # pump the flapping (parametric resonance: the isolated blade's multiplier is 2.48 per rev,
+    # measured); the hover case is stable, and so is γ = 12, p² = 0.25 once the lower rotor's
+    # in-plane flow is mirrored (errata, eq. 5.13)
+    model = {**SMALL, "advance_ratio": 1.0, "lock_number": 50.0, "p_squared": 1.0}
     cfg = _cfg(model, trim=PITCH, solver={"dt": T3 / 40, "t_end": 40 * T3, "terminal": "zero"})
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # the skewed-wake and instability warnings
@@ -591,14 +593,14 @@ def test_unstable_flapping_in_edgewise_flow():
         ds = coaxflow.run(cfg, check_stability=False)
         hover = an.stability(_cfg({**model, "advance_ratio": 0.0}, trim=PITCH, solver=FB_SOLVER))
         line = an.stability_warning(cfg)
-    assert not st.stable and st.unstable_count == 4 and hover.stable
+    assert not st.stable and st.unstable_count == 6 and hover.stable
     r = st.rightmost
-    assert r.modulus == pytest.approx(1.52668, abs=1e-5) and r.growth_rate > 0.2 and r.dominant()[0].startswith("z_L")
-    assert "unstable: 4 Floquet multiplier(s) outside the unit circle" in st.message()
-    assert line.startswith("the system is unstable: Floquet multiplier |μ| = 1.527") and "diverge" in line
-    fitted = _dmd(np.diff(_states(ds)[::40], axis=0)[20:39], 3)
+    assert r.modulus == pytest.approx(1.48651, abs=1e-5) and r.growth_rate > 0.18 and r.dominant()[0].startswith("z_")
+    assert "unstable: 6 Floquet multiplier(s) outside the unit circle" in st.message()
+    assert line.startswith("the system is unstable: Floquet multiplier |μ| = 1.487") and "diverge" in line
+    fitted = _dmd(np.diff(_states(ds)[::40], axis=0)[20:39], 6)  # three unstable pairs/reals of near modulus
     z = _nearest(np.concatenate([fitted, fitted.conj()]), r.multiplier)
-    assert abs(z - r.multiplier) <= 1e-6 * r.modulus  # measured 3.1e-9
+    assert abs(z - r.multiplier) <= 1e-6 * r.modulus  # measured 6.8e-8
 
 
 def test_hill_matrix_derivative_and_constant_blocks():

@@ -108,7 +108,7 @@ def _blade_element(model, X, t, sig):
         else:
             psi, bq, bdq = (1 if X == "U" else -1) * (t + 2 * math.pi * (q - 1) / Q), 0.0, 0.0
         w = _blade_velocity(model, X, psi, sig)
-        UT = _R + mu * np.sin(psi)  # Eq. (5.13)
+        UT = _R + mu * (1 if X == "U" else -1) * np.sin(psi)  # Eq. (5.13), mirrored for the lower rotor (errata)
         UP = eta + w + bdq * _R + bq * mu * np.cos(psi)  # Eqs. (5.14), (5.17)-(5.18)
         lift = 0.5 * (math.pi * model.sigma * model.lift_slope / Q) * (UT**2 * theta - UP * UT)  # Eq. (5.12), ac/R = πσa/Q
         for i, s in enumerate(b.states):

@@ -7,8 +7,10 @@ rotor carries the co-states ``δ_n^m``, ``ε_n^m`` (eqs. 5.1–5.6).  The blades
     ψ_{q,U} = t + 2π(q−1)/Q,   ψ_{q,L} = −t − 2π(q−1)/Q                         (5.10, 5.11)
 
 in one fixed (non-rotating) frame shared by both rotors' inflow expansions; the lower rotor
-counter-rotates.  Blade-element lift with U_T = r̄ + μ sin ψ_q and U_P = η + w + ḃ_q r̄ + μ b_q cos ψ_q
-(5.12–5.20), projected on the radial shapes φ_j = P̄_j/ν, gives the loads (5.31–5.32):
+counter-rotates.  Blade-element lift with U_T = r̄ + μ sψ and U_P = η + w + ḃ_q r̄ + μ b_q cψ
+(5.12–5.20), cψ = cos ψ_q, sψ = sin ψ_{q,U} on the upper rotor and −sin ψ_{q,L} on the lower one
+(its blades meet the in-plane flow as the mirror image; eq. 5.13 prints sin ψ for both, see
+docs/errata.md), projected on the radial shapes φ_j = P̄_j/ν, gives the loads (5.31–5.32):
 
     τ_j^{mc} = (κ_m/Q) Σ_q cos(mψ_q) [ (A + 2μ sψ A₂ + μ² s²ψ A₃) θ − η(A₂ + μ sψ A₃)
                − (B + μ sψ B₂) w_own(ψ_q) − (C + μ sψ C₂) w_off(ψ_q)
@@ -412,7 +414,9 @@ class FiniteBladeCoaxial:
                 bq_rows, bdq_rows = [], []
                 for q in range(1, Q + 1):
                     psi = direction[X] * (t + 2.0 * math.pi * (q - 1) / Q)
-                    s, co = np.sin(psi), np.cos(psi)
+                    # U_T = r̄ + μ s: the lower rotor turns the other way, so its blades meet the
+                    # in-plane flow as the mirror image, s = −sin ψ_{q,L} (Eq. (5.13), errata)
+                    s, co = direction[X] * np.sin(psi), np.cos(psi)
                     Az = azimuth(psi)
                     w_own, w_off = Az @ own[X], Az @ off[X]
                     if flap:
