@@ -165,7 +165,9 @@ def _time_window_steps(
     t_b = dt * round(t_ref / dt)
     sa, na = _time_solver(method, system, inputs, delta_T, dt, t_a)
     sb, nb = _time_solver(method, system, inputs, delta_T, dt, t_b)
-    return max(sb - sa, 1e-9), nb - na
+    if sb - sa <= 0.05 * sb:  # set-up dominates (periodic kernels): the difference is timer noise
+        return sb, nb
+    return sb - sa, nb - na
 
 
 def _time_fast(system, inputs, delta_T, dt, t_end, repeat) -> tuple[float, int, float]:
