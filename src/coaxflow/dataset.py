@@ -60,6 +60,10 @@ class PeriodicSample:
     evaluates it at ``t = solver.t_end``: the same numbers :func:`sample_final` reads off a run of
     that config once its transient has decayed, without marching the transient (about 30 times
     cheaper per case).  Called on a run's Dataset it is :func:`sample_final` itself.
+
+    The pre-run stability check is skipped per case (it would cost 0.5-1.6 s, more than the case
+    itself): the Chapter 7 grid's eight corners are checked stable instead, in
+    ``tests/test_dataset.py`` (dominant Floquet multipliers 0.66-0.84 per period, measured).
     """
 
     def case(self, config) -> xr.Dataset:
@@ -68,7 +72,7 @@ class PeriodicSample:
 
         model = build_model(config)
         system = model.system()
-        tr = trim(config, model=model, system=system)
+        tr = trim(config, model=model, system=system, check_stability=False)
         ss = tr.steady
         t_s = float(config.solver.t_end)
         r = np.asarray(config.output.r, dtype=float)

@@ -1,0 +1,35 @@
+"""The Chapter 7 dataset's grid: every corner of the (d, σ, γ) box is stable (Floquet multipliers).
+
+``PeriodicSample.case`` skips the per-case stability check; this is the check it relies on.
+"""
+
+import itertools
+import warnings
+
+import pytest
+
+from coaxflow.analysis import stability
+from coaxflow.config import Config
+from coaxflow.dataset import chapter7_recipe
+
+
+def _corner_configs():
+    recipe = chapter7_recipe()
+    ends = {k: (min(v), max(v)) for k, v in recipe.axes.items()}
+    for values in itertools.product(*ends.values()):
+        data = {sec: dict(tab) for sec, tab in recipe.base.items()}
+        for key, val in zip(ends, values):
+            sec, name = key.split(".")
+            data[sec][name] = val
+        yield dict(zip(ends, values)), Config.model_validate(data)
+
+
+# measured dominant moduli: 0.66-0.84 at d = 0.1 (2-3 s each), 0.72-0.80 at d = 2 (14-21 s each: slow)
+@pytest.mark.parametrize("corner", [0, 1, 2, 3] + [pytest.param(k, marks=pytest.mark.slow) for k in (4, 5, 6, 7)])
+def test_chapter7_grid_corners_are_stable(corner):
+    where, cfg = list(_corner_configs())[corner]
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # conditioning notes of the long-delay corners
+        st = stability(cfg)
+    assert st.stable, (where, st.message())
+    assert st.rightmost.modulus < 0.999, (where, st.rightmost.modulus)
