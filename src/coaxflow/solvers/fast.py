@@ -1,9 +1,13 @@
 r"""Solver ``fast``: exact exponential stepping with a compiled convolution window (§3.2).
 
+The full derivation, the cost model and the measured figures are in ``docs/performance.md``;
+this is the summary.
+
 The scheme
 ----------
-On the grid ``t_n = n h`` with ``d̄ = N h`` (``N`` an integer ≥ 4, see :func:`window_steps`), write
-the state equation of :class:`~coaxflow.system.DelaySystem` as ``ẋ = A x + g_s(t) + B u(t)`` with
+On the grid ``t_n = n h`` with ``d̄ = (N + φ) h`` (``N ≥ 4`` whole steps and a fraction
+``0 ≤ φ < 1``, :func:`step_grid`), write the state equation of :class:`~coaxflow.system.DelaySystem`
+as ``ẋ = A x + g_s(t) + B u(t)`` with
 
 .. math::
 
@@ -13,64 +17,49 @@ the state equation of :class:`~coaxflow.system.DelaySystem` as ``ẋ = A x + g_s
 
 .. math::
 
-    x_{n+1} = e^{Ah} x_n + \int_0^h e^{A(h-\tau)}\,[g_s(t_n+\tau) + B u(t_n+\tau)]\,d\tau ,
+    x_{n+1} = \Phi_n x_n + \int_{t_n}^{t_{n+1}} \Phi(t_{n+1}, \tau)\,[g_s(\tau) + B u(\tau)]\,d\tau ,
 
 with ``g_s`` held by the cubic Hermite polynomial through ``g_s`` and ``ġ_s`` at both ends of the
-step, and ``u`` by the Lagrange cubic through the input samples around the step.  The
-derivative needs no extra information: ``ġ_s = A_d ẋ(t−d̄) + E ċ`` and, differentiating the
-window (eq. 3.35 in matrix form) under the integral sign,
+step and ``u`` by the Lagrange cubic through the input samples around the step.  ``ġ_s`` needs
+nothing new: ``ġ_s = A_d ẋ(t−d̄) + E ċ`` and, differentiating the window under the integral,
 
 .. math::
 
     \dot c(t) = e^{-\Lambda\bar d} K f(t) - K f(t-\bar d) + \Lambda\,[c(t) - e^{-\Lambda\bar d}\delta_T] ,
 
-the forward-time co-state equation (eqs. 3.14, 3.20) read along the window.  All integrals of
-``e^{A(h−τ)}`` against the polynomial basis come from one Van Loan block exponential, so the step
-is exact for inputs and loads that are cubic over the step.
+the forward-time co-state equation (eqs. 3.14, 3.20) read along the window.  For constant
+coefficients ``Φ_n = e^{Ah}`` and the moment integrals come from one Van Loan block exponential;
+for periodic ones (finite blades, period ``T = P h``) each of the ``P`` phases has its own
+transition matrix and moments, integrated once at set-up (DOP853 at 1e-13).  A delay with a
+fraction ``φ > 0`` reads ``x(t − d̄)`` and ``f(t − d̄)`` from the Hermite and Lagrange interpolants
+of the stored history.
 
-**Co-state window** (eqs. 3.35-3.36, the convolution of the upper rotor's load with the impulse
-response ``g = λ e^{−λ(d−τ)}``, in matrix form with the kernel ``e^{−Λu} K``):
+**Co-state window** (eqs. 3.35-3.36 in matrix form, kernel ``e^{−Λu} K``):
 
 .. math::
 
-    c(t_n) = e^{-\Lambda\bar d}\,\delta_T + \sum_{k=0}^{N} W_k\, f_{n-N+k}, \qquad
-    W_k = \sum_{\text{intervals } a} e^{-\Lambda a h} \int_0^1 h\,e^{-\Lambda h\sigma}\,\ell_{a,k}(\sigma)\,d\sigma\; K ,
+    c(t_n) = e^{-\Lambda\bar d}\,\delta_T + \sum_k W_k\, f_{n-N+k},
 
-the exact integral of the piecewise-cubic interpolant ``Σ ℓ_{a,k} f_k`` of the stored load history
-(centred four-node stencils, shifted inward at the window ends) against the kernel.  It is a
-direct dot product over a ring buffer of the last ``N + 1`` loads (one contiguous matrix-vector
-product over a doubled ring), contracting propagators only: the window is never slid with the
-growing factor ``e^{+Λh}``, whose round-off amplification diverges within a few delays.
+the exact integral of the piecewise-cubic interpolant of the stored loads against the kernel
+(the far-end partial interval of length ``φh`` included).  The interior of the sum is kept by
+block sums (prefix of the newest block, aggregates of the full ones, backward-Horner suffixes of
+the oldest) that use only the contracting powers ``e^{−Λah}``, so a step costs the same for any
+``d̄/dt``; the few end nodes are direct products.  When ``Λ``'s eigenvectors are well conditioned
+the co-states are carried in modal coordinates, where every propagator is a diagonal.  The
+growing factor ``e^{+Λh}`` never appears.
 
 **Implicit coupling.**  ``c(t_{n+1})`` depends on the newest load ``f_{n+1} = G x_{n+1} + H u_{n+1}``
-(weight ``W_N``), and ``x_{n+1}`` on ``c(t_{n+1})`` and ``ċ(t_{n+1})``.  Everything is linear, so with
-``x_{n+1} = q + Z f_{n+1}`` the load solves ``(I − G Z) f_{n+1} = G q + H u_{n+1}`` exactly with a
-precomputed inverse.
+and ``x_{n+1}`` on ``c(t_{n+1})``, ``ċ(t_{n+1})``; all linear, so ``f_{n+1} = (I − G Z)⁻¹ (G q + H u)``
+with ``x_{n+1} = q + Z f_{n+1}`` and a precomputed ``(I − G Z)⁻¹ [G | H]`` per phase.
 
-**Start from rest and breakpoints.**  Before ``t = 0`` everything is zero (§3.2.4); the pitch steps
-on at ``t = 0``, so the load jumps there, the delayed terms kink at ``t = d̄`` (the load's second
-derivative jumps there), and so on.  With ``d̄ = N h`` these breakpoints are nodes.  The Hermite
-hold uses one-sided values at them (``ẋ(0⁻) = f(0⁻) = 0``), interval stencils of the load never
-cross ``t = 0`` or ``t = d̄`` (lower degree where a segment holds fewer than four nodes, for a few
-steps), and intervals before ``t = 0`` carry no load.  These transient stencils are applied as
-corrections to the fixed dot product for ``t < 2d̄ + 4h`` only; afterwards a step is the fixed set
-of dense operations, whatever the elapsed time.
+**Start from rest and breakpoints.**  Everything is zero before ``t = 0`` (§3.2.4); the load jumps
+at ``t = 0``, ``x(t − d̄)`` and ``c`` kink at ``d̄``, ``ẍ`` and ``f''`` jump at ``d̄`` and ``2d̄``.
+Load stencils never cross ``0`` or ``d̄``; a breakpoint inside a step (``φ > 0``) is integrated
+exactly by its own correction terms.  After ``t ≈ 2d̄ + 4h`` a step is a fixed set of dense
+products.
 
-**Order.**  Fourth order in ``h`` for inputs smooth for ``t > 0`` (steps, sinusoids; a ramp's corner
-between nodes costs accuracy locally).  Measured in ``docs/performance.md`` and
-``tests/test_fast.py``.
-
-Periodic coefficients (finite blades, next)
--------------------------------------------
-With azimuth-dependent matrices ``A(ψ)``, ``A_d(ψ)``, ``E(ψ)``, ``B(ψ)``, ``G(ψ)``, ``H(ψ)`` of period
-``T = 2π/Q`` the same scheme takes ``T = P h`` (``P`` an integer, like ``N``) and per-phase matrices:
-the state step over ``[t_n, t_{n+1}]`` uses the transition matrix and the polynomial-moment
-integrals of phase ``n mod P`` (computed once, e.g. by a Magnus expansion or fine sub-stepping of
-the variational equations), and the implicit-coupling inverse of that phase; the load history is
-stored already mapped (``f_k = G(ψ_k) x_k + H(ψ_k) u_k``), so the window weights stay fixed as long
-as the co-state generator ``Λ = v M⁻¹D`` and ``K`` are constant, which they are for the Peters–He
-inflow matrices.  Memory grows by ``P`` copies of the step matrices; the per-step cost does not
-change.  Only constant coefficients are implemented now.
+**Order.**  Fourth order in ``h`` for inputs smooth for ``t > 0``, with whole or fractional delays,
+constant or periodic coefficients (``tests/test_fast.py``, ``tests/test_solvers.py``).
 """
 
 from __future__ import annotations
