@@ -442,6 +442,15 @@ def test_non_utf8_configs_are_input_errors(tmp_path, name):
     _one_error_line(_run("run", cfg, "--out", tmp_path / "r.nc"), 2, "c.toml", "UTF-8")
 
 
+@pytest.mark.parametrize("cmd", [("trim",), ("sweep", "--out", "s.nc"), ("stability",), ("response",)])
+def test_every_command_that_reads_a_toml_file_refuses_non_utf8(tmp_path, cmd):
+    """The class of item 5: one reader for every TOML file (the sweep file read its own before)."""
+    cfg = tmp_path / "c.toml"
+    cfg.write_bytes(BAD_FILES["latin-1"])
+    args = [a if a != "s.nc" else tmp_path / a for a in cmd[1:]]
+    _one_error_line(_run(cmd[0], cfg, *args), 2, "c.toml", "UTF-8")
+
+
 def test_input_errors_that_were_internal_errors_are_exit_2(tmp_path):
     """Item 5: a 401-digit integer, a 300-character --out name, an unknown kind, reproduce into a
     directory it cannot write (refused before any work), plot of a result whose config_json is broken."""

@@ -31,7 +31,6 @@ import os
 import re
 import sys
 import time
-import tomllib
 from collections import deque
 from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass, field
@@ -43,7 +42,7 @@ import xarray as xr
 
 from coaxflow._io import atomic_path
 from coaxflow._version import __version__
-from coaxflow.config import Config, ConfigError, parse_config
+from coaxflow.config import Config, ConfigError, parse_config, read_toml
 
 __all__ = ["sweep", "load_sweep", "plan_sweep", "SweepPlan", "Axis", "CheckpointError", "CHECKPOINT_FORMAT"]
 
@@ -148,14 +147,7 @@ def load_sweep(path: str | Path) -> tuple[dict, dict[str, list]]:
     with their lists.  Only the file is read here; :func:`plan_sweep` validates the cases.
     """
     path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except OSError as err:
-        raise ConfigError(f"{path}: cannot read sweep file ({err.strerror})") from None
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as err:
-        raise ConfigError(f"{path}: invalid TOML ({err})") from None
+    data = read_toml(path, "sweep file")  # one reader for every TOML file: encoding, size, syntax
     if "sweep" not in data:
         raise ConfigError(f"sweep: {path} has no [sweep] table of dotted keys and lists, e.g. \"model.spacing\" = [0.5, 1.0]")
     table = data.pop("sweep")
