@@ -152,3 +152,19 @@ def test_step_needs_one_value_per_input():
     assert st.n == 0  # nothing advanced
     st.step(1.0, 2.0)
     assert st.n == 1
+
+
+def test_from_config_takes_a_config_a_mapping_or_a_path(tmp_path):
+    from coaxflow.config import parse_config
+
+    table = {"model": {"kind": "poc-coaxial", "spacing": 0.5}, "solver": {"dt": 0.025, "t_end": 1.0}}
+    path = tmp_path / "c.toml"
+    path.write_text('[model]\nkind = "poc-coaxial"\nspacing = 0.5\n[solver]\ndt = 0.025\nt_end = 1.0\n')
+    runs = []
+    for cfg in (parse_config(table), table, path, str(path)):
+        st = Stepper.from_config(cfg, check_stability=False)
+        runs.append(st.run(np.tile(st.trim_pitch, (40, 1))))
+    for r in runs[1:]:
+        np.testing.assert_array_equal(r, runs[0])
+    with pytest.raises(TypeError, match="mapping of tables"):
+        Stepper.from_config(42)

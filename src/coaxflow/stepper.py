@@ -152,19 +152,20 @@ class Stepper:
         self.trim_pitch: np.ndarray | None = None
 
     @classmethod
-    def from_config(cls, config, *, outputs=None) -> "Stepper":
-        """A stepper built from a validated config: its model, ``solver.dt``, terminal condition,
-        and the trimmed pitch as the initial steady input (``u(0⁺)`` and, for ``terminal =
-        "steady"``, the steady co-state of the trim).  :attr:`trim_pitch` holds that pitch."""
-        from coaxflow.config import Config, load_config
+    def from_config(cls, config, *, outputs=None, check_stability: bool = True) -> "Stepper":
+        """A stepper built from a config (a :class:`~coaxflow.config.Config`, a mapping of tables
+        or a TOML path): its model, ``solver.dt``, terminal condition, and the trimmed pitch as the
+        initial steady input (``u(0⁺)`` and, for ``terminal = "steady"``, the steady co-state of the
+        trim).  :attr:`trim_pitch` holds that pitch.  ``check_stability`` as in
+        :func:`coaxflow.simulation.trim` (an unstable system warns once, here)."""
+        from coaxflow.config import as_config
         from coaxflow.models import build_model
         from coaxflow.simulation import trim
 
-        if not isinstance(config, Config):
-            config = load_config(config)
+        config = as_config(config)
         model = build_model(config)
         system = model.system()
-        tr = trim(config, model=model, system=system)
+        tr = trim(config, model=model, system=system, check_stability=check_stability)
         terminal = tr.steady.terminal if config.solver.terminal == "steady" else "zero"
         st = cls(system, dt=config.solver.dt, terminal=terminal, outputs=outputs)
         st.trim_pitch = np.asarray(tr.pitch, dtype=float).copy()
