@@ -33,3 +33,19 @@ def test_chapter7_grid_corners_are_stable(corner):
         st = stability(cfg)
     assert st.stable, (where, st.message())
     assert st.rightmost.modulus < 0.999, (where, st.rightmost.modulus)
+
+
+def test_sample_cases_are_rows_of_the_dataset_where_they_are_on_its_grid():
+    import numpy as np
+
+    from coaxflow.dataset import build, sample_cases
+
+    recipe = chapter7_recipe(quick=True)
+    rows, _ = build(recipe, workers=1, progress=False)
+    case = {"model.spacing": 0.2, "model.sigma": 0.1, "model.lock_number": 6.0}
+    got = sample_cases(recipe, [case])
+    want = rows[(rows.spacing == 0.2) & (rows.lock_number == 6.0)].reset_index(drop=True)
+    assert list(got.columns) == list(want.columns) and len(got) == len(want) == 101
+    np.testing.assert_array_equal(got.to_numpy(), want.to_numpy())
+    with pytest.raises(ValueError, match="not axes of the chapter7-quick recipe"):
+        sample_cases(recipe, [{"model.states": 3}])

@@ -25,7 +25,8 @@ import xarray as xr
 from coaxflow._io import atomic_path
 from coaxflow._version import __version__
 
-__all__ = ["Recipe", "RECIPES", "chapter7_recipe", "sample_final", "to_rows", "build", "write_parquet", "config_toml", "PeriodicSample"]
+__all__ = ["Recipe", "RECIPES", "chapter7_recipe", "sample_final", "sample_cases", "to_rows", "build", "write_parquet", "config_toml",
+           "PeriodicSample"]
 
 #: Velocities sampled per case (when the run has them): ψ = 0, final time and last-revolution mean.
 SAMPLED = ("V_L", "V_U")
@@ -253,6 +254,39 @@ def build(recipe: Recipe, *, workers=None, scheduler=None, checkpoint=None, resu
     rows = rows.merge(ok, on=list(result.status.dims))
     rows = rows[rows.pop("ok")].reset_index(drop=True)
     return rows, result
+
+
+def sample_cases(recipe: Recipe, cases, *, progress: bool = False):
+    """Rows of ``recipe`` at parameter sets that need not lie on its grid (one run per case).
+
+    ``cases`` is a sequence of mappings from the recipe's dotted axis keys to values, e.g.
+    ``{"model.spacing": 0.155, "model.sigma": 0.0731, "model.lock_number": 6.42}``.  Each case is
+    evaluated exactly as the dataset's own cases are (the recipe's reduction on the recipe's base
+    configuration), so the rows have the dataset's columns and can test a surrogate off the grid.
+    A case that the configuration rejects raises :class:`~coaxflow.config.ConfigError` naming it.
+    """
+    import pandas as pd
+    from tqdm.auto import tqdm
+
+    from coaxflow.config import parse_config
+    from coaxflow.simulation import run
+    from coaxflow.sweep import _with_overrides
+
+    reduce = recipe.reduce or sample_final
+    frames = []
+    for case in tqdm(list(cases), disable=not progress, desc="off-grid cases", unit="case", leave=False):
+        unknown = set(case) - set(recipe.axes)
+        if unknown:
+            raise ValueError(f"cases: {sorted(unknown)} are not axes of the {recipe.name} recipe ({', '.join(recipe.axes)})")
+        config = parse_config(_with_overrides(recipe.base, case))
+        direct = getattr(reduce, "case", None)
+        ds = direct(config) if direct is not None else reduce(run(config))
+        names = [n for n in ds.data_vars if n.startswith(SAMPLED) and "r" in ds[n].dims]
+        frame = ds[names].to_dataframe().reset_index()
+        for key in recipe.axes:
+            frame[key.split(".")[-1]] = float(case[key])
+        frames.append(frame[["r", *recipe.columns, *names]])
+    return pd.concat(frames, ignore_index=True)
 
 
 def provenance(recipe: Recipe, result: xr.Dataset) -> dict[str, str]:
