@@ -219,8 +219,13 @@ def test_default_method_is_fast(tmp_path):
 
 
 def test_bench_quick_prints_ratios(tmp_path):
-    res = _cli("bench", "--quick", "--json", tmp_path / "b.json")
+    # two cases keep this a smoke test of the command (the whole quick set takes minutes under load)
+    res = _cli("bench", "--quick", "--case", "poc-coaxial", "--case", "infinite-blade N=2 ", "--json", tmp_path / "b.json")
     assert res.returncode == 0, res.stderr
+    assert {r["case"] for r in json.loads((tmp_path / "b.json").read_text())} == {
+        "poc-coaxial flapping d=1", "infinite-blade N=2 flapping d=1"}
+    bad = _cli("bench", "--case", "no such case")
+    assert bad.returncode == 2 and "--case" in bad.stderr and "window scan N=10" in bad.stderr, bad.stderr
     assert "µs/step" in res.stdout and "× march" in res.stdout
     records = json.loads((tmp_path / "b.json").read_text())
     fast = [r for r in records if r["method"] == "fast" and "speedup" in r]

@@ -3,6 +3,8 @@
 import json
 import math
 
+import numpy as np
+
 import pytest
 
 from coaxflow.studies import STUDIES
@@ -72,3 +74,44 @@ def test_chapter3_quick_writes_its_figures(tmp_path):
         # Measured distance at t = 10: ≤ 1.4e-7 (d = 4, the slowest transient); bound 1.5×.
         for name, value in (("V_U", 0.5 * (1 + e)), ("V_L", 1.5 - 0.5 * e), ("F_U", 0.5), ("F_L", 0.5)):
             assert row[name] == pytest.approx(value, abs=2.1e-7), (row["d"], name)
+
+
+def test_chapter7_study_reads_the_dataset_it_is_given_and_simulates_the_off_grid_cases(tmp_path, monkeypatch):
+    """The registered chapter7 entry: Q, M, v from the file's own base config; off-grid rows off the grid."""
+    import pandas as pd
+
+    from coaxflow.dataset import build, chapter7_recipe, provenance, write_parquet
+    from coaxflow.studies import chapter7
+
+    recipe = chapter7_recipe(quick=True)
+    rows, result = build(recipe, workers=1, progress=False)
+    meta = provenance(recipe, result)
+    meta["base_config_toml"] = meta["base_config_toml"].replace("harmonics = 3", "harmonics = 2")
+    data = tmp_path / "d.parquet"
+    write_parquet(rows, data, meta)
+    seen = {}
+    monkeypatch.setattr(chapter7, "reproduce_chapter7", lambda out, **kw: seen.update(kw) or [])
+    monkeypatch.setattr(chapter7, "OFF_GRID_RANDOM", 2)
+    monkeypatch.setattr(chapter7, "NEAR_ROTOR_SPACINGS", (0.115,))
+    written = chapter7.chapter7_study(tmp_path / "out", data=data)
+    assert seen["data"] == data and seen["shape_options"] == {"harmonics": 2, "blades": 3, "freestream": 0.1}
+    off = pd.read_parquet(seen["off_grid"])
+    assert written == [seen["off_grid"]] and len(off) == 3 * 101
+    grid = chapter7.CHAPTER7_GRID
+    for d, s, g in off[["spacing", "sigma", "lock_number"]].drop_duplicates().itertuples(index=False):
+        assert not (np.isclose(grid["spacing"], d).any() and np.isclose(grid["sigma"], s).any()
+                    and np.isclose(grid["lock_number"], g).any())
+    assert 0.115 in set(off.spacing)
+    assert np.isfinite(off.V_L).all() and off.V_L.abs().max() > 1e-3
+
+
+def test_reproduce_data_option_is_for_chapter7_only(tmp_path):
+    from typer.testing import CliRunner
+
+    from coaxflow.cli import app
+
+    (tmp_path / "d.parquet").write_bytes(b"x")
+    res = CliRunner().invoke(app, ["reproduce", "chapter3", "--out", str(tmp_path / "f"), "--data", str(tmp_path / "d.parquet")])
+    assert res.exit_code == 2 and "only chapter7" in res.output
+    res = CliRunner().invoke(app, ["reproduce", "chapter7", "--out", str(tmp_path / "f"), "--data", str(tmp_path / "none.parquet")])
+    assert res.exit_code == 2 and "no such file" in res.output

@@ -447,13 +447,23 @@ def reproduce(
     progress: Annotated[bool, typer.Option("--progress/--no-progress", help="Report each figure (a line per figure when not on a terminal).")] = True,
     format: Annotated[str, typer.Option("--format", "-f", help="Figure format: png, pdf or svg.")] = "png",
     dpi: Annotated[int | None, typer.Option("--dpi", help="Resolution of raster figures (dots per inch).")] = None,
+    data: Annotated[Path | None, typer.Option("--data", help="chapter7 only: the dataset (parquet from `coaxflow dataset chapter7`); default: built into --out on first use.")] = None,
 ):
     """Regenerate a chapter's figure set of the dissertation, with index.md listing each file and caption."""
+    import inspect
+
     from coaxflow import plots
     from coaxflow.studies import STUDIES
 
     if chapter not in STUDIES:
         raise _InputError(f"CHAPTER: unknown figure set {chapter!r}; choose one of {', '.join(sorted(STUDIES))}")
+    options = {}
+    if data is not None:
+        if "data" not in inspect.signature(STUDIES[chapter]).parameters:
+            raise _InputError(f"--data: {chapter} does not read a dataset (only chapter7 does)")
+        if not data.is_file():
+            raise _InputError(f"--data: {data}: no such file")
+        options["data"] = data
     if format not in plots.FORMATS:
         raise _InputError(f"--format: choose one of {', '.join(plots.FORMATS)}, got {format!r}")
     dpi = _dpi(dpi)
@@ -468,7 +478,7 @@ def reproduce(
     report = _Progress(chapter, count, sys.stderr.isatty(), profile) if progress else None
     try:
         with plots.output_options(format=format, dpi=dpi), plots.recording(report) as figures:
-            written = STUDIES[chapter](out, progress=False)
+            written = STUDIES[chapter](out, progress=False, **options)
     finally:
         if report is not None:
             report.close()
@@ -486,13 +496,23 @@ def reproduce(
 def bench(
     quick: Annotated[bool, typer.Option("--quick", help="Short smoke run (fewer steps; figures less stable).")] = False,
     json_out: Annotated[Path | None, typer.Option("--json", help="Also write the records as JSON to this file.")] = None,
+    case: Annotated[list[str] | None, typer.Option("--case", help="Only the cases whose name contains this text (repeatable).")] = None,
 ):
     """Benchmark the solvers: µs per step, real-time factor (Ω = 40 rad/s), speed-up of fast."""
-    from coaxflow.bench import format_benchmarks, run_benchmarks
+    from coaxflow.bench import default_cases, format_benchmarks, run_benchmarks
 
     if json_out is not None:
         json_out = _out(json_out, "--json")
-    records = run_benchmarks(quick=quick, log=typer.echo)
+    cases, notes = default_cases(quick=quick)
+    if case:
+        chosen = [c for c in cases if any(text in c.name for text in case)]
+        if not chosen:
+            raise _InputError(f"--case: no case name contains {' or '.join(map(repr, case))}; the cases are: "
+                              + "; ".join(c.name for c in cases))
+        cases = chosen
+    for note in notes:
+        typer.echo(note)
+    records = run_benchmarks(cases, quick=quick, log=typer.echo)
     typer.echo("")
     typer.echo(format_benchmarks(records))
     if json_out is not None:

@@ -32,7 +32,7 @@ import numpy as np
 from coaxflow.surrogate import FEATURES, TARGET, MODELS, check_frame, create, metrics, parse_split
 from coaxflow.surrogate.boosted import TABLE_7_1
 
-__all__ = ["reproduce_chapter7", "CHAPTER7_GRID", "FULL", "QUICK"]
+__all__ = ["reproduce_chapter7", "chapter7_study", "off_grid_cases", "CHAPTER7_GRID", "FULL", "QUICK"]
 
 #: The Chapter 7 grid (§7.2): d = 0.1-2 by 0.1, σ = 0.05-0.15 by 0.01, γ = 5-8 by 0.5 (1,540 cases).
 CHAPTER7_GRID = {
@@ -181,6 +181,87 @@ def reproduce_chapter7(out_dir, *, data=None, progress: bool = False, quick: boo
     path.write_text(json.dumps(_jsonable(summary), indent=2))
     written.append(path)
     return written
+
+
+#: Off-grid cases: this many drawn at random over the grid's range, plus the spacings of
+#: :data:`NEAR_ROTOR_SPACINGS` (where the profile changes fastest with d) at random σ, γ.
+OFF_GRID_RANDOM = 30
+NEAR_ROTOR_SPACINGS = (0.115, 0.13, 0.145, 0.165, 0.185)
+
+
+def off_grid_cases(seed: int = 1) -> list[dict[str, float]]:
+    """Parameter sets between the Chapter 7 grid points, as dotted keys of the dataset recipe.
+
+    ``numpy.random.default_rng(seed)`` draws d ∈ (0.1, 2) (rounded to 0.005), σ ∈ (0.05, 0.15) (4
+    decimals) and γ ∈ (5, 8) (3 decimals) :data:`OFF_GRID_RANDOM` times, then σ and γ for each d of
+    :data:`NEAR_ROTOR_SPACINGS`.  Cases that fall on a grid point are redrawn.
+    """
+    rng = np.random.default_rng(seed)
+    grid = {k: np.asarray(v) for k, v in CHAPTER7_GRID.items()}
+
+    def on_grid(d, s, g):
+        return all(np.isclose(grid[k], v).any() for k, v in (("spacing", d), ("sigma", s), ("lock_number", g)))
+
+    cases: list[tuple[float, float, float]] = []
+    spacings = [None] * OFF_GRID_RANDOM + list(NEAR_ROTOR_SPACINGS)
+    for d_fixed in spacings:
+        while True:
+            d = d_fixed if d_fixed is not None else round(round(float(rng.uniform(0.1, 2.0)) / 0.005) * 0.005, 4)
+            s, g = round(float(rng.uniform(0.05, 0.15)), 4), round(float(rng.uniform(5.0, 8.0)), 3)
+            if not on_grid(d, s, g):
+                break
+        cases.append((d, s, g))
+    return [{"model.spacing": d, "model.sigma": s, "model.lock_number": g} for d, s, g in cases]
+
+
+def _shape_options_from(path: Path, recipe_base: dict) -> dict:
+    """The shape models' (harmonics, blades, freestream) from a dataset file's own base config."""
+    import tomllib
+
+    base = recipe_base
+    try:
+        import pyarrow.parquet as pq
+
+        meta = json.loads(pq.read_schema(path).metadata[b"coaxflow"])
+        base = tomllib.loads(meta["base_config_toml"])
+    except (KeyError, TypeError, ValueError, OSError):
+        pass
+    model = base["model"]
+    return {"harmonics": int(model["harmonics"]), "blades": int(model["blades"]), "freestream": float(model["freestream"])}
+
+
+def chapter7_study(out_dir, *, progress: bool = False, quick: bool = False, data=None, workers: int | None = None) -> list[Path]:
+    """``coaxflow reproduce chapter7``: the study on the finite-blade Chapter 7 dataset.
+
+    The dataset is ``data`` (a parquet file made by ``coaxflow dataset chapter7``) or, when it is not
+    given, ``out_dir/chapter7.parquet``, built there on first use (1,540 periodic steady states: minutes
+    on two cores) and reused afterwards.  The off-grid table (:func:`off_grid_cases`, simulated by
+    the same recipe) is cached as ``out_dir/chapter7_off_grid.parquet``.  The shape models take
+    Q, M and v from the dataset's base configuration.  ``quick`` runs the smoke version on the
+    infinite-blade stand-in instead (seconds), labelled as such in the summary.
+    """
+    from coaxflow.dataset import build, chapter7_recipe, provenance, sample_cases, write_parquet
+
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    if quick:
+        return reproduce_chapter7(out, progress=progress, quick=True)
+    recipe = chapter7_recipe()
+    extra: list[Path] = []
+    if data is None:
+        data = out / "chapter7.parquet"
+        if not data.is_file():
+            rows, result = build(recipe, workers=workers, progress=progress)
+            write_parquet(rows, data, provenance(recipe, result))
+            extra.append(data)
+    data = Path(data)
+    off_path = out / "chapter7_off_grid.parquet"
+    if not off_path.is_file():
+        off = sample_cases(recipe, off_grid_cases(), progress=progress)
+        write_parquet(off, off_path, {"recipe": recipe.name, "cases_json": json.dumps(off_grid_cases())})
+        extra.append(off_path)
+    return extra + reproduce_chapter7(out, data=data, progress=progress, shape_options=_shape_options_from(data, recipe.base),
+                                      off_grid=off_path)
 
 
 def _describe(frame, standin: bool) -> dict:
