@@ -340,3 +340,56 @@ def test_closed_form_is_refused_with_flapping_or_without_a_model():
     s = PocSingleRotor().system()
     with pytest.raises(ValueError, match="closed-form"):
         solve(s, inputs=Step((1.0,)), terminal=[0.0], method="closed-form", dt=0.1, t_end=1.0)
+
+
+# ---- mutation-check kills (docs/testing.md) -----------------------------------------------------
+def test_single_rotor_velocity_outputs_are_its_own_state():
+    """V_U = V_UU = α (eq. 3.10 at the disk, Φ(0) = 1): the single rotor names both, as the coaxial one does."""
+    s = PocSingleRotor(k=K1, depth=0.7).system()
+    x, xd, c, T, u = np.array([0.37]), np.array([-0.6]), np.array([0.45]), np.array([-0.25]), np.array([1.3])
+    for name in ("V_U", "V_UU"):
+        assert s.evaluate_output(name, x, xd, c, T, u)[0, 0] == 0.37, name
+    assert set(s.outputs) == {"V_U", "V_UU", "V_below", "F_U"}
+
+
+def test_closed_form_refusal_names_the_equations():
+    with pytest.raises(ValueError, match=r"^the closed form \(eqs\. 3\.33-3\.34\) has no flapping$"):
+        PocSingleRotor(flapping=FLAP).closed_form(np.array([1.0]), 1.0)
+
+
+def test_closed_form_far_from_the_step_has_no_overflow():
+    """|t| = 1000: e^{λt} before the step would overflow if evaluated at t > 0; eqs. 3.33-3.34's limits."""
+    k, th = K1, THETA1
+    m = PocSingleRotor(k=k)
+    with np.errstate(all="raise"):  # an overflow anywhere (np.where evaluates both branches) fails
+        with np.errstate(under="ignore"):
+            cf = m.closed_form(np.array([-1000.0, 1000.0]), th)
+    assert cf["delta"][0] == 0.0 and cf["alpha"][0] == 0.0
+    assert cf["alpha"][1] == pytest.approx(th / (k + 1), rel=1e-15) and cf["delta"][1] == pytest.approx(th / (k + 1), rel=1e-15)
+
+
+def test_closed_form_trajectory_before_the_step_and_with_a_scalar_terminal():
+    """Before t = 0 the pitch is off (u = 0, α = 0) and δ = 2θ/(k+2) e^{λt} (eq. 3.34); integer times
+    give a float grid, and a scalar δ_T is accepted as the one co-state's terminal value."""
+    k, th, lam, d, dT = K1, THETA1, 2.3, 0.9, 0.37
+    m = PocSingleRotor(k=k, lam=lam, depth=d)
+    t = [-3, -2, -1, 0, 1, 2]
+    tr = m.closed_form_trajectory(t, th, dT)
+    assert tr.t.dtype == np.float64
+    tt = np.array(t, dtype=float)
+    np.testing.assert_array_equal(tr.u[:, 0], [0.0, 0.0, 0.0, th, th, th])
+    np.testing.assert_allclose(tr.x[:, 0], _alpha_333(tt, k, th, lam), rtol=1e-13, atol=1e-16)
+    c = _delta_334(tt - d, k, th, lam) + math.exp(-lam * d) * (dT - _delta_334(tt, k, th, lam))
+    np.testing.assert_allclose(tr.costate[:, 0], c, rtol=1e-13)
+    np.testing.assert_array_equal(tr.terminal, [dT])
+
+
+@pytest.mark.parametrize("flap", [False, True])
+def test_poc_systems_label_their_signals(flap):
+    """The one co-state is the upper rotor's δ_U (eq. 3.14/3.20); inputs are the rotors' pitches."""
+    fl = FLAP if flap else None
+    single = PocSingleRotor(k=K1, flapping=fl).system()
+    coax = PocCoaxialRotor(k=K_POC, h=H_POC, flapping=fl).system()
+    assert single.costate_labels == coax.costate_labels == ("delta_U",)
+    assert single.input_labels == ("theta_U",) and coax.input_labels == ("theta_U", "theta_L")
+    assert single.state_labels == ("alpha_U",) + (("b_U", "bdot_U") if flap else ())
