@@ -182,6 +182,57 @@ def test_disk_mean_uses_the_first_pressure_state_only(tandem):
     assert mean["V_FF"] == pytest.approx(2 / math.sqrt(3) * ss.x[i], rel=1e-12)
 
 
+@pytest.mark.parametrize("M", [0, 3])
+def test_finite_blades_see_more_slowing_than_the_disk_mean(M):
+    """Why an isolated finite-blade turbine misses eq. 6.2's thrust though its disk mean obeys momentum.
+
+    Eq. 6.3 is blade-element theory with a uniform inflow ν; the model's thrust is the blade-element
+    load with the inflow each blade sees.  With M = 0 that is the disk mean, and eq. 6.3 with the
+    measured disk mean gives the model's C_T to round-off.  With harmonics the blades see their own
+    concentrated load, more slowing than the disk mean (as Prandtl's tip-loss factor has it: the
+    blade sees a, the annulus average aF): measured for Q = M = 3, 100 radii ahead of the trailing
+    turbine, 1.059ν at the blades against 0.962ν over the disk, C_T = 0.962 of eq. 6.2, C_P = 0.946 × Betz.
+    """
+    m = turbine_model(3, M, 100.0, flapping=M > 0)
+    chk = physical_check(m)
+    sa, theta, eta, nu = m.sigma * m.lift_slope, chk["pitch"][0], m.climb, chk["nu_momentum"]
+    front = chk["performance"]["F"]
+    mean_V_F = chk["disk_mean"]["V_F"]
+    C_T_disk_mean = sa / 2 * (theta / 3 - (eta + mean_V_F) / 2)  # eq. 6.3 solved for C_T, inflow = disk mean
+    w_blades = 2 * (theta / 3 - 2 * front["C_T_model"] / sa) - eta  # 2∫w r dr seen by the blades, from their C_T
+    assert chk["front"]["momentum_identity_rel_error"] < 1e-12  # mean V_FF = C_T/(2v) in either case
+    if M == 0:
+        assert front["C_T_model"] == pytest.approx(C_T_disk_mean, rel=1e-12)
+        assert w_blades == pytest.approx(mean_V_F, rel=1e-12)
+    else:
+        assert front["C_T_model"] / C_T_disk_mean == pytest.approx(0.9390, abs=1e-3)
+        assert w_blades / nu == pytest.approx(1.0590, abs=1e-3) and mean_V_F / nu == pytest.approx(0.9620, abs=1e-3)
+        assert chk["front"]["C_T_over_momentum"] == pytest.approx(0.9620, abs=1e-3)
+        assert front["C_P_wind_over_betz"] == pytest.approx(0.9462, abs=1e-3)
+
+
+def test_trailing_turbine_far_behind_takes_more_than_momentum_theory_allows():
+    """The limit of the check: one flow parameter v = η + ν serves both disks (decision 3).
+
+    100 radii behind, the trailing turbine meets the front's fully developed wake, η + 2ν = η/3, but its
+    induced flow is C_T,T/(2v) with the front's v = 1/9, not with its own through-flow (0.044): the
+    model does not see that its thrust exceeds the largest a windmill can hold in that wind
+    (V_w²/2, at a = 1/2), and its power is 6.6 × Betz for that wind with N = 2 (2.7 × with N = 10).
+    """
+    over_betz = {}
+    for N in (2, 10):
+        chk = physical_check(_isolated(N))
+        mean, T = chk["disk_mean"], chk["performance"]["T"]
+        v = 1 / 9
+        assert mean["V_TT"] == pytest.approx(T["C_T_model"] / (2 * v), rel=1e-12)
+        wake = ETA + mean["V_TF"]
+        assert wake / ETA == pytest.approx(1 / 3, rel=2e-4)  # the far wake of momentum theory
+        assert ETA + mean["V_T"] == pytest.approx(0.04355, abs=5e-5)
+        assert -T["C_T_model"] / (wake**2 / 2) == pytest.approx(1.729, abs=5e-3)  # beyond the windmill state
+        over_betz[N] = T["C_P_wind"] / (BETZ * (wake / ETA) ** 3)
+    assert over_betz[2] == pytest.approx(6.62, abs=0.02) and over_betz[10] == pytest.approx(2.69, abs=0.02)
+
+
 # --- the helicopter runs of Chapter 5 are unchanged ----------------------------------------------------
 
 def test_roles_only_rename_the_variables():
@@ -249,6 +300,16 @@ def test_bad_wind_turbine_input_exits_2_naming_the_field(tmp_path, case):
     assert res.returncode == 2, (res.returncode, res.stderr)
     assert res.stderr.count("\n") <= 1 and field in res.stderr and "Traceback" not in res.stderr, res.stderr
     assert not (tmp_path / "r.nc").exists()
+
+
+@pytest.mark.parametrize("case", ["infinite-blade", "no wind"])
+def test_trim_refuses_bad_wind_turbine_input_with_exit_2(tmp_path, case):
+    text, field = _BAD[case]
+    cfg = tmp_path / "c.toml"
+    cfg.write_text(text + "[solver]\ndt = 0.05235987755982988\nt_end = 1.0471975511965976\n")
+    res = _cli("trim", cfg, "--json")
+    assert res.returncode == 2, (res.returncode, res.stderr)
+    assert res.stdout == "" and field in res.stderr and "Traceback" not in res.stderr, res.stderr
 
 
 # --- the study ------------------------------------------------------------------------------------------
