@@ -17,6 +17,7 @@ from coaxflow.coupling import (
 )
 from coaxflow.geometry import off_disk_coordinates
 from coaxflow.special import pbar, qbar
+from tests.oracles import A1, A21, B1, B21, BT1, BT21
 
 BASIS = InflowBasis(max_harmonic=2, states_per_harmonic=4)
 
@@ -184,3 +185,18 @@ def test_on_disk_parts_cached_across_spacings():
 def test_invalid_spacing():
     with pytest.raises(ValueError):
         coupling(BASIS, -0.1)
+
+
+def test_expand_vectors_and_matrices_by_state_in_closed_form():
+    """One state per harmonic, M = 1: states c0_1, c1_2, s1_2; the cosine and sine states of (1, 2)
+    share the integrals of P̄₂¹ = √(15/2) ν√(1−ν²) (tests/oracles.py), so A expands to
+    (1/√3, √(15/2)/4, √(15/2)/4) and the diagonal of B to (1, 1, 1), B̃ to (√3π/16, 2√(15/2)/15 twice)."""
+    b = InflowBasis(1, 1)
+    assert b.labels == ("c0_1", "c1_2", "s1_2")
+    c = coupling(b, 0.4)
+    np.testing.assert_allclose(c.expand("A"), [A1, A21, A21], rtol=1e-13)
+    np.testing.assert_allclose(c.expand("Bt"), [BT1, BT21, BT21], rtol=1e-13)
+    B = c.expand("B")
+    assert B.shape == (3, 3)
+    np.testing.assert_allclose(np.diag(B), [B1, B21, B21], rtol=1e-13)
+    assert B[1, 2] == B[2, 1] == B[1, 1]  # cosine and sine states of one (m, n) share every integral

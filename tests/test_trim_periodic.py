@@ -18,7 +18,7 @@ import scipy.linalg
 
 from coaxflow.models.finite import FiniteBladeCoaxial, SkewedWakeWarning
 from coaxflow.models.poc import Flapping
-from coaxflow.trim import _modal, _window_transfer, _window_transfers, periodic_steady_state
+from coaxflow.trim import _modal, _window_transfer, _window_transfers, periodic_steady_state, pitch_for_loads
 
 FLAP = Flapping(lock_number=6.2, p_squared=1.15)
 
@@ -98,3 +98,70 @@ def test_periodic_steady_state_is_linear_in_the_inputs(periodic):
     z = periodic_steady_state(s, s.full_input((0.0, 0.0)))  # η alone
     t = np.linspace(0.0, 2.0, 7)
     np.testing.assert_allclose(c.x_at(t), a.x_at(t) + b.x_at(t) - z.x_at(t), rtol=0, atol=1e-13)
+
+
+@pytest.mark.parametrize("blades", [1, 2])
+def test_revolution_means_when_the_dynamics_period_is_one_revolution(blades):
+    """Q = 1 and Q = 2 with flapping (hover, M = 1): the dynamics period is the revolution itself, so
+    the thrust's map has harmonics that beat with the state's (Q = 1: harmonic 1, the mean of the
+    product is not the product of the means) or is constant with a direct pitch term (Q = 2: C_T's
+    D ≠ 0). Both against the grid average of the same output."""
+    m = FiniteBladeCoaxial(blades=blades, harmonics=1, states=1, spacing=0.4, freestream=0.13, climb=0.03, flapping=FLAP)
+    s = m.system()
+    assert s.is_periodic and s.dynamics_period == pytest.approx(2 * math.pi, rel=1e-14)
+    ps = periodic_steady_state(s, s.full_input((0.2, 0.25)))
+    t = 2 * math.pi * np.arange(600) / 600
+    for name in ("C_T_U", "C_T_L", "tau_U", "tau_L", "b_L"):
+        avg = ps.output_at(s, name, t).mean(axis=0)
+        np.testing.assert_allclose(ps.output(s, name), avg, rtol=1e-12, atol=1e-15, err_msg=name)
+    o = s.outputs["C_T_U"]
+    assert np.abs(o.D).max() > 0.1  # the pitch term is there
+
+
+@pytest.fixture(scope="module")
+def slow_series():
+    # one blade at μ = 1: the harmonics decay slowly enough that the first truncation (K = 18) is
+    # not converged (measured top/max 5.8e-9) and the harmonic balance must double K
+    m = FiniteBladeCoaxial(blades=1, harmonics=1, states=1, spacing=0.1, freestream=0.03, advance_ratio=1.0, flapping=Flapping(12.0, 1.0))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", SkewedWakeWarning)
+        s = m.system()
+    return m, s
+
+
+def test_harmonic_balance_doubles_the_truncation_until_its_tolerance(slow_series):
+    m, s = slow_series
+    u = s.full_input((0.2, 0.25))
+    full = periodic_steady_state(s, u)  # default tol = 1e-11 (relative size of the highest harmonics kept)
+    assert full.truncation <= 1e-11 and full.ks[-1] > 18
+    loose = periodic_steady_state(s, u, tol=1e-3)
+    assert 1e-11 < loose.truncation <= 1e-3 and loose.ks[-1] < full.ks[-1]
+    fixed = periodic_steady_state(s, u, harmonics=5)  # a fixed truncation is not iterated
+    np.testing.assert_array_equal(fixed.ks, np.arange(-5, 6))
+    assert fixed.truncation > 1e-4
+    column = periodic_steady_state(s, np.reshape(u, (-1, 1)))  # any shape with p values
+    np.testing.assert_allclose(column.x, full.x, rtol=1e-13, atol=1e-16)
+
+
+def test_periodic_trim_meets_its_targets_to_round_off(slow_series):
+    """The probes of the load-sharing trim use the same converged truncation as its steady state:
+    the revolution-mean loads equal the targets (measured 1.5e-14 relative)."""
+    m, s = slow_series
+
+    class _Trim:
+        C_T, total_lift = 0.008, None
+
+    targets = m.load_targets(_Trim)
+    tr = pitch_for_loads(s, targets)
+    for name, (row, goal) in targets.items():
+        assert tr.steady.output(s, name)[row] == pytest.approx(goal, rel=1e-12), name
+
+
+def test_periodic_steady_state_refusals_say_why(periodic):
+    m, s, _ = periodic
+    with pytest.raises(ValueError, match=r"^terminal must be 'steady' or 'zero', got 'bogus'$"):
+        periodic_steady_state(s, s.full_input((0.2, 0.25)), terminal="bogus")
+    steady = FiniteBladeCoaxial(blades=3, harmonics=1, states=1).system()  # axial flow, Q = 3: constant coefficients
+    assert not steady.is_periodic
+    with pytest.raises(ValueError, match=r"^periodic_steady_state needs a periodic system; use coaxflow\.system\.steady_state$"):
+        periodic_steady_state(steady, steady.full_input((0.2, 0.25)))

@@ -118,6 +118,8 @@ def test_state_groups_and_output_dims_match_the_system(model):
             assert s.output_coords[name] == model.state_labels
         elif dim == ("blade",):
             assert n_rows == model.blades
+        else:
+            pytest.fail(f"{name}: unknown dimensions {dim}")  # a misspelt dimension would pass the checks above
     if isinstance(model, (PocSingleRotor, PocCoaxialRotor)):
         assert dims == {} and stations is None and all(len(c) == 1 for c in s.output_coords.values())
     else:
