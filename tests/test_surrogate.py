@@ -334,3 +334,27 @@ def test_chapter7_study_quick(standin, tmp_path):
         assert xgb_best > 10 * s["models"]["shape-gp"][f"intermediate:{step}"]["l2_norm"]
     assert s["better_than_xgboost"]["intermediate:0.05"]["shape-rbf"] > 1e3
     assert s["dataset"]["cases"] == 42 and s["off_grid"]["n_cases"] == 2
+
+
+def test_shape_gp_raises_the_noise_floor_only_when_the_tuned_kernel_is_not_positive_definite():
+    """A near-noiseless kernel with long length scales (as tuned on a subset of the Chapter 7 cases:
+    variance 382², noise 4e-10) fails Cholesky on all cases; the floor is raised step by step."""
+    from sklearn.gaussian_process import GaussianProcessRegressor
+
+    from coaxflow.surrogate.shape_gp import ShapeGPSurrogate
+
+    rng = np.random.default_rng(0)
+    U, Z = rng.uniform(size=(400, 3)), rng.normal(size=(400, 2))
+    m = ShapeGPSurrogate()
+    kernel = m._kernel(3)
+    m._theta = np.log([382.0**2, 20.0, 30.0, 400.0, 4e-10])
+    with pytest.raises(np.linalg.LinAlgError):
+        GaussianProcessRegressor(kernel.clone_with_theta(m._theta), normalize_y=True, optimizer=None).fit(U, Z)
+    gp, jitter = m._condition(kernel, U, Z)
+    assert jitter in ShapeGPSurrogate.JITTERS
+    assert np.exp(m._theta[-1]) == pytest.approx(382.0**2 * jitter, rel=1e-12)
+    assert np.isfinite(gp.predict(U[:5])).all()
+    well = np.log([1.0, 0.3, 0.3, 0.3, 1e-2])  # a well-conditioned kernel is left as tuned
+    m._theta = well.copy()
+    _, jitter = m._condition(kernel, U, Z)
+    assert jitter is None and np.array_equal(m._theta, well)

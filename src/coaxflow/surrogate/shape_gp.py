@@ -64,9 +64,33 @@ class ShapeGPSurrogate(ShapeSurrogate):
                                                  n_restarts_optimizer=h["restarts"])
                 tuner.fit(U[sub], Z[sub, : h["opt_components"]])
                 self._theta = tuner.kernel_.theta.copy()
-            self._gp = GaussianProcessRegressor(kernel.clone_with_theta(self._theta), normalize_y=True,
-                                                optimizer=None).fit(U, Z)
+            self._gp, jitter = self._condition(kernel, U, Z)
         self.info["kernel"] = str(self._gp.kernel_)
+        self.info["jitter"] = jitter
+
+    #: White-noise floors tried, relative to the kernel's variance, when the tuned kernel is not
+    #: numerically positive definite on every case (a near-noiseless tuning on a subset can leave
+    #: the noise ~1e-15 of the variance, below round-off for smooth, long length scales).
+    JITTERS = (1e-13, 1e-12, 1e-11, 1e-10, 1e-9)
+
+    def _condition(self, kernel, U, Z):
+        """The final process on every case; raise the noise floor step by step if Cholesky fails."""
+        from sklearn.gaussian_process import GaussianProcessRegressor
+
+        theta = self._theta.copy()
+        jitter = None
+        for rel in (None, *self.JITTERS):
+            if rel is not None:  # theta = log [variance, length scales…, noise]
+                theta[-1] = max(self._theta[-1], theta[0] + np.log(rel))
+                jitter = rel
+            try:
+                gp = GaussianProcessRegressor(kernel.clone_with_theta(theta), normalize_y=True, optimizer=None).fit(U, Z)
+            except np.linalg.LinAlgError:
+                continue
+            self._theta = theta
+            return gp, jitter
+        raise np.linalg.LinAlgError(f"shape-gp: the kernel {kernel.clone_with_theta(theta)} is not positive definite on the "
+                                    f"{len(U)} cases even with a noise floor of {self.JITTERS[-1]:g} of its variance")
 
     def _predict_regressor(self, U):
         if self._const is not None:
