@@ -231,3 +231,24 @@ def test_one_harmonic_trim_equals_the_one_state_closed_form(terminal):
     assert x[6] == pytest.approx(b_U, rel=1e-10) and x[12] == pytest.approx(b_L, rel=1e-10)
     first = [1, 2, 4, 5, 7, 8, 10, 11, 13, 14, 16, 17]
     assert np.abs(x[first]).max() < 1e-14
+
+
+def test_one_harmonic_velocity_shapes_anywhere_in_closed_form():
+    """velocity_shapes(r, ψ) = the hand-written shapes of 5.27-5.30 at any station: ψ = 0 unless
+    given (cos 0 = 1, sin 0 = 0), and the adjoint pair at ψ* = ψ + π (first harmonic × −1)."""
+    m = FiniteBladeCoaxial(blades=3, harmonics=1, states=1, spacing=D, freestream=V)
+    r = np.array([0.2, 0.55, 0.9])
+
+    def shapes(rr, p, sign):
+        nu = math.sqrt(1 - rr * rr)
+        return (np.array([pbar1(nu), sign * pbar21(nu) * math.cos(p), sign * pbar21(nu) * math.sin(p)]),
+                np.array([off_shape1(rr, D), sign * off_shape21(rr, D) * math.cos(p), sign * off_shape21(rr, D) * math.sin(p)]))  # fmt: skip
+
+    for got, p in ((m.velocity_shapes(r), 0.0), (m.velocity_shapes(r, 65.0), math.radians(65.0))):
+        on, on_adj, off, off_adj = got
+        for i, rr in enumerate(r):
+            (e_on, e_off), (e_on_adj, e_off_adj) = shapes(rr, p, 1.0), shapes(rr, p, -1.0)
+            np.testing.assert_allclose(on[i], e_on, rtol=1e-12, atol=1e-14)
+            np.testing.assert_allclose(on_adj[i], e_on_adj, rtol=1e-12, atol=1e-14)
+            np.testing.assert_allclose(off[i], e_off, rtol=1e-12, atol=1e-14)
+            np.testing.assert_allclose(off_adj[i], e_off_adj, rtol=1e-12, atol=1e-14)
