@@ -188,3 +188,10 @@ def test_steady_terminal_periodic_state_is_the_long_run_from_that_terminal_value
     zero = periodic_steady_state(s, s.full_input((0.2, 0.25)), terminal="zero")
     assert np.abs(zero.terminal).max() == 0.0
     assert np.abs(zero.x - ps.x).max() > 1e-2 * np.abs(ps.x).max()  # the check above can tell the two apart
+
+
+def test_periodic_steady_state_of_a_nan_input_is_refused():
+    m = FiniteBladeCoaxial(blades=1, harmonics=1, states=1, spacing=0.4, freestream=0.13, climb=0.03, flapping=FLAP)
+    s = m.system()
+    with pytest.raises(np.linalg.LinAlgError, match=r"^periodic steady state: non-finite solution$"):
+        periodic_steady_state(s, [math.nan, 0.25, 0.03])

@@ -159,7 +159,8 @@ def test_loads_are_the_blade_element_projection_of_the_velocities(kw):
                 np.testing.assert_allclose(model_tau, oracle, rtol=0, atol=1e-11 * (1 + np.abs(oracle).max()))
 
 
-@pytest.mark.parametrize("kw", [dict(), dict(blades=4, harmonics=5), dict(blades=2, harmonics=2, advance_ratio=0.2)], ids=["Q3M3", "Q4M5", "Q2M2-mu0.2"])
+@pytest.mark.parametrize("kw", [dict(), dict(blades=4, harmonics=5), dict(blades=2, harmonics=2, advance_ratio=0.2), dict(blades=5, harmonics=2)],
+                         ids=["Q3M3", "Q4M5", "Q2M2-mu0.2", "Q5M2"])  # Q = 5: cyclic modes with k = 2 (T̈ = −k²T)
 def test_flapping_is_the_blade_element_moment_in_multiblade_coordinates(kw):
     """Every blade's b̈_q (rebuilt from the multiblade rows of the state equation) equals
     −p² b_q + (γ/2)∫ (U_T²θ − U_P U_T) r̄ dr̄ by quadrature (eqs. 5.40, 5.45-5.48)."""
