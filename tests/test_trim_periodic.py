@@ -179,6 +179,7 @@ def test_steady_terminal_periodic_state_is_the_long_run_from_that_terminal_value
     mean_load = ps.output(s, "tau_U")
     expect_T = np.linalg.solve(s.window.generator, s.window.forcing @ mean_load)
     np.testing.assert_allclose(ps.terminal, expect_T, rtol=1e-12, atol=1e-15)
+    np.testing.assert_allclose(ps.load, mean_load, rtol=1e-12, atol=1e-16)  # the window's load is τ_U
     T = s.dynamics_period
     run = solve(s, inputs=WithFixed(Step((0.2, 0.25)), (0.03,)), terminal=expect_T, method="fast", dt=T / 80, t_end=40 * T)
     last = slice(-80, None)
