@@ -32,6 +32,7 @@ all.  :meth:`Stepper.run` advances many steps in one compiled loop.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -47,8 +48,11 @@ __all__ = ["Stepper", "StepperSnapshot", "default_outputs", "MAX_PITCH"]
 MAX_PITCH = 100.0
 
 
-def _controls(u, labels, t) -> np.ndarray:
-    """Validate one step's control inputs: real numbers, one per control, finite, |u| ≤ MAX_PITCH."""
+def _controls(u, labels, when) -> np.ndarray:
+    """Validate one step's control inputs: real numbers, one per control, finite, |u| ≤ MAX_PITCH.
+
+    ``when()`` gives the time for an error message (evaluated only on error: this runs every step).
+    """
     if isinstance(u, np.ndarray) and u.dtype.kind == "f":
         arr = u.reshape(-1)
     else:
@@ -58,10 +62,11 @@ def _controls(u, labels, t) -> np.ndarray:
         arr = np.asarray(vals, dtype=float)
     if arr.size != len(labels):  # no broadcasting: one value per control (θ_U, θ_L)
         raise ValueError(f"expected {len(labels)} inputs {labels}, got {arr.size}")
-    if not np.all(np.isfinite(arr)):
-        raise ValueError(f"non-finite input {arr} at t = {t:.6g}")
-    if np.abs(arr).max() > MAX_PITCH:
-        raise ValueError(f"input {arr} at t = {t:.6g} is beyond ±{MAX_PITCH:g} (pitch in rad)")
+    for v in arr.tolist():  # a few scalars: cheaper than array reductions
+        if not -MAX_PITCH <= v <= MAX_PITCH:  # also False for NaN
+            if not math.isfinite(v):
+                raise ValueError(f"non-finite input {arr} at t = {when():.6g}")
+            raise ValueError(f"input {arr} at t = {when():.6g} is beyond ±{MAX_PITCH:g} (pitch in rad)")
     return arr
 
 
@@ -139,6 +144,7 @@ class Stepper:
         self.delta_T = delta_T
         p = system.n_inputs
         self._nctrl = len(system.controls)
+        self._labels_in = system.controls
         self._S = np.zeros(self.plan.state_len)
         self._U = np.zeros((4, p))
         self._u = np.zeros(p)
@@ -212,10 +218,13 @@ class Stepper:
 
     def _as_input(self, u) -> np.ndarray:
         """The whole input vector from the control values ``u`` (numbers only, |u| ≤ 100)."""
-        arr = _controls(u, self.system.controls, self.t + self.dt)
+        arr = _controls(u, self._labels_in, self._next_t)
         full = self._u.copy()
         full[: self._nctrl] = arr
         return full
+
+    def _next_t(self) -> float:
+        return self.t + self.dt
 
     def _begin(self, u: np.ndarray) -> None:
         K.stepper_start(self.plan.F, self.plan.I, self._S, self._U, self._u0 if self._u0 is not None else u)
@@ -224,7 +233,7 @@ class Stepper:
     def step_into(self, u, out: np.ndarray) -> np.ndarray:
         """Advance one step with input sample ``u`` (at the new time); write the outputs into ``out``."""
         uu = self._u
-        uu[: self._nctrl] = _controls(u, self.system.controls, self.t + self.dt)
+        uu[: self._nctrl] = _controls(u, self._labels_in, self._next_t)
         if not self._started:
             self._begin(uu)
         st = K.stepper_step(self._F, self._I, self._S, self._U, self._n, uu, out)
