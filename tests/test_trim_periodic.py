@@ -141,13 +141,16 @@ def test_harmonic_balance_doubles_the_truncation_until_its_tolerance(slow_series
     fixed = periodic_steady_state(s, u, harmonics=5)  # a fixed truncation is not iterated
     np.testing.assert_array_equal(fixed.ks, np.arange(-5, 6))
     assert fixed.truncation > 1e-4
+    tiny = periodic_steady_state(s, 1e-6 * u)  # the criterion is relative: the same truncation at any scale
+    assert tiny.ks[-1] == full.ks[-1]
+    np.testing.assert_allclose(tiny.x, 1e-6 * full.x, rtol=1e-9, atol=1e-18)
     column = periodic_steady_state(s, np.reshape(u, (-1, 1)))  # any shape with p values
     np.testing.assert_allclose(column.x, full.x, rtol=1e-13, atol=1e-16)
 
 
 def test_periodic_trim_meets_its_targets_to_round_off(slow_series):
-    """The probes of the load-sharing trim use the same converged truncation as its steady state:
-    the revolution-mean loads equal the targets (measured 1.5e-14 relative)."""
+    """A trim whose periodic state needs the doubled truncation: the revolution-mean loads at the
+    trimmed pitch equal the targets (measured 1.5e-14 relative)."""
     m, s = slow_series
 
     class _Trim:
