@@ -8,6 +8,7 @@ azimuthal bookkeeping, multiblade coordinates or scaling factors.
 """
 
 import math
+import os
 import warnings
 
 import numpy as np
@@ -333,3 +334,20 @@ def test_flow_below_the_upper_rotor_is_potential_flow_in_a_steady_state():
     r, psi = m.stations.points()
     expect = 2.0 * on_disk_shapes(b, r, psi) @ aU - off_disk_shapes(b, r, psi, m.spacing) @ aU
     np.testing.assert_allclose(V_LU, expect, atol=1e-13)
+
+
+def test_edgewise_flow_warning_names_the_left_out_term_and_points_at_the_caller():
+    with pytest.warns(SkewedWakeWarning) as rec:
+        _model(advance_ratio=0.1, harmonics=2).system()
+    assert str(rec[0].message) == (
+        "advance_ratio = 0.1: edgewise flow runs with the printed μ terms of eqs. 5.31-5.32 "
+        "and 5.47-5.48 but without the wake skew L̃(χ) (axial-flow inflow matrices)"
+    )
+    # stacklevel: the warning points at the caller, not at the model's own line (under mutmut the
+    # caller is its trampoline, so the check is only that it is not finite.py itself)
+    assert os.path.basename(rec[0].filename) != "finite.py"
+
+
+def test_negative_advance_ratio_is_refused_by_name():
+    with pytest.raises(ValueError, match=r"^advance_ratio must be >= 0$"):
+        FiniteBladeCoaxial(advance_ratio=-0.01)
