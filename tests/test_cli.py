@@ -402,14 +402,16 @@ def test_a_full_disk_is_exit_2_with_one_line_and_the_old_file_kept(tmp_path, mon
 
 def test_ctrl_c_while_the_command_line_is_still_loading_exits_130_with_one_line():
     """Item 3: the SIGINT arrives while `coaxflow` imports its modules (before: a traceback)."""
+    # Deterministic (a thread that waited for the handler raced the imports on a loaded machine):
+    # the signal comes right after the package's first lines set the start-up handler, while the
+    # rest of the start-up (the sleep stands for the remaining imports) has not run.
     code = textwrap.dedent("""
-        import os, signal, sys, threading, time
+        import os, signal, sys, time
         sys.argv = ["coaxflow", "--version"]
-        def fire():  # once coaxflow has set its start-up handler, i.e. while the rest still imports
-            while signal.getsignal(signal.SIGINT) is signal.default_int_handler:
-                time.sleep(0.0005)
-            os.kill(os.getpid(), signal.SIGINT)
-        threading.Thread(target=fire, daemon=True).start()
+        import coaxflow
+        assert signal.getsignal(signal.SIGINT) is not signal.default_int_handler
+        os.kill(os.getpid(), signal.SIGINT)
+        time.sleep(30)
         from coaxflow.cli import app
         app()
     """)
