@@ -172,13 +172,19 @@ def test_periodic_steady_state_refusals_say_why(periodic):
         periodic_steady_state(steady, steady.full_input((0.2, 0.25)))
 
 
-def test_steady_terminal_periodic_state_is_the_long_run_from_that_terminal_value(periodic):
+def test_steady_terminal_periodic_state_is_the_long_run_from_that_terminal_value():
     """terminal = "steady": δ_T = Λ⁻¹K F̄_U (the constant-load co-state of the mean upper load,
     eqs. 4.65-4.66), and the periodic state is where a run started with that δ_T settles — states
-    and the co-state the lower rotor feels (e^{−Λd̄}δ_T plus the window).  The run's error after 40
-    blade periods (transient and fast's O(dt²)): measured 1.26e-6 in x and 2.7e-7 in c, relative;
-    bounds 3e-6 and 1e-6.  The zero-terminal periodic state differs by 2.2e-2 in x."""
-    m, s, ps = periodic
+    and the co-state the lower rotor feels (e^{−Λd̄}δ_T plus the window).  Two states per harmonic,
+    so Λ is not diagonal and its eigenvectors enter e^{−Λd̄}.  The run's error after 40 blade
+    periods (transient and fast's O(dt²)): measured 6.5e-7 in x and 1.4e-7 in c, relative; bounds
+    2e-6 and 5e-7.  The zero-terminal periodic state differs by 1.5e-2 in x."""
+    m = FiniteBladeCoaxial(blades=3, harmonics=1, states=2, spacing=0.4, freestream=0.13, climb=0.03, advance_ratio=0.1, flapping=FLAP)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", SkewedWakeWarning)
+        s = m.system()
+    assert np.abs(s.window.generator - np.diag(np.diag(s.window.generator))).max() > 0.1
+    ps = periodic_steady_state(s, s.full_input((0.2, 0.25)))
     mean_load = ps.output(s, "tau_U")
     expect_T = np.linalg.solve(s.window.generator, s.window.forcing @ mean_load)
     np.testing.assert_allclose(ps.terminal, expect_T, rtol=1e-12, atol=1e-15)
@@ -187,8 +193,8 @@ def test_steady_terminal_periodic_state_is_the_long_run_from_that_terminal_value
     run = solve(s, inputs=WithFixed(Step((0.2, 0.25)), (0.03,)), terminal=expect_T, method="fast", dt=T / 80, t_end=40 * T)
     last = slice(-80, None)
     t = run.t[last]
-    assert np.abs(run.x[last] - ps.x_at(t)).max() < 3e-6 * np.abs(ps.x).max()
-    assert np.abs(run.costate[last] - ps.costate_at(t)).max() < 1e-6 * np.abs(ps.costate).max()
+    assert np.abs(run.x[last] - ps.x_at(t)).max() < 2e-6 * np.abs(ps.x).max()
+    assert np.abs(run.costate[last] - ps.costate_at(t)).max() < 5e-7 * np.abs(ps.costate).max()
     zero = periodic_steady_state(s, s.full_input((0.2, 0.25)), terminal="zero")
     assert np.abs(zero.terminal).max() == 0.0
     assert np.abs(zero.x - ps.x).max() > 1e-2 * np.abs(ps.x).max()  # the check above can tell the two apart
