@@ -351,3 +351,20 @@ def test_edgewise_flow_warning_names_the_left_out_term_and_points_at_the_caller(
 def test_negative_advance_ratio_is_refused_by_name():
     with pytest.raises(ValueError, match=r"^advance_ratio must be >= 0$"):
         FiniteBladeCoaxial(advance_ratio=-0.01)
+
+
+@pytest.mark.parametrize("kw", [dict(), dict(blades=4, harmonics=2, advance_ratio=0.15)], ids=["Q3M3", "Q4M2-mu0.15"])
+def test_per_blade_flapping_outputs_follow_the_blade_azimuths(kw):
+    """b_q, ḃ_q (outputs, one per blade) equal Σ_j T_j(ψ_q) z_j with the blade azimuths of eqs.
+    5.10-5.11, ψ_{q,U} = t + 2π(q−1)/Q and ψ_{q,L} = −ψ_{q,U}: blade 1 at ψ = 0 at t = 0, the
+    others in order (a relabelling of the blades leaves every blade sum unchanged, not these)."""
+    rng = np.random.default_rng(11)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", SkewedWakeWarning)
+        m = _model(**kw)
+        for t in (0.0, 0.83):
+            s, sig = _random_signals(m, rng, t)
+            for X in ("U", "L"):
+                expect = [_flap_of_blade(m, X, q, t, sig["x"]) for q in range(1, m.blades + 1)]
+                np.testing.assert_allclose(_output(s, f"b_{X}", t, sig), [e[1] for e in expect], rtol=1e-12, atol=1e-15)
+                np.testing.assert_allclose(_output(s, f"bdot_{X}", t, sig), [e[2] for e in expect], rtol=1e-12, atol=1e-15)
