@@ -368,3 +368,18 @@ def test_per_blade_flapping_outputs_follow_the_blade_azimuths(kw):
                 expect = [_flap_of_blade(m, X, q, t, sig["x"]) for q in range(1, m.blades + 1)]
                 np.testing.assert_allclose(_output(s, f"b_{X}", t, sig), [e[1] for e in expect], rtol=1e-12, atol=1e-15)
                 np.testing.assert_allclose(_output(s, f"bdot_{X}", t, sig), [e[2] for e in expect], rtol=1e-12, atol=1e-15)
+
+
+def test_the_assembled_coefficients_repeat_every_blade_passage():
+    """Identical, equally spaced blades: every coefficient of the dynamics (and the loads) repeats
+    after 2π/Q, so only harmonics that are multiples of Q survive the blade sums (eqs. 5.31-5.32,
+    5.47-5.48), also in edgewise flow; per-blade outputs keep the once-per-revolution harmonics."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", SkewedWakeWarning)
+        m = _model(advance_ratio=0.1)
+        s = m.system()
+    assert s.dynamics_period == pytest.approx(2 * math.pi / m.blades, rel=1e-14)
+    for name in ("A", "A_delay", "E_costate", "E_terminal", "B", "tau_U.C", "tau_L.D"):
+        ks = s.harmonics(name).ks
+        assert len(ks) and all(k % m.blades == 0 for k in ks), name
+    assert 1 in s.harmonics("b_U.C").ks
