@@ -5,6 +5,7 @@ The trimmed values themselves are checked against closed forms where the models 
 and tests/models/test_finite_oracle.py); periodic systems in tests/test_trim_periodic.py.
 """
 
+import numpy as np
 import pytest
 
 from coaxflow.models.poc import PocCoaxialRotor
@@ -15,3 +16,11 @@ def test_one_target_per_control_input():
     s = PocCoaxialRotor(k=0.8, h=1.3).system()
     with pytest.raises(ValueError, match=r"^need 2 load targets for 2 control inputs, got 1$"):
         pitch_for_loads(s, {"F_U": (0, 0.5)})
+
+
+def test_two_targets_that_are_one_condition_are_refused_as_singular():
+    """In a steady state α_U = F_U (eq. 3.18 with α* = 0), so V_UU = α_U and F_U set the same pitch
+    combination: the 2×2 load sensitivity is singular to round-off (cond ≈ 3e16, finite)."""
+    s = PocCoaxialRotor(k=0.8, h=1.3, spacing=1.0).system()
+    with pytest.raises(np.linalg.LinAlgError, match=r"^load-sharing trim is singular \(cond = "):
+        pitch_for_loads(s, {"F_U": (0, 0.5), "V_UU": (0, 0.5)})
