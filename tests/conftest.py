@@ -1,3 +1,5 @@
+import os
+
 import numpy as np
 import pytest
 
@@ -23,6 +25,19 @@ def run_poc_coaxial(d, *, flapping=None, terminal="steady", method="convolution"
         delta_T = steady_state(system, pitch).terminal if terminal == "steady" else np.zeros(1)
     traj = solve(system, inputs=Step(tuple(pitch)), terminal=delta_T, method=method, dt=dt, t_end=t_end)
     return system, traj, pitch
+
+
+@pytest.fixture(autouse=True)
+def _cold_coupling_caches_under_mutmut():
+    """Under mutmut (MUTANT_UNDER_TEST set) every test starts with empty coupling caches: its forked
+    workers inherit the caches of the process they fork from, and a mutant in a function behind
+    them (theta_rule, the shape tables) would otherwise never run (docs/testing.md)."""
+    if os.environ.get("MUTANT_UNDER_TEST"):
+        from coaxflow import coupling
+
+        coupling.on_disk_integrals.cache_clear()
+        coupling._off_disk.cache_clear()
+    yield
 
 
 @pytest.fixture
