@@ -205,3 +205,21 @@ def test_periodic_steady_state_of_a_nan_input_is_refused():
     s = m.system()
     with pytest.raises(np.linalg.LinAlgError, match=r"^periodic steady state: non-finite solution$"):
         periodic_steady_state(s, [math.nan, 0.25, 0.03])
+
+
+def test_harmonic_balance_reports_truncation_that_never_converges_and_a_singular_system(periodic, monkeypatch):
+    """Numerical trouble is raised with its cause, never returned: a tolerance no truncation meets
+    stops at K = 512 (after 16, 32, …, 512 harmonics), and a singular factorization is named."""
+    import scipy.sparse.linalg as spla
+
+    _, s, _ = periodic
+    u = s.full_input((0.2, 0.25))
+    with pytest.raises(ArithmeticError, match=r"did not converge in harmonics \(top/max = .* at K = 512\)"):
+        periodic_steady_state(s, u, tol=-1.0)  # below any |X| (0 can be met: the top harmonics underflow)
+
+    def singular(_):
+        raise RuntimeError("Factor is exactly singular")
+
+    monkeypatch.setattr(spla, "splu", singular)
+    with pytest.raises(np.linalg.LinAlgError, match=r"the harmonic-balance system is singular \(Factor is exactly singular\)"):
+        periodic_steady_state(s, u)
