@@ -102,6 +102,18 @@ def _slave(path, log=None):
     return fmu, {v.name: v.valueReference for v in md.modelVariables}
 
 
+def _drive(fmu, vr, u, H, outs):
+    """Hold the pitch u[k] over communication step k of length H; the outputs after each step."""
+    got = []
+    for k in range(len(u)):
+        fmu.setReal([vr["theta_U"], vr["theta_L"]], list(u[k]))
+        fmu.doStep(currentCommunicationPoint=k * H, communicationStepSize=H)
+        got.append(fmu.getReal([vr[n] for n in outs]))
+    fmu.terminate()
+    fmu.freeInstance()
+    return got
+
+
 def test_pitch_step_reproduces_the_stepper(multi_fmu):
     cfg, path = multi_fmu
     fmu, vr = _slave(path)
@@ -111,15 +123,7 @@ def test_pitch_step_reproduces_the_stepper(multi_fmu):
     u = np.tile(pitch, (steps, 1))
     u[10:, 1] += 0.05  # the lower pitch steps at t = 2 (held over each communication step)
     u[25:, 0] -= 0.03
-    got = []
-    t = 0.0
-    for k in range(steps):
-        fmu.setReal([vr["theta_U"], vr["theta_L"]], list(u[k]))
-        fmu.doStep(currentCommunicationPoint=t, communicationStepSize=H)
-        t += H
-        got.append(fmu.getReal([vr[n] for n in outs]))
-    fmu.terminate()
-    fmu.freeInstance()
+    got = _drive(fmu, vr, u, H, outs)
     system = build_model(cfg).system()
     st = Stepper(system, dt=H / 4, terminal=steady_state(system, pitch).terminal)  # 4 sub-steps of 0.05
     st.reset(u0=u[0])
@@ -251,15 +255,7 @@ def test_finite_blade_pitch_steps_reproduce_the_stepper(finite_fmu):
     u = np.tile(pitch, (steps, 1))
     u[8:, 0] += 0.02  # the upper pitch steps at t = 8H, the lower at 18H
     u[18:, 1] -= 0.03
-    got = []
-    t = 0.0
-    for k in range(steps):
-        fmu.setReal([vr["theta_U"], vr["theta_L"]], list(u[k]))
-        fmu.doStep(currentCommunicationPoint=t, communicationStepSize=H)
-        t += H
-        got.append(fmu.getReal([vr[n] for n in FINITE_OUTPUTS]))
-    fmu.terminate()
-    fmu.freeInstance()
+    got = _drive(fmu, vr, u, H, FINITE_OUTPUTS)
     system = build_model(cfg).system()
     from coaxflow.trim import operating_point
 

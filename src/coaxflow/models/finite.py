@@ -120,8 +120,7 @@ class FiniteBladeModel(ModelTable):
     def check(self, config) -> None:
         if config.trim.mode == "wind-turbine" and not self.climb > 0:
             raise ValueError(f"model.climb: a wind-turbine trim needs the wind η = climb > 0 (got {self.climb:g})")
-        if self.freestream is None and config.trim.mode == "wind-turbine" and not self.flow("wind-turbine") > 0:
-            raise ValueError("model.freestream: v = η + ν must be positive")
+        # then the default flow v = η + ν = 2η/3 (eq. 6.1) is positive too: nothing more to check
 
 #: Relative size above which a harmonic that blade symmetry forbids is treated as a bug.
 _SYMMETRY_CHECK = 1e-11

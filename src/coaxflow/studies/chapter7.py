@@ -257,8 +257,9 @@ def chapter7_study(out_dir, *, progress: bool = False, quick: bool = False, data
     data = Path(data)
     off_path = out / "chapter7_off_grid.parquet"
     if not off_path.is_file():
-        off = sample_cases(recipe, off_grid_cases(), progress=progress)
-        write_parquet(off, off_path, {"recipe": recipe.name, "cases_json": json.dumps(off_grid_cases())})
+        cases = off_grid_cases()
+        off = sample_cases(recipe, cases, progress=progress)
+        write_parquet(off, off_path, {"recipe": recipe.name, "cases_json": json.dumps(cases)})
         extra.append(off_path)
     return extra + reproduce_chapter7(out, data=data, progress=progress, shape_options=_shape_options_from(data, recipe.base),
                                       off_grid=off_path)
