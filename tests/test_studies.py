@@ -77,7 +77,7 @@ def test_chapter3_quick_writes_its_figures(tmp_path):
 
 
 def test_chapter7_study_reads_the_dataset_it_is_given_and_simulates_the_off_grid_cases(tmp_path, monkeypatch):
-    """The registered chapter7 entry: Q, M, v from the file's own base config; off-grid rows off the grid."""
+    """The registered chapter7 entry: Q, M, N, v from the file's own base config; off-grid rows off the grid."""
     import pandas as pd
 
     from coaxflow.dataset import build, chapter7_recipe, provenance, write_parquet
@@ -86,7 +86,7 @@ def test_chapter7_study_reads_the_dataset_it_is_given_and_simulates_the_off_grid
     recipe = chapter7_recipe(quick=True)
     rows, result = build(recipe, workers=1, progress=False)
     meta = provenance(recipe, result)
-    meta["base_config_toml"] = meta["base_config_toml"].replace("harmonics = 3", "harmonics = 2")
+    meta["base_config_toml"] = meta["base_config_toml"].replace("harmonics = 3", "harmonics = 2").replace("states = 2", "states = 3")
     data = tmp_path / "d.parquet"
     write_parquet(rows, data, meta)
     seen = {}
@@ -94,7 +94,8 @@ def test_chapter7_study_reads_the_dataset_it_is_given_and_simulates_the_off_grid
     monkeypatch.setattr(chapter7, "OFF_GRID_RANDOM", 2)
     monkeypatch.setattr(chapter7, "NEAR_ROTOR_SPACINGS", (0.115,))
     written = chapter7.chapter7_study(tmp_path / "out", data=data)
-    assert seen["data"] == data and seen["shape_options"] == {"harmonics": 2, "blades": 3, "freestream": 0.1}
+    assert seen["data"] == data and seen["shape_options"] == {"harmonics": 2, "blades": 3, "freestream": 0.1,
+                                                                   "decay_states": 3}
     off = pd.read_parquet(seen["off_grid"])
     assert written == [seen["off_grid"]] and len(off) == 3 * 101
     grid = chapter7.CHAPTER7_GRID

@@ -27,16 +27,19 @@ def standin():
 
 
 def _synthetic(harmonics=3, blades=3, states=2, spacings=(0.1, 0.3, 0.6, 1.0, 1.5, 2.0), sigmas=(0.05, 0.1, 0.15),
-               gammas=(5.0, 6.5, 8.0), radii=R):
-    """V_L = Σ c_k(d, σ, γ) φ_k(r̄; d): exactly in the span of the shape functions, smooth coefficients."""
+               gammas=(5.0, 6.5, 8.0), radii=R, decays=()):
+    """V_L = Σ c_k(d, σ, γ) φ_k(r̄; d): exactly in the span of the shape functions, smooth coefficients
+    (plus, for each rate μ_j in ``decays``, a term e^{−μ_j d} in every coefficient)."""
     shapes = RadialShapes(harmonics, blades, states)
     k = np.arange(shapes.size)
+    mu = np.asarray(decays, dtype=float)
     rows = []
     for d in spacings:
         D = shapes.design(radii, d)
         for s in sigmas:
             for g in gammas:
-                c = (0.1 + s * np.cos(k) + 0.01 * g * np.sin(2 * k) + 0.05 * np.sqrt(d) * (-1.0) ** k) / (1 + k)
+                c = (0.1 + s * np.cos(k) + 0.01 * g * np.sin(2 * k) + 0.05 * np.sqrt(d) * (-1.0) ** k
+                     + np.exp(-mu * d) @ np.cos(np.outer(np.arange(mu.size), k + 1))) / (1 + k)
                 rows.append(np.column_stack([radii, np.full_like(radii, d), np.full_like(radii, s),
                                              np.full_like(radii, g), D @ c]))
     return pd.DataFrame(np.vstack(rows), columns=[*sg.FEATURES, sg.TARGET])
@@ -173,6 +176,44 @@ def test_the_shape_basis_keeps_the_harmonics_that_are_multiples_of_q():
     assert sh.shapes == ((0, 1), (0, 2), (3, 4), (3, 5)) and sh.size == 8
     assert RadialShapes(3, 1, 2).size == 16
     assert np.allclose(sh.design([0.0], 0.5)[0, 2:4], 0.0)  # P̄ₙ³ ∝ r̄³ vanishes on the axis
+
+
+def test_window_decay_rates_are_the_eigenvalues_of_the_models_costate_generator_per_unit_flow():
+    """μ of the decay inputs against the finite-blade model's own co-state window Λ_v (eq. 3.4): eig(Λ_v)/v."""
+    from coaxflow.config import parse_config
+    from coaxflow.dataset import chapter7_recipe
+    from coaxflow.models import build_model
+    from coaxflow.surrogate._shapes import window_decay_rates
+    from coaxflow.sweep import _with_overrides
+
+    d = 0.3
+    system = build_model(parse_config(_with_overrides(chapter7_recipe().base, {"model.spacing": d}))).system()
+    v = d / system.delay
+    G = system.window.generator
+    m = np.array([int(lab.split("[")[1][1:].split("_")[0]) for lab in system.costate_labels])
+    cos = np.array(["[c" in lab for lab in system.costate_labels])
+    idx = np.flatnonzero(cos & (m % 3 == 0))
+    excited = np.sort(np.linalg.eigvals(G[np.ix_(idx, idx)]).real) / v
+    assert np.allclose(window_decay_rates(3, 3, 2), excited, rtol=1e-12)
+    every = np.unique(np.round(np.linalg.eigvals(G).real / v, 9))
+    assert np.allclose(window_decay_rates(3, 1, 2), every, rtol=1e-8)  # blades = 1: every harmonic
+    assert window_decay_rates(3, 3, 2)[0] == pytest.approx(2.0617269, rel=1e-7)  # slowest: e^{−2.06 d}
+
+
+def test_decay_inputs_carry_a_window_decay_between_the_grid_spacings():
+    """Coefficients with a term e^{−μd} (μ of the basis): the decay inputs cut the error between grid spacings."""
+    from coaxflow.surrogate._shapes import window_decay_rates
+
+    mu = np.array(window_decay_rates(3, 3, 2))
+    train = _synthetic(spacings=(0.1, 0.3, 0.5, 0.7, 1.0, 1.5, 2.0), gammas=(5.0, 8.0), decays=mu)
+    fresh = _synthetic(spacings=(0.2, 0.4, 0.6), sigmas=(0.075, 0.125), gammas=(6.5,), decays=mu)
+    rel = {}
+    for decays in ("excited", "none"):
+        m = sg.create("shape-gp", decays=decays, phase_harmonics=0).fit(train)
+        rel[decays] = _case_rel(m.predict(fresh), fresh).max()
+        assert m.info["decay_rates_used"] == (list(mu) if decays == "excited" else [])
+    # measured: 2.7e-4 with the decay inputs, 1.5e-3 without
+    assert rel["excited"] < 0.4 * rel["none"], rel
 
 
 def test_cases_whose_radii_leave_a_gap_are_not_extrapolated():

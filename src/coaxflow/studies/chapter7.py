@@ -155,7 +155,7 @@ def reproduce_chapter7(out_dir, *, data=None, progress: bool = False, quick: boo
         frame = data
     check_frame(frame, (*FEATURES, TARGET), what="data")
     if shape_options is None:
-        shape_options = {"harmonics": 0} if standin else {}
+        shape_options = {"harmonics": 0, "decays": "none"} if standin else {}  # the N = 6 stand-in: see surrogates.md
     if off_grid is None and standin:
         rng = np.random.default_rng(12)
         cases = [(round(float(rng.uniform(0.1, 2.0)) / 0.005) * 0.005, round(float(rng.uniform(0.05, 0.15)), 4),
@@ -215,7 +215,7 @@ def off_grid_cases(seed: int = 1) -> list[dict[str, float]]:
 
 
 def _shape_options_from(path: Path, recipe_base: dict) -> dict:
-    """The shape models' (harmonics, blades, freestream) from a dataset file's own base config."""
+    """The shape models' (harmonics, blades, freestream, decay_states) from a dataset file's own base config."""
     import tomllib
 
     base = recipe_base
@@ -227,7 +227,8 @@ def _shape_options_from(path: Path, recipe_base: dict) -> dict:
     except (KeyError, TypeError, ValueError, OSError):
         pass
     model = base["model"]
-    return {"harmonics": int(model["harmonics"]), "blades": int(model["blades"]), "freestream": float(model["freestream"])}
+    return {"harmonics": int(model["harmonics"]), "blades": int(model["blades"]), "freestream": float(model["freestream"]),
+            "decay_states": int(model.get("states", 2))}
 
 
 def chapter7_study(out_dir, *, progress: bool = False, quick: bool = False, data=None, workers: int | None = None) -> list[Path]:

@@ -91,6 +91,38 @@ def _shapes(harmonics: int, blades: int, states: int) -> RadialShapes:
     return RadialShapes(harmonics, blades, states)
 
 
+@lru_cache(maxsize=64)
+def window_decay_rates(harmonics: int, blades: int, states: int) -> tuple[float, ...]:
+    """Decay rates μ (per unit spacing d) of the upper rotor's co-state window at its far end.
+
+    The co-states obey −δ* + Λ_v δ = K f with Λ_v = v M⁻¹D in axial flow (eqs. 2.42, 2.45, 3.4),
+    so the window of length d̄ = d/v (eqs. 3.35–3.36) weighs the load history by e^{−Λ_v u},
+    u ≤ d̄: at its far end e^{−M⁻¹D d}, whatever v.  Returns the distinct eigenvalues of M⁻¹D
+    (real, positive) on the cosine states of the harmonics m = 0, Q, 2Q, … ≤ M (the ones an axial
+    rotor with Q blades excites; ``blades = 1`` keeps every m) of the basis with ``states`` states
+    per harmonic, in increasing order.  M⁻¹D is block-diagonal in m, so each block is solved alone.
+    """
+    from coaxflow.basis import InflowBasis
+    from coaxflow.matrices import galerkin
+
+    basis = InflowBasis(max_harmonic=int(harmonics), states_per_harmonic=int(states))
+    g = galerkin(basis, warn=False)
+    A = np.linalg.solve(g.M, g.D)
+    rates: list[float] = []
+    for m in range(0, int(harmonics) + 1, int(blades)):
+        idx = np.flatnonzero((basis.m == m) & basis.is_cos)
+        mu = np.linalg.eigvals(A[np.ix_(idx, idx)])
+        if np.any(np.abs(mu.imag) > 1e-9 * np.abs(mu)) or np.any(mu.real <= 0.0):
+            raise SurrogateError(f"window decays: M⁻¹D of harmonic {m} with {states} states has eigenvalues "
+                                 f"{np.round(mu, 6).tolist()}, not real and positive")
+        rates.extend(float(x) for x in mu.real)
+    out: list[float] = []
+    for x in sorted(rates):  # distinct to 1e-9 relative (the sine block repeats the cosine one)
+        if not out or x > out[-1] * (1.0 + 1e-9):
+            out.append(x)
+    return tuple(out)
+
+
 def reference_radii(k: int) -> np.ndarray:
     """r̄ = sin θ at k points θ uniform in [0, π/2] (both ends included)."""
     return np.sin(np.linspace(0.0, 0.5 * math.pi, int(k)))
@@ -125,6 +157,8 @@ class _Cases:
 class ShapeSurrogate(Surrogate):
     """Base of ``shape-rbf`` and ``shape-gp`` (see the module docstring)."""
 
+    _rates: tuple[float, ...] = ()
+
     REQUIRED_FEATURES = ("r", "spacing")
     PARAMS = {
         "harmonics": Param(int, 3, "highest harmonic M of the shape basis (the data's M: 3 in Chapter 7)", low=0, high=16),
@@ -140,6 +174,10 @@ class ShapeSurrogate(Surrogate):
         "freestream": Param(float, 0.1, "flow through the disks v of the data (delay d/v); sets the delay phase", low=1e-6),
         "phase_harmonics": Param(int, 1, "K: cos, sin(k Q d/v), k = 1..K, join the regressor inputs when the "
                                  "basis has harmonics m > 0 (0: off)", low=0, high=8),
+        "decays": Param(str, "excited", "co-state window decays e^(-mu d) as regressor inputs: 'excited' (mu of "
+                        "the harmonics m = 0, Q, 2Q, ... of the data's basis), or 'none'", choices=("excited", "none")),
+        "decay_states": Param(int, 2, "states per harmonic N of the model that made the data (its basis sets the "
+                              "decay rates mu; Chapter 7: 2)", low=1, high=12),
     }
 
     # ----------------------------------------------------------------------------------------- fit
@@ -174,9 +212,10 @@ class ShapeSurrogate(Surrogate):
         self._rho = rho
         self._params = cases.params[keep]
         self._d_index = d_in_params
+        self._rates = self._decay_rates()
         Yref = np.vstack(profiles)
         self._set_regression(self._params, Yref)
-        self.info.update(states_used=int(states), shape_functions=int(shapes.size),
+        self.info.update(states_used=int(states), shape_functions=int(shapes.size), decay_rates_used=list(self._rates),
                          cases_used=int(len(keep)), cases_skipped=int(len(cases) - len(keep)))
 
     def _set_regression(self, params: np.ndarray, Yref: np.ndarray, transform: str | None = None) -> None:
@@ -210,11 +249,21 @@ class ShapeSurrogate(Surrogate):
             d = np.asarray(params, dtype=float)[:, j]
             K = self.hyperparameters["phase_harmonics"]
             P = np.column_stack([P] + [f(k * omega * d) for k in range(1, K + 1) for f in (np.cos, np.sin)])
+        if self._rates:  # the window's far end: e^{−μ d} (see window_decay_rates)
+            d = np.asarray(params, dtype=float)[:, j]
+            P = np.column_stack([P] + [np.exp(-mu * d) for mu in self._rates])
         if fit:
             lo, hi = P.min(axis=0), P.max(axis=0)
             self._varying = np.flatnonzero(hi > lo)
             self._lo, self._span = lo, np.where(hi > lo, hi - lo, 1.0)
         return ((P - self._lo) / self._span)[:, self._varying]
+
+    def _decay_rates(self) -> tuple[float, ...]:
+        """The μ of :func:`window_decay_rates` for this model's hyperparameters (empty if ``decays = 'none'``)."""
+        h = self.hyperparameters
+        if h["decays"] == "none":
+            return ()
+        return window_decay_rates(h["harmonics"], h["blades"], h["decay_states"])
 
     def _phase_frequency(self) -> float:
         """ω = Q/v (per unit d), or 0 when the basis is axisymmetric or the phase inputs are off.
@@ -314,6 +363,7 @@ class ShapeSurrogate(Surrogate):
         self._rho = arrays["rho"]
         self._params = arrays["params"]
         self._d_index = [f for f in self.features if f != "r"].index("spacing")
+        self._rates = tuple(float(x) for x in meta.get("decay_rates_used", ()))  # none in older files
         reg = {k[len("regressor_"):]: v for k, v in arrays.items() if k.startswith("regressor_")}
         self._restore_regressor(reg)
         self._set_regression(self._params, arrays["reference_profiles"], transform=meta["spacing_transform_used"])
