@@ -182,9 +182,19 @@ def test_on_disk_parts_cached_across_spacings():
     assert e[i, k] == c1.B[b.shape_index[i], b.shape_index[k]]
 
 
-def test_invalid_spacing():
-    with pytest.raises(ValueError):
-        coupling(BASIS, -0.1)
+@pytest.mark.parametrize("d", [-0.1, math.inf, math.nan])
+def test_invalid_spacing(d):
+    with pytest.raises(ValueError, match="^spacing must be finite and >= 0$"):
+        coupling(BASIS, d)
+
+
+def test_coupling_keeps_its_spacing_and_passes_the_quadrature_order_on():
+    """A coarse rule (order 3) differs from the default one, and coupling() uses the order it is given."""
+    cm = coupling(BASIS, 0.3, order=3)
+    assert cm.spacing == 0.3
+    coarse = on_disk_integrals(BASIS, 3)
+    assert np.array_equal(cm.B, coarse.B) and np.array_equal(cm.A3, coarse.A3)
+    assert not np.allclose(coarse.B, on_disk_integrals(BASIS).B, rtol=1e-10, atol=0.0)
 
 
 def test_expand_vectors_and_matrices_by_state_in_closed_form():

@@ -155,3 +155,45 @@ def test_solvers_declare_what_they_support():
     assert SOLVERS["march"].order == 4 and SOLVERS["march"].periodic
     assert SOLVERS["convolution"].order == 2
     assert SOLVERS["closed-form"].needs_closed_form and not SOLVERS["closed-form"].periodic
+
+
+# ------------------------------------------------- the reference solvers' building blocks, alone
+def test_propagator_falls_back_to_expm_for_a_defective_generator():
+    """A Jordan block has no eigenbasis: e^{−Λs} = e^{−s}[[1, −s], [0, 1]] through scipy's expm."""
+    from coaxflow.solvers._kernel import Propagator
+
+    s = np.array([0.0, 0.5, 2.0])
+    jordan = Propagator(np.array([[1.0, 1.0], [0.0, 1.0]]))
+    exact = np.exp(-s)[:, None, None] * np.stack([[[1.0, -x], [0.0, 1.0]] for x in s])
+    assert np.allclose(jordan(s), exact, rtol=1e-13, atol=1e-15)
+    diag = Propagator(np.array([[2.0, 0.0], [0.0, 0.5]]))  # the eigen branch, same contract
+    assert np.allclose(diag(s), np.stack([np.diag(np.exp(-np.array([2.0, 0.5]) * x)) for x in s]), rtol=1e-14)
+    spiral = Propagator(np.array([[1.0, 2.0], [-2.0, 1.0]]))  # eigenvalues 1 ± 2i: complex eigen branch, real result
+    rot = np.stack([[[math.cos(2 * x), -math.sin(2 * x)], [math.sin(2 * x), math.cos(2 * x)]] for x in s])
+    out = spiral(s)
+    assert out.dtype == float and np.allclose(out, np.exp(-s)[:, None, None] * rot, rtol=1e-13, atol=1e-15)
+
+
+@pytest.mark.parametrize("t_over_dt, panels", [(0.3, 1), (2.0, 2), (2.5, 3), (9.0, 8)])
+def test_convolution_window_is_the_trapezoid_rule_on_ceil_of_loaded_over_dt_panels(t_over_dt, panels):
+    """Eq. 3.37 (corrected): c(t) = e^{−Λd̄}δ_T + trapezoid of e^{−Λ(d̄−s)}K f(t−s) over the loaded
+    part min(t, d̄), on ⌈loaded/dt⌉ equal panels; the kernel from scipy's expm, loads given."""
+    import scipy.integrate
+    import scipy.linalg
+
+    from coaxflow.models.infinite import InfiniteBladeCoaxial
+    from coaxflow.solvers.convolution import TrapezoidConvolution
+
+    system = InfiniteBladeCoaxial(states=2, sigma=0.1, lift_slope=5.73, freestream=0.1, spacing=0.08).system()
+    dt = system.delay / 8  # d̄ = 0.8: 8 steps
+    delta_T = np.array([0.3, -0.2])
+    conv = TrapezoidConvolution(system, delta_T, Step((0.1, 0.1)), dt)
+    conv.loads = lambda history, tq: np.column_stack([np.cos(3.0 * tq), tq**2])  # f(t') for the history
+    t = t_over_dt * dt
+    s = np.linspace(0.0, min(t, system.delay), panels + 1)
+    G, Kf = system.window.generator, system.window.forcing
+    integrand = np.stack([scipy.linalg.expm(-G * (system.delay - x)) @ Kf @ [np.cos(3.0 * (t - x)), (t - x) ** 2]
+                          for x in s])
+    expected = scipy.linalg.expm(-G * system.delay) @ delta_T + scipy.integrate.trapezoid(integrand, s, axis=0)
+    assert np.allclose(conv(t, None), expected, rtol=1e-13, atol=1e-15)
+    assert np.allclose(conv(0.0, None), scipy.linalg.expm(-G * system.delay) @ delta_T, rtol=1e-13)  # nothing loaded
