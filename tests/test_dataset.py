@@ -49,3 +49,20 @@ def test_sample_cases_are_rows_of_the_dataset_where_they_are_on_its_grid():
     np.testing.assert_array_equal(got.to_numpy(), want.to_numpy())
     with pytest.raises(ValueError, match="not axes of the chapter7-quick recipe"):
         sample_cases(recipe, [{"model.states": 3}])
+
+
+def test_the_refined_recipe_is_the_chapter7_grid_plus_one_spacing():
+    """`coaxflow dataset chapter7-refined`: §7.2's runs, the same (d, σ, γ) box (so the corners above
+    hold for it too), d = 0.15 added: 21 × 11 × 7 = 1,617 cases."""
+    import math
+
+    from coaxflow.dataset import RECIPES, chapter7_refined_recipe
+
+    base, refined = chapter7_recipe(), chapter7_refined_recipe()
+    assert RECIPES["chapter7-refined"] is chapter7_refined_recipe and refined.name == "chapter7-refined"
+    assert refined.base == base.base and refined.reduce is base.reduce
+    assert refined.axes["model.spacing"] == sorted([*base.axes["model.spacing"], 0.15])
+    assert {k: v for k, v in refined.axes.items() if k != "model.spacing"} == {
+        k: v for k, v in base.axes.items() if k != "model.spacing"}
+    assert math.prod(len(v) for v in refined.axes.values()) == 1617
+    assert chapter7_refined_recipe(quick=True).axes["model.spacing"] == [0.1, 0.15, 0.2]

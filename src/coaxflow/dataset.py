@@ -25,7 +25,7 @@ import xarray as xr
 from coaxflow._io import atomic_path
 from coaxflow._version import __version__
 
-__all__ = ["Recipe", "RECIPES", "chapter7_recipe", "sample_final", "sample_cases", "to_rows", "build", "write_parquet", "config_toml",
+__all__ = ["Recipe", "RECIPES", "chapter7_recipe", "chapter7_refined_recipe", "sample_final", "sample_cases", "to_rows", "build", "write_parquet", "config_toml",
            "PeriodicSample"]
 
 #: Velocities sampled per case (when the run has them): ψ = 0, final time and last-revolution mean.
@@ -164,11 +164,25 @@ def chapter7_recipe(*, quick: bool = False) -> Recipe:
     return Recipe("chapter7", base, axes, notes, reduce=PERIODIC_SAMPLE)
 
 
+def chapter7_refined_recipe(*, quick: bool = False) -> Recipe:
+    """:func:`chapter7_recipe` with one more spacing, d = 0.15 (77 cases more, 1,617 in all).
+
+    Not the dissertation's grid (§7.2 steps d by 0.1): between d = 0.1 and 0.2 the delay phase
+    Qd/v turns 3.0 rad while the fastest co-state window decay e^{−μd} falls 3.7×, and the grid has
+    only the interval's ends; this variant samples its middle (docs/chapter7.md §4).
+    """
+    base = chapter7_recipe(quick=quick)
+    axes = dict(base.axes)
+    axes["model.spacing"] = sorted({*axes["model.spacing"], 0.15})
+    notes = dict(base.notes) | {"grid": "the Chapter 7 grid plus d = 0.15 (not in the dissertation)"}
+    return Recipe(base.name.replace("chapter7", "chapter7-refined", 1), base.base, axes, notes, reduce=base.reduce)
+
+
 #: The per-case evaluation of the datasets (a module-level instance, so workers can unpickle it).
 PERIODIC_SAMPLE = PeriodicSample()
 
 #: Datasets by name (``coaxflow dataset NAME``).
-RECIPES = {"chapter7": chapter7_recipe}
+RECIPES = {"chapter7": chapter7_recipe, "chapter7-refined": chapter7_refined_recipe}
 
 
 def sample_final(ds: xr.Dataset) -> xr.Dataset:
