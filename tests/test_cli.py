@@ -615,3 +615,14 @@ def test_reproduce_takes_format_and_dpi_writes_an_index_and_reports_each_figure(
     assert len(lines) == 3 and lines[0].startswith("chapter9: figure 1 fig9_02_case.svg (")
     again = _run("reproduce", "chapter9", "--out", out)  # the count (and timings) of the last run give the time left
     assert "figure 1/3 fig9_02_case.png" in again.stderr and "s left)" in again.stderr
+
+
+def test_trim_summary_prints_exact_zeros_without_a_sign():
+    """The finite-blade example's sine states are exact zeros in axial flow (some −0.0): printed as 0."""
+    import re
+
+    res = _run("trim", EXAMPLES / "finite_blade.toml")
+    assert res.exit_code == 0, res.output
+    states = [line for line in res.output.splitlines() if line.startswith(("alpha_U", "alpha_L", "delta_U"))]
+    assert len(states) == 3 and all("s1_2 = 0 " in line for line in states), states
+    assert not re.search(r"= -0(\s|$)", res.output), res.output

@@ -195,7 +195,7 @@ def trim(
         idx = _pick(len(vals), 6)
         lab = [labels[i] if i < len(labels) else str(i) for i in idx]
         more = f"  ({len(vals)} states, {len(idx)} shown)" if len(idx) < len(vals) else ""
-        typer.echo(f"{k:<9}" + "  ".join(f"{a} = {vals[i]:.5g}" for a, i in zip(lab, idx)) + more)
+        typer.echo(f"{k:<9}" + "  ".join(f"{a} = {vals[i] + 0.0:.5g}" for a, i in zip(lab, idx)) + more)  # + 0.0: no "-0"
 
 
 # ---------------------------------------------------------------------------------------------
