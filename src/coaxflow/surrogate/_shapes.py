@@ -21,7 +21,8 @@ Model (three stages, no hand-written learner):
    changes on the scale √d, docs/matrices.md §5).  Interpolation in r̄ is exact by construction
    whenever the data lies in the span.
 2. **Across cases** — the reference profiles (centred, compressed by an SVD) as a smooth function of
-   the case parameters, d entering as log d (or √d) and, for bases with harmonics m > 0, also through the delay phase cos, sin(kQd/v); each
+   the case parameters, d entering as log d (or √d), through the co-state window decays e^{−μd}
+   (:func:`window_decay_rates`) and, for bases with harmonics m > 0, through the delay phase cos, sin(kQd/v); each
    input scaled to [0, 1]: a radial-basis-function
    spline (scipy) or a Gaussian process (scikit-learn), chosen by the subclass.
 3. **Prediction** — the predicted reference profile of a query case is projected back onto the shapes
