@@ -626,3 +626,23 @@ def test_trim_summary_prints_exact_zeros_without_a_sign():
     states = [line for line in res.output.splitlines() if line.startswith(("alpha_U", "alpha_L", "delta_U"))]
     assert len(states) == 3 and all("s1_2 = 0 " in line for line in states), states
     assert not re.search(r"= -0(\s|$)", res.output), res.output
+
+
+def test_reproduce_passes_the_lift_slope_to_chapter6_only(tmp_path, monkeypatch):
+    from coaxflow.studies import STUDIES
+
+    seen = {}
+
+    def fake6(out, *, progress=False, quick=False, lift_slope=5.73):
+        seen["lift_slope"] = lift_slope
+        out.mkdir(parents=True, exist_ok=True)
+        return []
+
+    monkeypatch.setitem(STUDIES, "chapter6", fake6)
+    res = _run("reproduce", "chapter6", "--out", tmp_path / "a", "--lift-slope", "6.0")
+    assert res.exit_code == 0, res.stderr
+    assert seen == {"lift_slope": 6.0}
+    _one_error_line(_run("reproduce", "chapter6", "--out", tmp_path / "b", "--lift-slope", "0"), 2, "--lift-slope", "(0, 10]")
+    _one_error_line(_run("reproduce", "chapter6", "--out", tmp_path / "c", "--lift-slope", "nan"), 2, "--lift-slope")
+    _one_error_line(_run("reproduce", "chapter3", "--out", tmp_path / "d", "--lift-slope", "6"), 2, "--lift-slope", "chapter6")
+    assert not (tmp_path / "b").exists() and not (tmp_path / "d").exists()  # refused before any output

@@ -448,6 +448,7 @@ def reproduce(
     format: Annotated[str, typer.Option("--format", "-f", help="Figure format: png, pdf or svg.")] = "png",
     dpi: Annotated[int | None, typer.Option("--dpi", help="Resolution of raster figures (dots per inch).")] = None,
     data: Annotated[Path | None, typer.Option("--data", help="chapter7 only: the dataset (parquet from `coaxflow dataset chapter7`); default: built into --out on first use.")] = None,
+    lift_slope: Annotated[float | None, typer.Option("--lift-slope", help="chapter6 only: blade lift slope a per rad, in (0, 10] (default 5.73; 6.0 reproduces the printed θ = 0.0432).")] = None,
 ):
     """Regenerate a chapter's figure set of the dissertation, with index.md listing each file and caption."""
     import inspect
@@ -464,6 +465,12 @@ def reproduce(
         if not data.is_file():
             raise _InputError(f"--data: {data}: no such file")
         options["data"] = data
+    if lift_slope is not None:
+        if "lift_slope" not in inspect.signature(STUDIES[chapter]).parameters:
+            raise _InputError(f"--lift-slope: {chapter} has no lift-slope choice (only chapter6 does)")
+        if not (0.0 < lift_slope <= 10.0):  # the models' range; False for NaN
+            raise _InputError(f"--lift-slope: must be in (0, 10] per rad, got {lift_slope:g}")
+        options["lift_slope"] = lift_slope
     if format not in plots.FORMATS:
         raise _InputError(f"--format: choose one of {', '.join(plots.FORMATS)}, got {format!r}")
     dpi = _dpi(dpi)
