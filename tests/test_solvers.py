@@ -197,3 +197,36 @@ def test_convolution_window_is_the_trapezoid_rule_on_ceil_of_loaded_over_dt_pane
     expected = scipy.linalg.expm(-G * system.delay) @ delta_T + scipy.integrate.trapezoid(integrand, s, axis=0)
     assert np.allclose(conv(t, None), expected, rtol=1e-13, atol=1e-15)
     assert np.allclose(conv(0.0, None), scipy.linalg.expm(-G * system.delay) @ delta_T, rtol=1e-13)  # nothing loaded
+
+
+@pytest.mark.parametrize("t_over_dt", [0.0, 0.3, 2.5])
+def test_march_window_takes_ceil_of_span_over_dt_equal_rk4_steps_on_each_segment(t_over_dt):
+    """The backward march splits [0, d̄] at the loaded part min(t, d̄) (the load jumps at t' = 0) and
+    takes ⌈span/dt⌉ equal RK4 steps on each segment; with a constant load the profile is
+    δ(s) = e^{−Λs}δ_T + Λ⁻¹(I − e^{−Λs})K f on the loaded part (eq. 3.7), to RK4 accuracy."""
+    import scipy.linalg
+
+    from coaxflow.models.infinite import InfiniteBladeCoaxial
+    from coaxflow.solvers.march import BackwardMarch
+
+    system = InfiniteBladeCoaxial(states=2, sigma=0.1, lift_slope=5.73, freestream=0.1, spacing=0.08).system()
+    dt = system.delay / 8
+    delta_T = np.array([0.3, -0.2])
+    march = BackwardMarch(system, delta_T, Step((0.1, 0.1)), dt)
+    f = np.array([0.05, 0.02])
+    march.loads = lambda history, tq: np.tile(f, (len(tq), 1))
+    t = t_over_dt * dt
+    s, values = march.profile(t, None)
+    loaded = min(t, system.delay)
+    n1 = math.ceil(loaded / dt - 1e-9) if loaded > 0 else 0
+    n2 = math.ceil((system.delay - loaded) / dt - 1e-9)
+    expected_s = np.concatenate([[0.0], np.linspace(0.0, loaded, n1 + 1)[1:],
+                                 loaded + (system.delay - loaded) / n2 * np.arange(1, n2 + 1)])
+    assert np.allclose(s, expected_s, rtol=0, atol=1e-15)
+    G, K = system.window.generator, system.window.forcing
+    E = [scipy.linalg.expm(-G * x) for x in s]
+    forced = [e @ delta_T + np.linalg.solve(G, (np.eye(2) - e) @ K @ f) for e in E]
+    on = s <= loaded + 1e-15
+    exact = np.array([forced[i] if on[i] else E[i] @ np.linalg.solve(E[n1], forced[n1]) for i in range(len(s))])
+    # measured: RK4 at h = dt = d̄/8 is within 8.5e-9 of the largest entry; 1e-7 leaves a 12× margin
+    assert np.abs(values - exact).max() < 1e-7 * np.abs(exact).max(), np.abs(values - exact).max()
