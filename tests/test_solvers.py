@@ -230,3 +230,32 @@ def test_march_window_takes_ceil_of_span_over_dt_equal_rk4_steps_on_each_segment
     exact = np.array([forced[i] if on[i] else E[i] @ np.linalg.solve(E[n1], forced[n1]) for i in range(len(s))])
     # measured: RK4 at h = dt = d̄/8 is within 8.5e-9 of the largest entry; 1e-7 leaves a 12× margin
     assert np.abs(values - exact).max() < 1e-7 * np.abs(exact).max(), np.abs(values - exact).max()
+
+
+def test_window_loads_follow_a_periodic_input_map_alone():
+    """f = G x + H(t) u with only H periodic (h0 + h1 cos ωt): the loads see H's harmonic."""
+    from coaxflow.periodic import Harmonics
+    from coaxflow.solvers.convolution import TrapezoidConvolution
+
+    omega, h0, h1, g0 = 3.0, 0.5, 0.3, 1.5
+    system = DelaySystem.build(
+        A=[[-2.0]], A_delay=[[-0.5]], B=[[1.0]], E_costate=[[0.3]], delay=0.9,
+        generator=[[2.0]], forcing=[[2.0]], state_map=[[g0]], input_map=[[h0]],
+        state_labels=("x",), input_labels=("u",), costate_labels=("c",),
+        period=2 * np.pi / omega, periodic={"input_map": Harmonics.from_lists([1], [[[h1]]], [[[0.0]]], (1, 1))},
+    )  # fmt: skip
+    strategy = TrapezoidConvolution(system, np.zeros(1), Step((2.0,)), 0.05)
+    tq = np.array([0.1, 0.4, 1.3])
+    f = strategy.loads(lambda t: np.sin(t)[:, None], tq)
+    assert np.allclose(f[:, 0], g0 * np.sin(tq) + (h0 + h1 * np.cos(omega * tq)) * 2.0, rtol=1e-14)
+
+
+def test_history_refuses_out_of_order_derivatives_and_an_early_query():
+    from coaxflow.solvers._history import History
+
+    hist = History(2, 0.1, 4)
+    with pytest.raises(RuntimeError, match="^derivatives must be set in order$"):
+        hist.set_derivative(1, np.ones(2))
+    with pytest.raises(RuntimeError, match="^history queried after t = 0 before the first derivative is known$"):
+        hist(0.05)
+    assert np.array_equal(hist(np.array([-0.1, 0.0])), np.zeros((2, 2)))  # at rest up to t = 0
