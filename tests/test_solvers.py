@@ -259,3 +259,24 @@ def test_history_refuses_out_of_order_derivatives_and_an_early_query():
     with pytest.raises(RuntimeError, match="^history queried after t = 0 before the first derivative is known$"):
         hist(0.05)
     assert np.array_equal(hist(np.array([-0.1, 0.0])), np.zeros((2, 2)))  # at rest up to t = 0
+
+
+def test_history_is_the_cubic_hermite_interpolant_wherever_both_derivatives_are_known():
+    """x(t) = t³ − t² (x(0) = 0, from rest) at nodes t_i = i h with its derivatives: Hermite is exact
+    for cubics in every interval, the last one included; a node beyond the last derivative is refused."""
+    from coaxflow.solvers._history import History
+
+    h = 0.1
+    x = lambda t: t**3 - t**2  # noqa: E731
+    dx = lambda t: 3 * t**2 - 2 * t  # noqa: E731
+    hist = History(1, h, 8)
+    hist.set_derivative(0, np.array([dx(0.0)]))
+    for i in range(1, 5):
+        hist.push(np.array([x(i * h)]))
+        hist.set_derivative(i, np.array([dx(i * h)]))
+    tq = np.array([0.05, 0.17, 0.26, 0.33, 0.35, 0.399])  # the last interval is [0.3, 0.4]
+    assert np.allclose(hist(tq)[:, 0], x(tq), rtol=0, atol=1e-15)
+    hist.push(np.array([x(0.5)]))
+    hist.push(np.array([x(0.6)]))  # two nodes without a derivative
+    with pytest.raises(RuntimeError, match="^history has more than one node without a derivative$"):
+        hist(0.45)
