@@ -82,10 +82,29 @@ def test_reference_solvers_take_any_step_on_periodic_systems_and_fast_does_not()
 def test_closed_form_needs_its_model_and_returns_the_whole_grid():
     m = PocSingleRotor(k=0.8, depth=0.5)
     s = m.system()
-    with pytest.raises(ValueError, match="method 'closed-form' needs a model with a closed-form solution"):
+    with pytest.raises(ValueError, match="^method 'closed-form' needs a model with a closed-form solution$"):
         solve(s, inputs=Step((1.0,)), terminal=[0.0], method="closed-form", dt=0.1, t_end=1.0)
     with pytest.raises(ValueError, match="closed-form"):
         solve(s, inputs=Step((1.0,)), terminal=[0.0], method="closed-form", dt=0.1, t_end=1.0, model=PocCoaxialRotor())
     tr = solve(s, inputs=Step((1.3,)), terminal=[0.0], method="closed-form", dt=0.1, t_end=1.0, model=m)
     np.testing.assert_allclose(tr.t, 0.1 * np.arange(11), rtol=1e-15)
     assert tr.x.shape == (11, 1) and tr.u[-1, 0] == 1.3  # the step's final value
+
+
+def test_fast_refuses_input_samples_of_the_wrong_shape_and_is_silent_by_default(capsys):
+    """fast_trajectory takes (n_steps + 1, p) samples with at least two rows; the solver names the
+    shape its inputs(t) must return; neither prints a progress bar unless asked."""
+    from coaxflow.solvers.fast import build_plan, fast_trajectory
+
+    system = PocCoaxialRotor(spacing=1.0).system()  # p = 2
+    plan = build_plan(system, 0.1, np.zeros(system.n_costates))
+    for bad in (np.zeros((5, 3)), np.zeros((1, 2)), np.zeros((5, 2, 1)), np.zeros(5)):
+        with pytest.raises(ValueError, match=r"^inputs must have shape \(n_steps \+ 1, 2\), got "):
+            fast_trajectory(plan, bad)
+    assert fast_trajectory(plan, np.full((2, 2), 0.1)).x.shape == (2, system.n_states)  # two rows: one step
+    with pytest.raises(ValueError, match=r"^inputs\(t\) must return shape \(11, 2\), got \(11, 1\)$"):
+        SOLVERS["fast"](system, lambda t: np.zeros((len(t), 1)), np.zeros(system.n_costates), dt=0.1, n_steps=10)
+    capsys.readouterr()
+    SOLVERS["fast"](system, lambda t: np.full((len(t), 2), 0.1), np.zeros(system.n_costates), dt=0.1, n_steps=300)
+    fast_trajectory(plan, np.full((301, 2), 0.1))
+    assert capsys.readouterr().err == ""

@@ -150,11 +150,7 @@ class FastSolver:
         return "<solver 'fast': order 4, periodic True>"
 
     def __call__(self, system: DelaySystem, inputs, delta_T, *, dt: float, n_steps: int, progress: bool = False, model=None):
-        plan = build_plan(system, dt, delta_T)
-        if abs(plan.dt - dt) > 1e-9 * dt:
-            from coaxflow.solvers import StepSizeError
-
-            raise StepSizeError(f"fast: dt = {dt:g} does not divide the period; use dt = {plan.dt:.10g}")
+        plan = build_plan(system, dt, delta_T)  # refuses a dt that does not divide the period to 1e-9
         t = plan.dt * np.arange(n_steps + 1)
         u = np.asarray(inputs(t), dtype=float)
         if u.shape != (n_steps + 1, system.n_inputs):
