@@ -2,6 +2,7 @@
 the closed-form method's plumbing (issue 15: found by mutation testing)."""
 
 import math
+import sys
 
 import numpy as np
 import pytest
@@ -91,7 +92,7 @@ def test_closed_form_needs_its_model_and_returns_the_whole_grid():
     assert tr.x.shape == (11, 1) and tr.u[-1, 0] == 1.3  # the step's final value
 
 
-def test_fast_refuses_input_samples_of_the_wrong_shape_and_is_silent_by_default(capsys):
+def test_fast_refuses_input_samples_of_the_wrong_shape_and_is_silent_by_default(capsys, monkeypatch):
     """fast_trajectory takes (n_steps + 1, p) samples with at least two rows; the solver names the
     shape its inputs(t) must return; neither prints a progress bar unless asked."""
     from coaxflow.solvers.fast import build_plan, fast_trajectory
@@ -104,7 +105,12 @@ def test_fast_refuses_input_samples_of_the_wrong_shape_and_is_silent_by_default(
     assert fast_trajectory(plan, np.full((2, 2), 0.1)).x.shape == (2, system.n_states)  # two rows: one step
     with pytest.raises(ValueError, match=r"^inputs\(t\) must return shape \(11, 2\), got \(11, 1\)$"):
         SOLVERS["fast"](system, lambda t: np.zeros((len(t), 1)), np.zeros(system.n_costates), dt=0.1, n_steps=10)
+    u = np.full((11, 2), 0.1)
+    u[3:, 1] = np.nan  # the first non-finite sample is node 3
+    with pytest.raises(ValueError, match=r"^inputs are non-finite at t = 0\.3$"):
+        fast_trajectory(plan, u)
     capsys.readouterr()
+    monkeypatch.setattr(sys.stderr, "isatty", lambda: True, raising=False)  # even on a terminal
     SOLVERS["fast"](system, lambda t: np.full((len(t), 2), 0.1), np.zeros(system.n_costates), dt=0.1, n_steps=300)
     fast_trajectory(plan, np.full((301, 2), 0.1))
     assert capsys.readouterr().err == ""
