@@ -114,3 +114,17 @@ def test_fast_refuses_input_samples_of_the_wrong_shape_and_is_silent_by_default(
     SOLVERS["fast"](system, lambda t: np.full((len(t), 2), 0.1), np.zeros(system.n_costates), dt=0.1, n_steps=300)
     fast_trajectory(plan, np.full((301, 2), 0.1))
     assert capsys.readouterr().err == ""
+
+
+def test_fast_progress_bar_counts_the_nodes_when_asked(capsys, monkeypatch):
+    """progress=True: a 'fast' bar over the n_steps + 1 nodes, in steps, cleared when done."""
+    from coaxflow.solvers.fast import build_plan, fast_trajectory
+
+    system = PocCoaxialRotor(spacing=1.0).system()
+    plan = build_plan(system, 0.1, np.zeros(system.n_costates))
+    monkeypatch.setattr(sys.stderr, "isatty", lambda: True, raising=False)
+    capsys.readouterr()
+    fast_trajectory(plan, np.full((301, 2), 0.1), progress=True)
+    err = capsys.readouterr().err
+    assert err.startswith("\rfast: ") and "/301 [" in err and "step/s]" in err, repr(err)
+    assert err.endswith("\r") and not err.endswith("\n"), repr(err[-40:])  # leave=False: erased when done
