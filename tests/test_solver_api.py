@@ -128,3 +128,30 @@ def test_fast_progress_bar_counts_the_nodes_when_asked(capsys, monkeypatch):
     err = capsys.readouterr().err
     assert err.startswith("\rfast: ") and "/301 [" in err and "step/s]" in err, repr(err)
     assert err.endswith("\r") and not err.endswith("\n"), repr(err[-40:])  # leave=False: erased when done
+
+
+def test_fast_reports_every_node_to_its_bar_once(monkeypatch):
+    """The chunked loop hands each of the n_steps + 1 nodes to the progress bar exactly once."""
+    from coaxflow.solvers import fast
+    from coaxflow.solvers.fast import build_plan, fast_trajectory
+
+    seen = {}
+
+    class Bar:
+        def __init__(self, total=None, **kw):
+            seen.update(total=total, updates=[], **kw)
+
+        def __enter__(self):
+            return self
+
+        def __exit__(self, *exc):
+            return False
+
+        def update(self, n):
+            seen["updates"].append(n)
+
+    monkeypatch.setattr(fast, "tqdm", Bar)
+    system = PocCoaxialRotor(spacing=1.0).system()
+    plan = build_plan(system, 0.1, np.zeros(system.n_costates))
+    fast_trajectory(plan, np.full((1001, 2), 0.1), progress=True)
+    assert seen["total"] == 1001 and sum(seen["updates"]) == 1001 and seen["updates"][0] == 256, seen["updates"]

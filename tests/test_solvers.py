@@ -86,6 +86,11 @@ def test_unstable_system_is_reported_not_returned_as_nan():
     s = _system(a=400.0)
     with pytest.raises(FloatingPointError, match="non-finite"):
         solve(s, inputs=Step((1.0,)), terminal=[0.0], method="convolution", dt=0.5, t_end=500.0)
+    # fast names the node: x grows like e^{400 t} and overflows at t = 1.79 (measured)
+    with pytest.raises(FloatingPointError, match=r"^fast: non-finite state or co-state at t = ([0-9.]+); the system is unstable$") as err:
+        solve(s, inputs=Step((1.0,)), terminal=[0.0], method="fast", dt=0.01, t_end=20.0)
+    t = float(err.value.args[0].split("t = ")[1].split(";")[0])
+    assert 1.5 < t < 2.5 and abs(t / 0.01 - round(t / 0.01)) < 1e-6, t
 
 
 def test_registry_lists_the_reference_methods():
