@@ -153,5 +153,5 @@ def test_fast_reports_every_node_to_its_bar_once(monkeypatch):
     monkeypatch.setattr(fast, "tqdm", Bar)
     system = PocCoaxialRotor(spacing=1.0).system()
     plan = build_plan(system, 0.1, np.zeros(system.n_costates))
-    fast_trajectory(plan, np.full((1001, 2), 0.1), progress=True)
+    assert fast_trajectory(plan, np.full((1001, 2), 0.1), progress=True).method == "fast"
     assert seen["total"] == 1001 and sum(seen["updates"]) == 1001 and seen["updates"][0] == 256, seen["updates"]
