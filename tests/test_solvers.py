@@ -1,6 +1,7 @@
 """Reference solvers on delay problems with closed-form solutions (no rotor physics)."""
 
 import math
+import warnings
 
 import numpy as np
 import pytest
@@ -84,8 +85,11 @@ def test_solve_rejects_bad_arguments():
 
 def test_unstable_system_is_reported_not_returned_as_nan():
     s = _system(a=400.0)
-    with pytest.raises(FloatingPointError, match="non-finite"):
-        solve(s, inputs=Step((1.0,)), terminal=[0.0], method="convolution", dt=0.5, t_end=500.0)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # the overflow is caught and reported, not warned about on the way
+        for method in ("convolution", "march"):
+            with pytest.raises(FloatingPointError, match=rf"^{method}: non-finite state at t = [0-9.e+]+ \(the system is unstable"):
+                solve(s, inputs=Step((1.0,)), terminal=[0.0], method=method, dt=0.5, t_end=500.0)
     # fast names the node: x grows like e^{400 t} and overflows at t = 1.79 (measured)
     with pytest.raises(FloatingPointError, match=r"^fast: non-finite state or co-state at t = ([0-9.]+); the system is unstable$") as err:
         solve(s, inputs=Step((1.0,)), terminal=[0.0], method="fast", dt=0.01, t_end=20.0)
