@@ -155,3 +155,18 @@ def test_fast_reports_every_node_to_its_bar_once(monkeypatch):
     plan = build_plan(system, 0.1, np.zeros(system.n_costates))
     assert fast_trajectory(plan, np.full((1001, 2), 0.1), progress=True).method == "fast"
     assert seen["total"] == 1001 and sum(seen["updates"]) == 1001 and seen["updates"][0] == 256, seen["updates"]
+
+
+@pytest.mark.parametrize("method", ["fast", "march", "convolution"])
+def test_every_solver_is_silent_unless_asked_and_then_names_itself(method, capsys, monkeypatch):
+    """On a terminal too: no bar by default; with progress=True a bar named after the method over
+    the n_steps + 1 nodes, in steps, erased when done (leave=False)."""
+    monkeypatch.setattr(sys.stderr, "isatty", lambda: True, raising=False)
+    system = PocCoaxialRotor(spacing=1.0).system()
+    kw = dict(inputs=Step((1.0, 1.5)), terminal=np.zeros(system.n_costates), method=method, dt=0.1, t_end=3.0)
+    capsys.readouterr()
+    solve(system, **kw)
+    assert capsys.readouterr().err == ""
+    solve(system, progress=True, **kw)
+    err = capsys.readouterr().err
+    assert err.startswith(f"\r{method}: ") and "/31 [" in err and "step/s]" in err and err.endswith("\r"), repr(err)
