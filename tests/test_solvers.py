@@ -87,8 +87,11 @@ def test_unstable_system_is_reported_not_returned_as_nan():
     s = _system(a=400.0)
     with warnings.catch_warnings():
         warnings.simplefilter("error")  # the overflow is caught and reported, not warned about on the way
+        # RK4 multiplies x by R(200) = 1 + 200 + 200²/2 + 200³/6 + 200⁴/24 = 6.8e7 per step of 0.5 and
+        # the first step from rest gives x_1 ≈ 0.5·(1 + 100 + 200²/6 + 200³/24) = 1.7e5, so x_39 ≈ 1e303
+        # and x_40 ≈ 5e310 > 1.8e308: the first non-finite state is at t = 40 · 0.5 = 20
         for method in ("convolution", "march"):
-            with pytest.raises(FloatingPointError, match=rf"^{method}: non-finite state at t = [0-9.e+]+ \(the system is unstable"):
+            with pytest.raises(FloatingPointError, match=rf"^{method}: non-finite state at t = 20 \(the system is unstable"):
                 solve(s, inputs=Step((1.0,)), terminal=[0.0], method=method, dt=0.5, t_end=500.0)
     # fast names the node: x grows like e^{400 t} and overflows at t = 1.79 (measured)
     with pytest.raises(FloatingPointError, match=r"^fast: non-finite state or co-state at t = ([0-9.]+); the system is unstable$") as err:
