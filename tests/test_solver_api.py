@@ -170,3 +170,14 @@ def test_every_solver_is_silent_unless_asked_and_then_names_itself(method, capsy
     solve(system, progress=True, **kw)
     err = capsys.readouterr().err
     assert err.startswith(f"\r{method}: ") and "/31 [" in err and "step/s]" in err and err.endswith("\r"), repr(err)
+
+
+def test_rk4_stability_bound_samples_a_periodic_a_at_eight_phases():
+    """For a(t) = a0 + a1 cos ωt the bound's eigenvalues are a(kT/8), k = 0..7."""
+    from reference import ScalarDelayProblem
+
+    from coaxflow.solvers import _rk4_eigenvalues
+
+    p = ScalarDelayProblem(a0=-2.0, a1=0.5, omega=3.0)
+    eig = np.sort(_rk4_eigenvalues(p.system()).real)
+    assert np.allclose(eig, np.sort(-2.0 + 0.5 * np.cos(2 * np.pi * np.arange(8) / 8)), rtol=0, atol=1e-14)
