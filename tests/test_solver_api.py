@@ -11,6 +11,7 @@ from coaxflow.inputs import Step
 from coaxflow.models.finite import FiniteBladeCoaxial
 from coaxflow.models.poc import PocCoaxialRotor, PocSingleRotor
 from coaxflow.solvers import SOLVERS, StepSizeError, rk4_stable_step, solve
+from coaxflow.system import DelaySystem
 
 #: The real stability interval of classical RK4: |1 + z + z²/2 + z³/6 + z⁴/24| ≤ 1 for z ∈ [−2.7853, 0];
 #: on the imaginary axis up to |z| = 2√2.
@@ -42,7 +43,7 @@ def test_rk4_stability_bound_is_the_edge_of_the_stability_region():
 def test_rk4_solvers_refuse_an_unstable_step_naming_the_bound(method):
     s = PocCoaxialRotor(k=40.0, h=1.3, spacing=1.0).system()  # −λ(1 + k) ≈ −86: stable for dt ≤ 0.0324
     bound = RK4_REAL / np.abs(np.linalg.eigvals(s.A)).max()
-    with pytest.raises(StepSizeError, match=rf"{method}: RK4 is unstable at dt = 0\.05 .*dt ≤ {bound:.4g}"):
+    with pytest.raises(StepSizeError, match=rf"^{method}: RK4 is unstable at dt = 0\.05 .*dt ≤ {bound:.4g}\); reduce dt or use method = 'fast'$"):
         solve(s, inputs=Step((1.0, 1.5)), terminal=[0.0], method=method, dt=0.05, t_end=1.0)
     solve(s, inputs=Step((1.0, 1.5)), terminal=[0.0], method=method, dt=0.025, t_end=0.5)  # below the bound: runs
 
@@ -52,6 +53,13 @@ def test_march_also_checks_the_backward_costate_march():
     s = PocSingleRotor(k=0.0, lam=60.0, depth=1.0).system()  # states: −60(1 + k); co-states −60
     with pytest.raises(StepSizeError, match="RK4 is unstable"):
         solve(s, inputs=Step((1.0,)), terminal=[0.0], method="march", dt=0.05, t_end=1.0)
+    # slow states (−1), fast co-states (Λ = 100): only the march's bound, RK4_REAL/100 = 0.0279, refuses dt = 0.05
+    fast_window = DelaySystem.build(
+        A=[[-1.0]], A_delay=[[0.0]], B=[[1.0]], E_costate=[[0.1]], delay=1.0, generator=[[100.0]], forcing=[[100.0]],
+        state_map=[[1.0]], input_map=[[0.0]], state_labels=("x",), input_labels=("u",), costate_labels=("d",))
+    with pytest.raises(StepSizeError, match=rf"^march: RK4 is unstable at dt = 0\.05 .*dt ≤ {RK4_REAL / 100:.4g}\)"):
+        solve(fast_window, inputs=Step((1.0,)), terminal=[0.0], method="march", dt=0.05, t_end=1.0)
+    solve(fast_window, inputs=Step((1.0,)), terminal=[0.0], method="convolution", dt=0.05, t_end=1.0)  # exact kernel: no bound
 
 
 def test_fast_suggests_a_step_that_divides_the_period():
