@@ -189,3 +189,14 @@ def test_rk4_stability_bound_samples_a_periodic_a_at_eight_phases():
     p = ScalarDelayProblem(a0=-2.0, a1=0.5, omega=3.0)
     eig = np.sort(_rk4_eigenvalues(p.system()).real)
     assert np.allclose(eig, np.sort(-2.0 + 0.5 * np.cos(2 * np.pi * np.arange(8) / 8)), rtol=0, atol=1e-14)
+
+
+def test_base_checks_name_the_bad_step_and_the_solvers_that_take_periodic_systems():
+    from reference import ScalarDelayProblem
+
+    for dt in (0.0, -0.1, math.inf, math.nan):
+        with pytest.raises(StepSizeError, match=rf"^dt must be positive, got {dt}$"):
+            SOLVERS["march"].check_step(dt=dt, delay=1.0, period=None)
+    with pytest.raises(StepSizeError, match="^method 'closed-form' does not integrate periodic systems; "
+                                            "use one of convolution, fast, march$"):
+        SOLVERS["closed-form"].check_system(ScalarDelayProblem(a1=0.5).system())
