@@ -200,3 +200,13 @@ def test_base_checks_name_the_bad_step_and_the_solvers_that_take_periodic_system
     with pytest.raises(StepSizeError, match="^method 'closed-form' does not integrate periodic systems; "
                                             "use one of convolution, fast, march$"):
         SOLVERS["closed-form"].check_system(ScalarDelayProblem(a1=0.5).system())
+
+
+def test_grid_steps_takes_one_step_and_long_runs_within_round_off():
+    from coaxflow.solvers import grid_steps
+
+    assert grid_steps(0.1, 0.1) == 1  # a single step is a grid
+    assert grid_steps(0.07, 21000.0) == 300000  # 300000 · 0.07 = 21000.000000000004: relative round-off
+    for dt, t_end in ((0.1, 0.25), (0.1, 0.0), (0.1, 0.04)):
+        with pytest.raises(ValueError, match=rf"^t_end = {t_end} must be a positive integer multiple of dt = {dt}$"):
+            grid_steps(dt, t_end)
