@@ -107,8 +107,7 @@ def window_decay_rates(harmonics: int, blades: int, states: int) -> tuple[float,
     from coaxflow.matrices import galerkin
 
     basis = InflowBasis(max_harmonic=int(harmonics), states_per_harmonic=int(states))
-    g = galerkin(basis, warn=False)
-    A = np.linalg.solve(g.M, g.D)
+    A = galerkin(basis, warn=False).inflow_operator()  # M⁻¹D (χ = 0)
     rates: list[float] = []
     for m in range(0, int(harmonics) + 1, int(blades)):
         idx = np.flatnonzero((basis.m == m) & basis.is_cos)
@@ -245,13 +244,12 @@ class ShapeSurrogate(Surrogate):
             P[:, j] = np.sqrt(P[:, j])
         elif t == "log":
             P[:, j] = np.log(P[:, j])
+        d = np.asarray(params, dtype=float)[:, j]
         omega = self._phase_frequency()
         if omega:
-            d = np.asarray(params, dtype=float)[:, j]
             K = self.hyperparameters["phase_harmonics"]
             P = np.column_stack([P] + [f(k * omega * d) for k in range(1, K + 1) for f in (np.cos, np.sin)])
         if self._rates:  # the window's far end: e^{−μ d} (see window_decay_rates)
-            d = np.asarray(params, dtype=float)[:, j]
             P = np.column_stack([P] + [np.exp(-mu * d) for mu in self._rates])
         if fit:
             lo, hi = P.min(axis=0), P.max(axis=0)
