@@ -9,6 +9,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from coaxflow.inputs import Sinusoid, Step
+from coaxflow.models.finite import FiniteBladeCoaxial
 from coaxflow.models.infinite import InfiniteBladeCoaxial
 from coaxflow.models.poc import Flapping, PocCoaxialRotor
 from coaxflow.solvers import SOLVERS, solve
@@ -283,3 +284,54 @@ def test_fractional_delay_keeps_fourth_order():
         errs.append(_rel(run(dt), ref[:: round(dt * 1280)]))
     orders = np.log2(np.array(errs[:-1]) / np.array(errs[1:]))
     assert np.all(orders > 3.5), (errs, orders)
+
+
+@pytest.mark.parametrize("case", ["poc", "poc, fractional delay", "N=10", "N=10, fractional delay", "periodic"])
+def test_kappa_window_agrees_with_the_full_matrices_of_the_original_coordinates(case):
+    """κ mode (modal co-states: every window weight is diag(w_k) K, read against κ_j = K f_j)
+    against the plan in the original co-state coordinates (full n_c × n_c weights on the loads).
+
+    The two share no window arithmetic.  Measured over 2·10⁴ steps (2·10³ for the periodic
+    system): ≤ 1e-15 relative for the proof of concept and the finite-blade system, 7.8e-14 (x)
+    and 1.4e-12 (c) for N = 10, where the original coordinates are the less well conditioned.
+    """
+    if case.startswith("poc"):
+        s, pitch = _poc(1.0, FLAP)
+        dT, dt, n = steady_state(s, pitch).terminal, (0.0123 if "fractional" in case else 0.01), 20_000
+        tol = 1e-13
+    elif case == "periodic":
+        m = FiniteBladeCoaxial(blades=3, harmonics=3, states=2, sigma=0.09, lift_slope=5.9, freestream=0.13, climb=0.05,
+                               spacing=0.3, flapping=FLAP)  # fmt: skip
+        s = m.system()
+        pitch, dT, dt, n, tol = np.array([0.16, 0.18, 0.05]), np.zeros(s.n_costates), s.dynamics_period / 40, 2_000, 1e-13
+    else:
+        s, tr = _ten_states(10)
+        pitch, dT, dt, n, tol = tr.pitch, tr.steady.terminal, (0.0493 if "fractional" in case else 0.05), 20_000, 1e-11
+    kappa, full = build_plan(s, dt, dT), build_plan(s, dt, dT, modal=False)
+    assert (kappa.I[K.I_KAPPA], full.I[K.I_KAPPA]) == (1, 0)
+    assert (kappa.grid.phi > 0) == (case != "poc" and case != "N=10")
+    u = np.tile(pitch, (n + 1, 1))
+    a, b = fast_trajectory(kappa, u), fast_trajectory(full, u)
+    assert _rel(a.x, b.x) <= tol
+    assert _rel(a.costate, b.costate) <= tol
+
+
+def test_state_rows_skip_only_trailing_zero_columns():
+    # the ẋ rows of the delayed (upper-rotor) states do not depend on A_d or the co-states
+    s, tr = _ten_states(10)
+    plan = build_plan(s, 0.05, tr.steady.terminal)
+    n, nd, nc = plan.n, plan.nd, plan.nc
+    width = n + nd + nc
+    rows = plan.F[plan.I[K.O_AS] : plan.I[K.O_AS] + nd * width].reshape(nd, width)
+    used = int(plan.I[K.I_ASW])
+    assert used < n  # the A_d and E columns of these rows are zero for this model
+    assert np.any(rows[:, used - 1] != 0.0) and not np.any(rows[:, used:])
+
+
+def test_kernel_entry_points_refuse_arrays_that_are_not_contiguous():
+    s, pitch = _poc(1.0)
+    plan = build_plan(s, 0.05, np.zeros(s.n_costates))
+    u = np.tile(pitch, (11, 2))[:, ::2]  # a strided view
+    X, XDL, C = np.empty((11, plan.n)), np.empty((11, plan.nd)), np.empty((11, plan.nc))
+    with pytest.raises(Exception, match="C-contiguous"):
+        K.solve_loop(plan.F, plan.I, np.zeros(plan.state_len), u, 0, 11, X, XDL, C)

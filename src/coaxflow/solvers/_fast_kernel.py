@@ -19,7 +19,9 @@ offset, all loops are explicit.
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
+from numba import carray, njit, types
+from numba.core.errors import TypingError
+from numba.extending import intrinsic
 
 # ---- header of I: sizes ----------------------------------------------------------------------
 I_N = 0  # whole steps per delay, d̄ = (N + φ) h
@@ -46,7 +48,7 @@ I_SPLIT = 19  # segment boundary at d̄ for the load stencils (1 if φ = 0, i.e.
 O_PHIA = 20  # M1 = [Φ_p | ∫ΦA_d H_0..3 | ∫ΦE H_0 | ∫ΦE H_1] per phase, row-major  (n, n + 4n_d + 2nc)
 O_JAD = 21  # M2 = [∫ΦE H_2 | ∫ΦE H_3] per phase (the end of the step)             (n, 2nc)
 O_JE = 22  # unused (kept for the layout)
-O_QU = 23  # input-hold weights, 6 stencil types × 4               (6, 4, n, p) per phase
+O_QU = 23  # input-hold weights per stencil type, [k = 0..3 | p] columns (6, n, 4p) per phase
 O_JT = 24  # ∫Φ E_T δ_T                                           (n,) per phase
 O_ZV = 25  # implicit coupling Z per phase, then per variant        (n, nc)
 O_MINV = 26  # (I − G Z)⁻¹ [G | H] per phase, then per variant     (nc, n + p)
@@ -109,6 +111,11 @@ O_XI = 101  # Ξ_m, m = XI0..XI1: c_m += Ξ_m Δf''(d̄)                        
 O_CXD = 102  # x_d(t_{2N+1}) += cx Δẍ, ẋ_d += cd Δẍ; then L₂ = t_{N2+1} − 2d̄   (3,)
 O_SPX2 = 103  # ∫_{2d̄} Φ A_d (τ − 2d̄)²/2 (delayed columns)                  (n, n_d)
 I_DIAG = 104  # 1: modal co-states, e^{−Λah} stored as diagonals (N+1, nc)
+I_ASW = 109  # columns of [A | A_d | E] (delayed rows) up to the last nonzero one
+I_KAPPA = 100  # 1: window weights W_k = diag(w_k) K (modal co-states), read against the κ = K f ring
+O_DW = 106  # κ mode: diagonals w_k of the standard weights, k = 0..N+e (N+e: the newest node)  (N+e+1, nc)
+O_DPHID = 107  # κ mode: diagonal of Φ_d = e^{−Λd̄}                                     (nc,)
+S_KAP = 108  # κ mode: doubled ring of κ_j = K f_j, 2R × nc
 # S_CK holds [ck | ċk]: the operand of M2
 # ---- offsets into S ---------------------------------------------------------------------------
 S_X = 80  # ring of x, R × n
@@ -132,7 +139,8 @@ S_DXX = 97  # Δẍ(d̄), delayed columns (n_d)
 S_DFF = 98  # Δf''(d̄) (nc)
 S_OP1 = 99  # [x_n | x_d, ẋ_d at t_n, t_{n+1} (= S_DX) | c_n | ċ_n (= S_CD)]: operand of M1
 S_OP3 = 105  # [x_m | x_d(t_m) | c_m]: operand of the ẋ rows
-I_VBASE = 110  # variant k's node m at I[I_VBASE + k] (k = 0 is the standard variant, node −1)
+S_UOP = 110  # the input samples of the step's hold, 4 × p (zero past the stencil)
+I_VBASE = 120  # variant k's node m at I[I_VBASE + k] (k = 0 is the standard variant, node −1)
 
 STENCIL_TYPES = 6  # (offset, degree) = (0,1), (−1,2), (0,2), (−2,3), (−1,3), (0,3)
 
@@ -140,6 +148,31 @@ STENCIL_TYPES = 6  # (offset, degree) = (0,1), (−1,2), (0,2), (−2,3), (−1,
 OK = 0
 NONFINITE = 1
 BAD_INPUT = 2
+
+
+@intrinsic
+def _data_pointer(typingctx, arr):
+    """The data pointer of a C-contiguous array (for :func:`_unowned`)."""
+    if not isinstance(arr, types.Array) or arr.layout != "C":
+        raise TypingError(f"_unowned needs a C-contiguous array, got {arr}")
+    sig = types.CPointer(arr.dtype)(arr)
+
+    def codegen(context, builder, signature, args):
+        return context.make_array(signature.args[0])(context, builder, args[0]).data
+
+    return sig, codegen
+
+
+@njit(cache=True, inline="always")
+def _unowned(a):
+    """A view of ``a`` that carries no reference count.
+
+    Every slice and every array argument of the helpers below would otherwise update the
+    owner's reference count atomically (a quarter of a step's time at N = 10, measured with
+    ``perf``).  The entry points take these views once, of their own C-contiguous arrays (the
+    plan's, the state's, the trajectory's); the caller keeps the arrays alive.
+    """
+    return carray(_data_pointer(a), a.shape)
 
 
 @njit(cache=True, inline="always")
@@ -216,24 +249,24 @@ _FM = {"reassoc", "contract"}
 @njit(cache=True, fastmath=_FM)
 def _mv(F, off, rows, cols, x, xo, y, yo, scale):
     """``y[yo:yo+rows] += scale · M @ x[xo:xo+cols]`` with ``M`` row-major at ``F[off:]``."""
-    xv = x[xo : xo + cols]
+    xb = np.uint64(xo)  # unsigned: no negative-index wraparound, so the dot vectorizes
     for i in range(rows):
-        row = F[off + i * cols : off + (i + 1) * cols]
+        b = np.uint64(off + i * cols)
         acc = 0.0
-        for k in range(cols):
-            acc += row[k] * xv[k]
+        for k in range(np.uint64(cols)):
+            acc += F[b + k] * x[xb + k]
         y[yo + i] += scale * acc
 
 
 @njit(cache=True, fastmath=_FM)
 def _mv_cols(F, off, rows, ld, c0, cols, x, xo, y, yo, scale):
     """``y += scale · M[:, c0:c0+cols] @ x[xo:]`` for a row-major ``M`` with ``ld`` columns."""
-    xv = x[xo : xo + cols]
+    xb = np.uint64(xo)
     for i in range(rows):
-        row = F[off + i * ld + c0 : off + i * ld + c0 + cols]
+        b = np.uint64(off + i * ld + c0)
         acc = 0.0
-        for k in range(cols):
-            acc += row[k] * xv[k]
+        for k in range(np.uint64(cols)):
+            acc += F[b + k] * x[xb + k]
         y[yo + i] += scale * acc
 
 
@@ -253,9 +286,9 @@ def _pmv(F, I, a, x, xo, y, yo, scale):
     """``y[yo:] += scale · e^{−Λ a h} x[xo:]`` (a diagonal in modal coordinates)."""
     nc = I[I_NC]
     if I[I_DIAG] == 1:
-        d = F[I[O_PA] + a * nc : I[O_PA] + (a + 1) * nc]
+        d = I[O_PA] + a * nc
         for i in range(nc):
-            y[yo + i] += scale * d[i] * x[xo + i]
+            y[yo + i] += scale * F[d + i] * x[xo + i]
     else:
         _mv(F, I[O_PA] + a * nc * nc, nc, nc, x, xo, y, yo, scale)
 
@@ -382,8 +415,14 @@ def _sliding(F, I, S, m, oo):
         return
     # g_b = X f_b (the newest interior node), into the g ring
     go = I[S_G] + _slot(b, Rg) * nc
-    _zero(S, go, nc)
-    _mv(F, I[O_X], nc, nc, S, I[S_F] + _slot(b, R) * nc, S, go, 1.0)
+    if I[I_KAPPA] == 1:  # X = diag(w_klo) K: g_b = w_klo ⊙ κ_b
+        w = I[O_DW] + I[I_KLO] * nc
+        ko = I[S_KAP] + _slot(b, R) * nc
+        for i in range(nc):
+            S[go + i] = F[w + i] * S[ko + i]
+    else:
+        _zero(S, go, nc)
+        _mv(F, I[O_X], nc, nc, S, I[S_F] + _slot(b, R) * nc, S, go, 1.0)
     # forward prefix of the newest block
     beta_b = b // Bk
     sb = beta_b * Bk
@@ -423,6 +462,32 @@ def _sliding(F, I, S, m, oo):
         _pmv(F, I, beta * Bk - a, S, ag, S, oo, 1.0)
 
 
+@njit(cache=True, fastmath=_FM)
+def _dw_sum(F, I, S, k0, k1, m, oo):
+    """``S[oo:] += Σ_{k0 ≤ k < k1} w_k ⊙ κ_{m−N−e+k}`` (κ mode; the doubled ring is contiguous)."""
+    nc = I[I_NC]
+    w = I[O_DW] + k0 * nc
+    ko = I[S_KAP] + _slot(m - I[I_N] - I[I_E] + k0, I[I_R]) * nc
+    for i in range(nc):
+        acc = 0.0
+        for k in range(k1 - k0):
+            acc += F[w + k * nc + i] * S[ko + k * nc + i]
+        S[oo + i] += acc
+
+
+@njit(cache=True)
+def _window_kappa(F, I, S, m, oo):
+    """The standard window in κ mode: each weight is ``diag(w_k) K``, so ``W_k f_k = w_k ⊙ κ_k``."""
+    N = I[I_N]
+    e = I[I_E]
+    if I[I_WMODE] == 0:
+        _dw_sum(F, I, S, 0, N + e, m, oo)
+        return
+    _dw_sum(F, I, S, 0, I[I_KLO], m, oo)
+    _dw_sum(F, I, S, I[I_KHI] + 1, N + e, m, oo)
+    _sliding(F, I, S, m, oo)
+
+
 @njit(cache=True)
 def _window_known(F, I, S, m, oo):
     """``S[oo:oo+nc] = Φ_d δ_T + Σ_{known nodes} W_k f_k`` (+ breakpoint corrections).
@@ -438,7 +503,9 @@ def _window_known(F, I, S, m, oo):
     e = I[I_E]
     for i in range(nc):
         S[oo + i] = F[I[O_PDT] + i]
-    if I[I_WMODE] == 0:
+    if I[I_KAPPA] == 1:
+        _window_kappa(F, I, S, m, oo)
+    elif I[I_WMODE] == 0:
         fo = I[S_F] + _slot(m - N - e, R) * nc
         _mv(F, I[O_WK], nc, (N + e) * nc, S, fo, S, oo, 1.0)
     else:
@@ -524,8 +591,9 @@ def _variant(I, m):
 
 
 @njit(cache=True)
-def _write_f(I, S, node, src):
-    """Store the load vector ``S[src:src+nc]`` as node ``node`` in both halves of the f ring."""
+def _write_f(F, I, S, node, src):
+    """Store the load vector ``S[src:src+nc]`` as node ``node`` in both halves of the f ring
+    (and, in κ mode, ``κ = K f`` in both halves of the κ ring)."""
     nc = I[I_NC]
     R = I[I_R]
     s = _slot(node, R)
@@ -535,6 +603,13 @@ def _write_f(I, S, node, src):
         v = S[src + i]
         S[a + i] = v
         S[b + i] = v
+    if I[I_KAPPA] == 1:
+        ka = I[S_KAP] + s * nc
+        kb = I[S_KAP] + (s + R) * nc
+        _zero(S, ka, nc)
+        _mv(F, I[O_KF], nc, nc, S, src, S, ka, 1.0)
+        for i in range(nc):
+            S[kb + i] = S[ka + i]
 
 
 @njit(cache=True)
@@ -587,8 +662,9 @@ def _x_delayed(F, I, S, t_node, out_x, out_d):
 
 
 @njit(cache=True)
-def _f_delayed(F, I, S, t_node, left, out):
-    """f(t − d̄) at ``t = t_node`` into ``S[out]`` (``left``: the left limit when d̄ is a node)."""
+def _f_delayed(F, I, S, t_node, left, out, ring):
+    """f(t − d̄) at ``t = t_node`` into ``S[out]`` (``left``: the left limit when d̄ is a node),
+    interpolated in the ring at ``S[ring]`` (``I[S_F]``; ``I[S_KAP]`` gives K f(t − d̄))."""
     nc = I[I_NC]
     R = I[I_R]
     N = I[I_N]
@@ -597,7 +673,7 @@ def _f_delayed(F, I, S, t_node, left, out):
         j = t_node - N
         if j < 0 or (left and j == 0):
             return  # f(0⁻) = 0: the rotors were at rest
-        fo = I[S_F] + _slot(j, R) * nc
+        fo = ring + _slot(j, R) * nc
         for i in range(nc):
             S[out + i] = S[fo + i]
         return
@@ -617,7 +693,7 @@ def _f_delayed(F, I, S, t_node, left, out):
     lw = I[O_LAGF] + t * 4
     for k in range(deg + 1):
         w = F[lw + k]
-        fo = I[S_F] + _slot(start + k, R) * nc
+        fo = ring + _slot(start + k, R) * nc
         for i in range(nc):
             S[out + i] += w * S[fo + i]
 
@@ -628,6 +704,15 @@ def _cdot(F, I, S, c_off, fnow_off, fdel_off, out):
     nc = I[I_NC]
     for i in range(nc):
         S[out + i] = -F[I[O_LPDT] + i]
+    if I[I_KAPPA] == 1:  # the offsets are into the κ ring: Φ_d K f = φ_d ⊙ κ, K f(t − d̄) = κ_d
+        lam = I[O_LAM]
+        pd = I[O_DPHID]
+        for i in range(nc):
+            v = F[lam + i * (nc + 1)] * S[c_off + i] - S[fdel_off + i]
+            if fnow_off >= 0:
+                v += F[pd + i] * S[fnow_off + i]
+            S[out + i] += v
+        return
     if fnow_off >= 0:
         _mv(F, I[O_PHIDK], nc, nc, S, fnow_off, S, out, 1.0)
     _mv(F, I[O_KF], nc, nc, S, fdel_off, S, out, -1.0)
@@ -659,7 +744,7 @@ def _xdot(F, I, S, m, U, urow):
         S[op + n + nd + i] = S[I[S_C] + i]
     for i in range(nd):
         S[xdo + i] = F[I[O_ETS] + q * I[T_ETS] + i]
-    _mv(F, I[O_AS] + q * I[T_AS], nd, n + nd + nc, S, op, S, xdo, 1.0)
+    _mv_cols(F, I[O_AS] + q * I[T_AS], nd, n + nd + nc, 0, I[I_ASW], S, op, S, xdo, 1.0)
     _mv_u(F, I[O_BS] + q * I[T_BS], nd, p, U, urow, S, xdo)
 
 
@@ -680,7 +765,7 @@ def start(F, I, S, U, umod):
         S[c + i] = F[I[O_PDT] + i]
     rhs = I[S_RHS]
     _mv_u(F, I[O_H], nc, p, U, _urow(0, umod), S, rhs)
-    _write_f(I, S, 0, rhs)
+    _write_f(F, I, S, 0, rhs)
     _xdot(F, I, S, 0, U, _urow(0, umod))
     if I[I_FRAC] == 1:  # the jumps at d̄ of ẍ and f'' follow from ẋ(0⁺) and f(0⁺)
         nd = I[I_ND]
@@ -732,8 +817,9 @@ def advance(F, I, S, nstep, U, umod, u_hi):
         S[op + i] = S[xn + i]
     for i in range(nc):
         S[op + n + 4 * nd + i] = S[I[S_C] + i]
-    _f_delayed(F, I, S, nstep, False, tmp)
-    _cdot(F, I, S, I[S_C], I[S_F] + sn * nc, tmp, cd)  # ċ_n, in place after c_n
+    ring = I[S_KAP] if I[I_KAPPA] == 1 else I[S_F]
+    _f_delayed(F, I, S, nstep, False, tmp, ring)
+    _cdot(F, I, S, I[S_C], ring + sn * nc, tmp, cd)  # ċ_n, in place after c_n
     for i in range(n):
         S[r + i] = F[I[O_JT] + q * I[T_JT] + i]
     L1 = n + 4 * nd + 2 * nc
@@ -776,9 +862,16 @@ def advance(F, I, S, nstep, U, umod, u_hi):
     if us < 0:
         us = 0
     t = stencil_type(us - nstep, deg)
-    qu = I[O_QU] + q * I[T_QU]
-    for k in range(deg + 1):
-        _mv_u(F, qu + ((t * 4 + k) * n) * p, n, p, U, _urow(us + k, umod), S, r)
+    uop = I[S_UOP]
+    for k in range(4):  # the stencil's samples side by side: one product for the whole hold
+        if k <= deg:
+            row = _urow(us + k, umod)
+            for j in range(p):
+                S[uop + k * p + j] = U[row, j]
+        else:
+            for j in range(p):
+                S[uop + k * p + j] = 0.0
+    _mv(F, I[O_QU] + q * I[T_QU] + t * n * 4 * p, n, 4 * p, S, uop, S, r, 1.0)
     # ---- co-state window at t_m from the stored loads (newest node zeroed) ---------------------
     sm = _slot(m, R)
     fa = I[S_F] + sm * nc
@@ -790,7 +883,7 @@ def advance(F, I, S, nstep, U, umod, u_hi):
     if m == 1 or (I[I_SPLIT] == 1 and m == N + 1):
         _segment_start(F, I, S, U, umod, u_hi, m - 1, ck)
     # ċ_m without the newest load: −K f(t_m − d̄) + Λ (ck − Φ_d δ_T), after ck
-    _f_delayed(F, I, S, m, True, tmp)
+    _f_delayed(F, I, S, m, True, tmp, ring)
     _cdot(F, I, S, ck, -1, tmp, ck + nc)
     m2 = I[O_JAD] + q * I[T_JAD]
     _mv(F, m2, n, 2 * nc, S, ck, S, r, 1.0)
@@ -817,11 +910,17 @@ def advance(F, I, S, nstep, U, umod, u_hi):
     for i in range(n):
         S[xo + i] = S[r + i]
     _mv(F, zo, n, nc, S, rhs, S, xo, 1.0)
+    _write_f(F, I, S, m, rhs)
     c = I[S_C]
     for i in range(nc):
         S[c + i] = S[ck + i]
-    _mv(F, I[O_WNEW] + v * nc * nc, nc, nc, S, rhs, S, c, 1.0)
-    _write_f(I, S, m, rhs)
+    if v == 0 and I[I_KAPPA] == 1:  # W_new = diag(w_{N+e}) K
+        w = I[O_DW] + (N + I[I_E]) * nc
+        ko = I[S_KAP] + sm * nc
+        for i in range(nc):
+            S[c + i] += F[w + i] * S[ko + i]
+    else:
+        _mv(F, I[O_WNEW] + v * nc * nc, nc, nc, S, rhs, S, c, 1.0)
     _xdot(F, I, S, m, U, _urow(m, umod))
     acc = 0.0  # a NaN or an overflow anywhere makes the sum non-finite
     for i in range(n):
@@ -871,6 +970,13 @@ def solve_loop(F, I, S, U, k0, k1, X, XDL, C):
 
     Returns 0 on success, else the node at which a non-finite value appeared.
     """
+    F = _unowned(F)
+    I = _unowned(I)
+    S = _unowned(S)
+    U = _unowned(U)
+    X = _unowned(X)
+    XDL = _unowned(XDL)
+    C = _unowned(C)
     n = I[I_NX]
     nc = I[I_NC]
     nd = I[I_ND]
@@ -919,6 +1025,10 @@ def outputs(F, I, S, m, U, umod, y):
 @njit(cache=True)
 def stepper_start(F, I, S, U, u0):
     """Start the stepper from rest with ``u(0⁺) = u0`` (input ring of 4 rows)."""
+    F = _unowned(F)
+    I = _unowned(I)
+    S = _unowned(S)
+    U = _unowned(U)
     for k in range(u0.shape[0]):
         U[0, k] = u0[k]
     start(F, I, S, U, 4)
@@ -927,6 +1037,10 @@ def stepper_start(F, I, S, U, u0):
 @njit(cache=True)
 def stepper_step(F, I, S, U, nstep, u, y):
     """One real-time step from node ``nstep`` with the input sample ``u`` at the new node."""
+    F = _unowned(F)
+    I = _unowned(I)
+    S = _unowned(S)
+    U = _unowned(U)
     m = nstep + 1
     row = m % 4
     for k in range(u.shape[0]):
@@ -941,6 +1055,10 @@ def stepper_step(F, I, S, U, nstep, u, y):
 @njit(cache=True)
 def stepper_run(F, I, S, U, nstep, useq, Y):
     """``len(useq)`` real-time steps in one compiled loop; returns the number of steps done."""
+    F = _unowned(F)
+    I = _unowned(I)
+    S = _unowned(S)
+    U = _unowned(U)
     for k in range(useq.shape[0]):
         m = nstep + k + 1
         row = m % 4

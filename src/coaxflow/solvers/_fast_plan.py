@@ -485,26 +485,36 @@ def build_plan(system: DelaySystem, dt: float, delta_T, outputs=(), *, window: s
     phi_frac = scipy.linalg.expm(-Lam * (phi * h)) if frac else np.eye(nc)
     mom_k = np.zeros((len(_TYPES), 4, nc, nc))
     mom_p = np.zeros((len(_TYPES), 4, nc, nc))
+    core_k = np.zeros((len(_TYPES), 4, nc, nc))  # the moments before the factor K: mom = core K
+    core_p = np.zeros((len(_TYPES), 4, nc, nc))
     if frac:  # partial interval [1−φ, 1] of σ: h∫ e^{−Λ(σ−1+φ)h} σ^q dσ, σ = 1 − φ + φu
         D = _decay_moments(Lam * (phi * h))
         JP = [h * phi * sum(math.comb(q, i) * (1 - phi) ** (q - i) * phi**i * D[i] for i in range(q + 1)) for q in range(4)]
     for t, (off, deg) in enumerate(_TYPES):
         coef = _lagrange(off, deg)
         for k in range(deg + 1):
-            mom_k[t, k] = phi_frac @ sum(coef[k, q] * JL[q] for q in range(4)) @ Kf
+            core_k[t, k] = phi_frac @ sum(coef[k, q] * JL[q] for q in range(4))
+            mom_k[t, k] = core_k[t, k] @ Kf
             if frac:
-                mom_p[t, k] = sum(coef[k, q] * JP[q] for q in range(4)) @ Kf
+                core_p[t, k] = sum(coef[k, q] * JP[q] for q in range(4))
+                mom_p[t, k] = core_p[t, k] @ Kf
     # standard weights of the window nodes m−N−e+k (k = 0..N+e)
     weights = np.zeros((N + e + 1, nc, nc))
+    wcore = np.zeros((N + e + 1, nc, nc))  # weights = wcore K
     for a in range(N):  # full interval a: [t_{m−N+a}, t_{m−N+a+1}]
         s_w = min(max(a + e - 1, 0), N + e - 3)
         t = K.stencil_type(s_w - (a + e), 3)
         for k in range(4):
             weights[s_w + k] += prop[a] @ mom_k[t, k]
+            wcore[s_w + k] += prop[a] @ core_k[t, k]
     if frac:  # the partial far-end interval, centred stencil m−N−2 … m−N+1
         t = K.stencil_type(-1, 3)
         for k in range(4):
             weights[k] += mom_p[t, k]
+            wcore[k] += core_p[t, k]
+    # κ mode: in modal coordinates every weight is diag(w_k) K, so the kernel keeps κ_j = K f_j
+    # and a window node costs n_c multiply-adds instead of n_c²
+    kappa = tm is not None and _is_diagonal(wcore) and _is_diagonal(phi_d[None])
 
     plan = FastPlan(F=np.zeros(0), I=np.zeros(0, dtype=np.int64), grid=grid, n=n, p=p, nc=nc, nd=nd, ny=0, state_len=0,
                     weights=weights, system=system, delta_T=delta_T, dcols=dcols, window="direct", e=e,
@@ -651,7 +661,7 @@ def build_plan(system: DelaySystem, dt: float, delta_T, outputs=(), *, window: s
         K.O_PHIA: np.concatenate([np.hstack([ph_["Phi"], *ph_["jad"], ph_["je"][0], ph_["je"][1]]).ravel() for ph_ in phases]),
         K.O_JAD: np.concatenate([np.hstack([ph_["je"][2], ph_["je"][3]]).ravel() for ph_ in phases]),
         K.O_JE: np.zeros(0),
-        K.O_QU: per_phase("qu"),
+        K.O_QU: np.concatenate([ph_["qu"].transpose(0, 2, 1, 3).ravel() for ph_ in phases]),  # (6, n, 4p)
         K.O_JT: per_phase("jt"),
         K.O_ZV: np.concatenate([z.ravel() for z, _ in std] + [v[1].ravel() for v in var_list]),
         K.O_MINV: np.concatenate(
@@ -689,6 +699,8 @@ def build_plan(system: DelaySystem, dt: float, delta_T, outputs=(), *, window: s
         K.O_SPK: spk,
         K.O_OC: np.concatenate([np.concatenate([b[0].ravel(), b[1].ravel(), b[2].ravel(), b[3].ravel(), b[4]]) for b in out_phase]),
         K.O_HD0: hd0,
+        K.O_DW: np.stack([np.diag(wk) for wk in wcore]) if kappa else np.zeros(0),
+        K.O_DPHID: np.diag(phi_d) if kappa else np.zeros(0),
         K.O_KD: kd,
         K.O_XI: xi,
         K.O_CXD: cxd,
@@ -708,6 +720,10 @@ def build_plan(system: DelaySystem, dt: float, delta_T, outputs=(), *, window: s
     I[K.I_KLO], I[K.I_KHI], I[K.I_BK], I[K.I_RG] = klo, khi, Bk, Rg
     I[K.I_XI0], I[K.I_XI1], I[K.I_N2] = xi0, xi1, n2
     I[K.I_DIAG] = 1 if tm is not None else 0
+    I[K.I_KAPPA] = 1 if kappa else 0
+    as_rows = blocks_f[K.O_AS].reshape(P * nd, n + nd + nc)
+    used = np.flatnonzero(np.any(as_rows != 0.0, axis=0))
+    I[K.I_ASW] = int(used[-1]) + 1 if used.size else 0  # trailing zero columns skipped
     I[K.I_VBASE] = -1
     for i, m in enumerate(var_nodes):
         I[K.I_VBASE + 1 + i] = m
@@ -729,7 +745,7 @@ def build_plan(system: DelaySystem, dt: float, delta_T, outputs=(), *, window: s
     for key, size in ((K.S_X, R * n), (K.S_XD, R * nd), (K.S_F, 2 * R * nc), (K.S_C, nc), (K.S_R, n),
                       (K.S_CK, 2 * nc), (K.S_TMP, nc), (K.S_RHS, nc), (K.S_OP3, n + nd + nc),
                       (K.S_G, Rg * nc), (K.S_SUF, Rg * nc), (K.S_PRE, nc), (K.S_AGG, 4 * nc), (K.S_FP0, nc),
-                      (K.S_TMP2, max(nc, nd)), (K.S_DXX, nd), (K.S_DFF, nc)):  # fmt: skip
+                      (K.S_TMP2, max(nc, nd)), (K.S_DXX, nd), (K.S_DFF, nc), (K.S_KAP, 2 * R * nc if kappa else 0), (K.S_UOP, 4 * p)):  # fmt: skip
         I[key] = so
         so += size
     I[K.S_LEN] = so
@@ -790,6 +806,14 @@ def _kink_window(plan: "FastPlan", m: int, Lam, Kf, h: float, phi: float) -> np.
                 if ee != 0.0:
                     out += ww * ee * decay(tt - tw)
     return out @ Kf
+
+
+def _is_diagonal(W: np.ndarray) -> bool:
+    """Whether every ``W[k]`` is diagonal (off-diagonal entries ≤ 1e-15 of the largest entry)."""
+    off = W.copy()
+    idx = np.arange(W.shape[-1])
+    off[:, idx, idx] = 0.0
+    return bool(np.abs(off).max(initial=0.0) <= 1e-15 * max(1e-300, float(np.abs(W).max(initial=0.0))))
 
 
 def _interior(W: np.ndarray, prop: np.ndarray) -> tuple[int, int]:
