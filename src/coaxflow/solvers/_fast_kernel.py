@@ -45,8 +45,8 @@ I_RG = 17  # ring length of g and the suffix sums
 I_DCOL = 18  # offset in I of the n_d delayed-state column indices
 I_SPLIT = 19  # segment boundary at d̄ for the load stencils (1 if φ = 0, i.e. d̄ is a node)
 # ---- offsets into F (per-phase blocks carry a stride) -----------------------------------------
-O_PHIA = 20  # M1 = [Φ_p | ∫ΦA_d H_0..3 | ∫ΦE H_0 | ∫ΦE H_1] per phase, row-major  (n, n + 4n_d + 2nc)
-O_JAD = 21  # M2 = [∫ΦE H_2 | ∫ΦE H_3] per phase (the end of the step)             (n, 2nc)
+O_PHIA = 20  # M = [Φ_p | ∫ΦA_d H_0..3 | ∫ΦE H_0..3] per phase, row-major          (n, n + 4n_d + 4nc)
+O_JAD = 21  # unused (kept for the layout)
 O_JE = 22  # unused (kept for the layout)
 O_QU = 23  # input-hold weights per stencil type, [k = 0..3 | p] columns (6, n, 4p) per phase
 O_JT = 24  # ∫Φ E_T δ_T                                           (n,) per phase
@@ -116,7 +116,7 @@ I_KAPPA = 100  # 1: window weights W_k = diag(w_k) K (modal co-states), read aga
 O_DW = 106  # κ mode: diagonals w_k of the standard weights, k = 0..N+e (N+e: the newest node)  (N+e+1, nc)
 O_DPHID = 107  # κ mode: diagonal of Φ_d = e^{−Λd̄}                                     (nc,)
 S_KAP = 108  # κ mode: doubled ring of κ_j = K f_j, 2R × nc
-# S_CK holds [ck | ċk]: the operand of M2
+# S_OP1 … S_CK together: [x_n | x_d data (S_DX) | c_n | ċ_n (S_CD) | c_m | ċ_m (S_CK)], M's operand
 # ---- offsets into S ---------------------------------------------------------------------------
 S_X = 80  # ring of x, R × n
 S_XD = 81  # ring of ẋ (dcols, right limits), R × n_d
@@ -137,7 +137,7 @@ S_TMP2 = 95  # scratch (nc)
 S_LEN = 96  # length of S
 S_DXX = 97  # Δẍ(d̄), delayed columns (n_d)
 S_DFF = 98  # Δf''(d̄) (nc)
-S_OP1 = 99  # [x_n | x_d, ẋ_d at t_n, t_{n+1} (= S_DX) | c_n | ċ_n (= S_CD)]: operand of M1
+S_OP1 = 99  # [x_n | x_d, ẋ_d at t_n, t_{n+1} (= S_DX) | c_n | ċ_n (= S_CD) | c_m, ċ_m (= S_CK)]
 S_OP3 = 105  # [x_m | x_d(t_m) | c_m]: operand of the ẋ rows
 S_UOP = 110  # the input samples of the step's hold, 4 × p (zero past the stencil)
 I_VBASE = 120  # variant k's node m at I[I_VBASE + k] (k = 0 is the standard variant, node −1)
@@ -810,7 +810,8 @@ def advance(F, I, S, nstep, U, umod, u_hi):
         _zero(S, dx + 3 * nd, nd)
     special = I[I_FRAC] == 1 and nstep == N  # the step that contains d̄ (φ > 0)
     # ---- the state step: x_m = Φ x_n + holds of x_d, c, u, E_T δ_T -------------------------------
-    # one product of M1 = [Φ | ∫ΦA_dH_0..3 | ∫ΦEH_0 | ∫ΦEH_1] with [x_n | x_d data | c_n | ċ_n]
+    # one product of M = [Φ | ∫ΦA_dH_0..3 | ∫ΦEH_0..3] with [x_n | x_d data | c_n | ċ_n | c_m | ċ_m],
+    # taken once the window has given c_m (below)
     op = I[S_OP1]
     xn = I[S_X] + sn * n
     for i in range(n):
@@ -822,9 +823,8 @@ def advance(F, I, S, nstep, U, umod, u_hi):
     _cdot(F, I, S, I[S_C], ring + sn * nc, tmp, cd)  # ċ_n, in place after c_n
     for i in range(n):
         S[r + i] = F[I[O_JT] + q * I[T_JT] + i]
-    L1 = n + 4 * nd + 2 * nc
+    L1 = n + 4 * nd + 4 * nc
     m1 = I[O_PHIA] + q * I[T_PHIA]
-    _mv(F, m1, n, L1, S, op, S, r, 1.0)
     if special:  # x_d = 0 before d̄, the shifted Hermite piece of [0, h] after (exact)
         for i in range(4):  # take the ordinary hold of x_d back out
             _mv_cols(F, m1, n, L1, n + i * nd, nd, S, dx + i * nd, S, r, -1.0)
@@ -843,7 +843,6 @@ def advance(F, I, S, nstep, U, umod, u_hi):
         for i in range(nd):
             S[tm + i] = h * S[d1 + i]
         _mv(F, spx + 2 * n * nd, n, nd, S, tm, S, r, 1.0)
-        _zero(S, dx, 2 * nd)  # x_d(t_N) = ẋ_d(t_N) = 0
     if nstep == I[I_N2]:  # x_d's ẍ jumps at 2d̄ inside this step: hold x_d − ½Δẍ(τ−2d̄)₊², add it exactly
         L2 = F[I[O_CXD] + 2]
         tm = I[S_TMP2]
@@ -885,10 +884,10 @@ def advance(F, I, S, nstep, U, umod, u_hi):
     # ċ_m without the newest load: −K f(t_m − d̄) + Λ (ck − Φ_d δ_T), after ck
     _f_delayed(F, I, S, m, True, tmp, ring)
     _cdot(F, I, S, ck, -1, tmp, ck + nc)
-    m2 = I[O_JAD] + q * I[T_JAD]
-    _mv(F, m2, n, 2 * nc, S, ck, S, r, 1.0)
+    _mv(F, m1, n, L1, S, op, S, r, 1.0)
     if special:  # the kink of c at d̄: c = ĉ + κ, κ = [Δ₁(τ−d̄) + Δ₂(τ−d̄)²/2]₊ (exact moments)
-        _kink(F, I, S, m2, r)
+        _kink(F, I, S, m1, r)
+        _zero(S, dx, 2 * nd)  # x_d(t_N) = ẋ_d(t_N) = 0
     # ---- implicit coupling through the newest load f_m, solved exactly ---------------------------
     # q = r;  f_m = (I − G Z_v)⁻¹ (G q + H u_m);  x_m = q + Z_v f_m;  c_m = ck + W_v f_m
     v = _variant(I, m)
@@ -931,7 +930,7 @@ def advance(F, I, S, nstep, U, umod, u_hi):
 
 
 @njit(cache=True)
-def _kink(F, I, S, je, r):
+def _kink(F, I, S, m1, r):
     """Correct the co-state hold of the step that contains d̄ for the kink of c there.
 
     ``ċ`` jumps at d̄ by Δ₁ = −K f₀ and ``c̈`` by Δ₂ = −K f'(0⁺) + Λ Δ₁ (the window's far end
@@ -957,10 +956,11 @@ def _kink(F, I, S, je, r):
     tm = I[S_TMP2]
     for i in range(nc):  # κ(t_m)
         S[tm + i] = S[d1 + i] * L + 0.5 * S[d2 + i] * L * L
-    _mv_cols(F, je, n, 2 * nc, 0, nc, S, tm, S, r, -1.0)
+    L1 = n + 4 * I[I_ND] + 4 * nc
+    _mv_cols(F, m1, n, L1, L1 - 2 * nc, nc, S, tm, S, r, -1.0)
     for i in range(nc):  # κ'(t_m)
         S[tm + i] = S[d1 + i] + S[d2 + i] * L
-    _mv_cols(F, je, n, 2 * nc, nc, nc, S, tm, S, r, -1.0)
+    _mv_cols(F, m1, n, L1, L1 - nc, nc, S, tm, S, r, -1.0)
 
 
 @njit(cache=True)

@@ -658,8 +658,8 @@ def build_plan(system: DelaySystem, dt: float, delta_T, outputs=(), *, window: s
 
     Wstd = weights[: N + e]
     blocks_f = {
-        K.O_PHIA: np.concatenate([np.hstack([ph_["Phi"], *ph_["jad"], ph_["je"][0], ph_["je"][1]]).ravel() for ph_ in phases]),
-        K.O_JAD: np.concatenate([np.hstack([ph_["je"][2], ph_["je"][3]]).ravel() for ph_ in phases]),
+        K.O_PHIA: np.concatenate([np.hstack([ph_["Phi"], *ph_["jad"], *ph_["je"]]).ravel() for ph_ in phases]),
+        K.O_JAD: np.zeros(0),
         K.O_JE: np.zeros(0),
         K.O_QU: np.concatenate([ph_["qu"].transpose(0, 2, 1, 3).ravel() for ph_ in phases]),  # (6, n, 4p)
         K.O_JT: per_phase("jt"),
@@ -706,7 +706,7 @@ def build_plan(system: DelaySystem, dt: float, delta_T, outputs=(), *, window: s
         K.O_CXD: cxd,
         K.O_SPX2: spx2,
     }
-    strides = {K.T_PHIA: n * (n + 4 * nd + 2 * nc), K.T_JAD: 2 * n * nc, K.T_JE: 0, K.T_QU: len(_TYPES) * 4 * n * p, K.T_JT: n,
+    strides = {K.T_PHIA: n * (n + 4 * nd + 4 * nc), K.T_JAD: 0, K.T_JE: 0, K.T_QU: len(_TYPES) * 4 * n * p, K.T_JT: n,
                K.T_ZV: n * nc, K.T_MINV: nc * (n + p), K.T_G: nc * n, K.T_H: nc * p, K.T_AS: nd * (n + nd + nc), K.T_ADS: nd * nd,
                K.T_ES: nd * nc, K.T_BS: nd * p, K.T_ETS: nd, K.T_O: ny * (n + nd + nc + p + 1)}  # fmt: skip
     Rg = L_w + 2 * Bk + 8
@@ -739,11 +739,11 @@ def build_plan(system: DelaySystem, dt: float, delta_T, outputs=(), *, window: s
         off += a.size
     Fv = np.concatenate(parts)
     Fv.setflags(write=False)
-    # the operand of M1 first: [x_n | x_d, ẋ_d at both ends (S_DX) | c_n | ċ_n (S_CD)]
-    I[K.S_OP1], I[K.S_DX], I[K.S_CD] = 0, n, n + 4 * nd + nc
-    so = n + 4 * nd + 2 * nc
+    # the operand of M first: [x_n | x_d, ẋ_d at both ends (S_DX) | c_n | ċ_n (S_CD) | c_m | ċ_m (S_CK)]
+    I[K.S_OP1], I[K.S_DX], I[K.S_CD], I[K.S_CK] = 0, n, n + 4 * nd + nc, n + 4 * nd + 2 * nc
+    so = n + 4 * nd + 4 * nc
     for key, size in ((K.S_X, R * n), (K.S_XD, R * nd), (K.S_F, 2 * R * nc), (K.S_C, nc), (K.S_R, n),
-                      (K.S_CK, 2 * nc), (K.S_TMP, nc), (K.S_RHS, nc), (K.S_OP3, n + nd + nc),
+                      (K.S_TMP, nc), (K.S_RHS, nc), (K.S_OP3, n + nd + nc),
                       (K.S_G, Rg * nc), (K.S_SUF, Rg * nc), (K.S_PRE, nc), (K.S_AGG, 4 * nc), (K.S_FP0, nc),
                       (K.S_TMP2, max(nc, nd)), (K.S_DXX, nd), (K.S_DFF, nc), (K.S_KAP, 2 * R * nc if kappa else 0), (K.S_UOP, 4 * p)):  # fmt: skip
         I[key] = so
