@@ -45,7 +45,9 @@ the exact integral of the piecewise-cubic interpolant of the stored loads agains
 block sums (prefix of the newest block, aggregates of the full ones, backward-Horner suffixes of
 the oldest) that use only the contracting powers ``e^{−Λah}``, so a step costs the same for any
 ``d̄/dt``; the few end nodes are direct products.  When ``Λ``'s eigenvectors are well conditioned
-the co-states are carried in modal coordinates, where every propagator is a diagonal.  The
+the co-states are carried in modal coordinates, where every propagator is a diagonal and every
+weight is ``W_k = diag(w_k) K``: the kernel then stores ``κ_j = K f_j`` once per node and reads
+the window as ``Σ_k w_k ⊙ κ_{n−N+k}``, ``n_c`` multiply-adds per node instead of ``n_c²``.  The
 growing factor ``e^{+Λh}`` never appears.
 
 **Implicit coupling.**  ``c(t_{n+1})`` depends on the newest load ``f_{n+1} = G x_{n+1} + H u_{n+1}``
