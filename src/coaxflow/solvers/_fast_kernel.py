@@ -241,6 +241,9 @@ def standard_start(j: int, m: int, N: int, e: int) -> int:
     return s
 
 
+# The per-step helpers below (not the products) are inlined at numba's level: 6 % off a step at
+# N = 10, 3 % at N = 20 (measured in one run against calls); the products stay calls, inlined
+# they lose their vectorization (1.4-2.1× slower).
 # Reassociation lets LLVM vectorize the dot products (a few times faster); it changes round-off
 # only.  No 'nnan'/'ninf' flags: the non-finite checks below must keep working.
 _FM = {"reassoc", "contract"}
@@ -393,7 +396,7 @@ def _transient_until(I):
     return I[I_N] + 6
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _sliding(F, I, S, m, oo):
     """Interior part of the standard window by block sums: Σ_{j=a}^{b} P^{j−a} g_j, g_j = X f_j.
 
@@ -462,7 +465,7 @@ def _sliding(F, I, S, m, oo):
         _pmv(F, I, beta * Bk - a, S, ag, S, oo, 1.0)
 
 
-@njit(cache=True, fastmath=_FM)
+@njit(cache=True, fastmath=_FM, inline="always")
 def _dw_sum(F, I, S, k0, k1, m, oo):
     """``S[oo:] += Σ_{k0 ≤ k < k1} w_k ⊙ κ_{m−N−e+k}`` (κ mode; the doubled ring is contiguous)."""
     nc = I[I_NC]
@@ -475,7 +478,7 @@ def _dw_sum(F, I, S, k0, k1, m, oo):
         S[oo + i] += acc
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _window_kappa(F, I, S, m, oo):
     """The standard window in κ mode: each weight is ``diag(w_k) K``, so ``W_k f_k = w_k ⊙ κ_k``."""
     N = I[I_N]
@@ -488,7 +491,7 @@ def _window_kappa(F, I, S, m, oo):
     _sliding(F, I, S, m, oo)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _window_known(F, I, S, m, oo):
     """``S[oo:oo+nc] = Φ_d δ_T + Σ_{known nodes} W_k f_k`` (+ breakpoint corrections).
 
@@ -580,7 +583,7 @@ def _segment_start(F, I, S, U, umod, u_hi, node, oo):
     _mv(F, I[O_START], nc, nc, S, tmp, S, oo, 1.0)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _variant(I, m):
     if m > I[I_VMAX]:
         return 0
@@ -590,7 +593,7 @@ def _variant(I, m):
     return 0
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _write_f(F, I, S, node, src):
     """Store the load vector ``S[src:src+nc]`` as node ``node`` in both halves of the f ring
     (and, in κ mode, ``κ = K f`` in both halves of the κ ring)."""
@@ -612,7 +615,7 @@ def _write_f(F, I, S, node, src):
             S[kb + i] = S[ka + i]
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _x_delayed(F, I, S, t_node, out_x, out_d):
     """x(t − d̄) and ẋ(t − d̄) (delayed columns) at ``t = t_node`` into ``S[out_x]``, ``S[out_d]``.
 
@@ -661,7 +664,7 @@ def _x_delayed(F, I, S, t_node, out_x, out_d):
             S[out_d + i] += cd * S[I[S_DXX] + i]
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _f_delayed(F, I, S, t_node, left, out, ring):
     """f(t − d̄) at ``t = t_node`` into ``S[out]`` (``left``: the left limit when d̄ is a node),
     interpolated in the ring at ``S[ring]`` (``I[S_F]``; ``I[S_KAP]`` gives K f(t − d̄))."""
@@ -698,7 +701,7 @@ def _f_delayed(F, I, S, t_node, left, out, ring):
             S[out + i] += w * S[fo + i]
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _cdot(F, I, S, c_off, fnow_off, fdel_off, out):
     """ċ = Φ_d K f(t) − K f(t − d̄) + Λ (c − Φ_d δ_T), the co-state equation along the window."""
     nc = I[I_NC]
@@ -724,7 +727,7 @@ def _cdot(F, I, S, c_off, fnow_off, fdel_off, out):
         _mv(F, I[O_LAM], nc, nc, S, c_off, S, out, 1.0)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _xdot(F, I, S, m, U, urow):
     """``ẋ_m`` (delayed columns, right limit) ``= A x_m + A_d x(t_m − d̄) + E c_m + E_T δ_T + B u_m``."""
     n = I[I_NX]
