@@ -51,6 +51,7 @@ class BenchCase:
     methods: tuple[str, ...] | None = None  # None: every method asked for; else only these
     terminal: str = "steady"  # co-state terminal value: the steady one of the pitch, or zero
     group: str = ""  # cases of one scan (e.g. the window-length scan) share a group
+    stepper_dt: float | None = None  # also time the real-time stepper's compiled loop at this step
 
 
 def machine() -> str:
@@ -112,6 +113,7 @@ def default_cases(*, quick: bool = False) -> tuple[list[BenchCase], list[str]]:
                 t_reference=10.0 + (20 * dt if quick else 5.0),  # d̄ = 10
                 pitch=(0.05, 0.05),
                 extra_fast_dts=(0.05,) if N == 20 else (),
+                stepper_dt=0.05 if N in (10, 20) else None,
             )
         )
     # window-length scan: N = 10, flapping, dt = 0.05, d̄/dt = 100 … 1600 (d = 0.5 … 8, v = 0.1)
@@ -188,6 +190,23 @@ def _time_fast(system, inputs, delta_T, dt, t_end, repeat) -> tuple[float, int, 
     return best, n, plan_s
 
 
+def _time_stepper(system, pitch, dt, t_end, repeat, kernel) -> tuple[float, int, float]:
+    """Best-of-``repeat`` wall and CPU time of :meth:`Stepper.run` over ``t_end`` (compilation excluded)."""
+    from coaxflow.stepper import Stepper
+
+    st = Stepper(system, dt=dt, terminal="steady", steady_input=pitch, kernel=kernel)
+    n = max(1, round(t_end / dt))
+    u = np.tile(np.asarray(pitch, dtype=float), (n, 1))
+    st.run(u[:64])  # compile, or load numba's cache
+    best, best_cpu = math.inf, math.inf
+    for _ in range(max(1, repeat)):
+        st.reset()
+        t0, c0 = time.perf_counter(), time.process_time()
+        st.run(u)
+        best, best_cpu = min(best, time.perf_counter() - t0), min(best_cpu, time.process_time() - c0)
+    return best, n, best_cpu
+
+
 def run_benchmarks(
     cases: list[BenchCase] | None = None,
     *,
@@ -201,6 +220,10 @@ def run_benchmarks(
     Records: ``case``, ``method``, ``n_states``, ``n_costates``, ``window_steps`` (d̄/dt),
     ``dt``, ``steps`` timed, ``seconds``, ``us_per_step``, ``realtime_factor`` (Ω = 40 rad/s),
     ``speedup`` (for ``fast``: dict of µs-per-step ratios over the other methods), ``note``.
+    Cases with ``stepper_dt`` also time the real-time stepper's compiled loop
+    (:meth:`~coaxflow.stepper.Stepper.run`) with each kernel (method ``"stepper"``, field
+    ``kernel``, with ``cpu_us_per_step``; the specialised kernel is left out of ``quick`` runs,
+    for its one-off compilation).
     The ``fast`` timing excludes the one-off precomputation (``plan_seconds``, also reported)
     and the numba compilation (warmed up first); it is the best of ``repeat`` runs.  A reference
     solver that fails (RK4 unstable at that step) gets a record with ``note`` and NaN figures.
@@ -249,6 +272,19 @@ def run_benchmarks(
             rec.update(steps=steps, seconds=secs, us_per_step=us, realtime_factor=(dt / OMEGA) / (us * 1e-6))
             records.append(rec)
             say(f"{case.name:34s} {method:12s} dt={dt:<6g} {us:12.2f} µs/step  RTF {rec['realtime_factor']:10.3g}")
+        if case.stepper_dt is not None and "fast" in use:
+            for kernel in ("generic",) if quick else ("generic", "specialised"):
+                dt = case.stepper_dt
+                rec = dict(base, method="stepper", kernel=kernel, dt=dt, window_steps=int(round(system.delay / dt)), group=case.group)
+                secs, steps, cpu = _time_stepper(system, pitch, dt, case.t_fast, repeat, kernel)
+                us = 1e6 * secs / steps
+                rec.update(steps=steps, seconds=secs, us_per_step=us, cpu_us_per_step=1e6 * cpu / steps,
+                           realtime_factor=(dt / OMEGA) / (us * 1e-6))  # fmt: skip
+                records.append(rec)
+                say(f"{case.name:34s} {'stepper':12s} dt={dt:<6g} {us:12.2f} µs/step  RTF {rec['realtime_factor']:10.3g}  ({kernel} kernel)")
+            gen = [r for r in records if r["case"] == case.name and r["method"] == "stepper"]
+            if len(gen) == 2:  # the specialised kernel against the generic one, in this run
+                gen[1]["speedup"] = {"generic kernel (CPU time)": gen[0]["cpu_us_per_step"] / gen[1]["cpu_us_per_step"]}
         if "fast" in per_step:
             for rec in records:
                 if rec["case"] == case.name and rec["method"] == "fast" and rec["dt"] == case.dt:
@@ -264,6 +300,11 @@ def window_scan_ratio(records: list[dict]) -> float | None:
     return scan[max(scan)] / scan[200]
 
 
+def _label(record: dict) -> str:
+    kernel = record.get("kernel")
+    return record["method"] if kernel is None else f"{record['method']}/{kernel[:4]}"
+
+
 def format_benchmarks(records: list[dict]) -> str:
     """A plain-text table of :func:`run_benchmarks` records (with the machine line)."""
     lines = [
@@ -276,10 +317,10 @@ def format_benchmarks(records: list[dict]) -> str:
     for r in records:
         sp = r.get("note", "")[:40]
         if "speedup" in r:
-            sp = ", ".join(f"{v:,.0f}× {k}" for k, v in r["speedup"].items())
+            sp = ", ".join((f"{v:,.0f}× " if v >= 10 else f"{v:.2f}× ") + k for k, v in r["speedup"].items())
         lines.append(
             f"{r['case']:34s} {r['n_states']:4d} {r['n_costates']:4d} {r['dt']:6g} {r['window_steps']:6d} "
-            f"{r['method']:12s} {r['us_per_step']:12.2f} {r['realtime_factor']:10.3g}  {sp}"
+            f"{_label(r):12s} {r['us_per_step']:12.2f} {r['realtime_factor']:10.3g}  {sp}"
         )
     ratio = window_scan_ratio(records)
     if ratio is not None:

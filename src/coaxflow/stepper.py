@@ -38,6 +38,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from coaxflow.solvers import _fast_kernel as K
+from coaxflow.solvers._fast_specialise import KERNELS, kernel_for
 from coaxflow.solvers._fast_plan import build_plan
 from coaxflow.system import DelaySystem
 from coaxflow.trim import operating_point
@@ -115,9 +116,17 @@ class Stepper:
         Output names of the system (``"V_U"``, ``"V_L"``, ``"F_U"``, ...) and/or state labels
         (``"b_U"``, ...); default :func:`default_outputs`.  Multi-row outputs (stations) are
         flattened; :attr:`labels` names every entry of the returned vector.
+    kernel : "generic" or "specialised"
+        The compiled step: one kernel for every model (``"generic"``), or the same kernel
+        compiled for this model's sizes (``"specialised"``: about half the time per step at
+        N = 10, after a one-off compilation of about 14 s, cached on disk; see
+        :mod:`coaxflow.solvers._fast_specialise`).
     """
 
-    def __init__(self, system: DelaySystem, *, dt: float, terminal="zero", steady_input=None, outputs=None):
+    def __init__(self, system: DelaySystem, *, dt: float, terminal="zero", steady_input=None, outputs=None,
+                 kernel: str = "generic"):
+        if kernel not in KERNELS:
+            raise ValueError(f"kernel must be one of {KERNELS}, got {kernel!r}")
         nc = system.n_costates
         if isinstance(terminal, str):
             if terminal == "zero":
@@ -139,6 +148,8 @@ class Stepper:
             names = (outputs,)
         self.system = system
         self.plan = build_plan(system, dt, delta_T, names)
+        self.kernel = kernel
+        self._kern = kernel_for(self.plan, kernel)
         self.outputs = names
         self.labels: tuple[str, ...] = tuple(self.plan.labels)
         self.delta_T = delta_T
@@ -158,12 +169,13 @@ class Stepper:
         self.trim_pitch: np.ndarray | None = None
 
     @classmethod
-    def from_config(cls, config, *, outputs=None, check_stability: bool = True) -> "Stepper":
+    def from_config(cls, config, *, outputs=None, check_stability: bool = True, kernel: str = "generic") -> "Stepper":
         """A stepper built from a config (a :class:`~coaxflow.config.Config`, a mapping of tables
         or a TOML path): its model, ``solver.dt``, terminal condition, and the trimmed pitch as the
         initial steady input (``u(0⁺)`` and, for ``terminal = "steady"``, the steady co-state of the
         trim).  :attr:`trim_pitch` holds that pitch.  ``check_stability`` as in
-        :func:`coaxflow.simulation.trim` (an unstable system warns once, here)."""
+        :func:`coaxflow.simulation.trim` (an unstable system warns once, here); ``kernel`` as in
+        :class:`Stepper`."""
         from coaxflow.config import as_config
         from coaxflow.models import build_model
         from coaxflow.simulation import trim
@@ -173,7 +185,7 @@ class Stepper:
         system = model.system()
         tr = trim(config, model=model, system=system, check_stability=check_stability)
         terminal = tr.steady.terminal if config.solver.terminal == "steady" else "zero"
-        st = cls(system, dt=config.solver.dt, terminal=terminal, outputs=outputs)
+        st = cls(system, dt=config.solver.dt, terminal=terminal, outputs=outputs, kernel=kernel)
         st.trim_pitch = np.asarray(tr.pitch, dtype=float).copy()
         st.reset(u0=st.trim_pitch)
         return st
@@ -227,7 +239,7 @@ class Stepper:
         return self.t + self.dt
 
     def _begin(self, u: np.ndarray) -> None:
-        K.stepper_start(self.plan.F, self.plan.I, self._S, self._U, self._u0 if self._u0 is not None else u)
+        self._kern.stepper_start(self.plan.F, self.plan.I, self._S, self._U, self._u0 if self._u0 is not None else u)
         self._started = True
 
     def step_into(self, u, out: np.ndarray) -> np.ndarray:
@@ -236,7 +248,7 @@ class Stepper:
         uu[: self._nctrl] = _controls(u, self._labels_in, self._next_t)
         if not self._started:
             self._begin(uu)
-        st = K.stepper_step(self._F, self._I, self._S, self._U, self._n, uu, out)
+        st = self._kern.stepper_step(self._F, self._I, self._S, self._U, self._n, uu, out)
         if st == K.BAD_INPUT:
             raise ValueError(f"non-finite input {uu} at t = {self.t + self.dt:.6g}")
         self._n += 1
@@ -274,7 +286,7 @@ class Stepper:
             return Y
         if not self._started:
             self._begin(useq[0])
-        done = K.stepper_run(self.plan.F, self.plan.I, self._S, self._U, self._n, useq, Y)
+        done = self._kern.stepper_run(self.plan.F, self.plan.I, self._S, self._U, self._n, useq, Y)
         self._n += done + (1 if done < useq.shape[0] else 0)
         if done < useq.shape[0]:
             raise FloatingPointError(f"stepper: non-finite state or co-state at t = {self.t:.6g}; reset() to continue")

@@ -71,24 +71,30 @@ import time
 import numpy as np
 from tqdm.auto import tqdm
 
-from coaxflow.solvers import _fast_kernel as K
 from coaxflow.solvers._fast_plan import FastPlan, build_plan, step_grid, window_steps
+from coaxflow.solvers._fast_specialise import KERNELS, kernel_for
 from coaxflow.solvers.trajectory import Trajectory
 from coaxflow.system import DelaySystem
 
-__all__ = ["FastSolver", "build_plan", "window_steps", "step_grid", "FastPlan", "fast_trajectory", "CHUNK_SECONDS"]
+__all__ = ["FastSolver", "build_plan", "window_steps", "step_grid", "FastPlan", "fast_trajectory", "CHUNK_SECONDS", "KERNELS"]
 
 #: A compiled run returns to Python about this often (interrupts, progress bar).
 CHUNK_SECONDS = 0.5
 
 
-def fast_trajectory(plan: FastPlan, u: np.ndarray, *, progress: bool = False) -> Trajectory:
+def fast_trajectory(plan: FastPlan, u: np.ndarray, *, progress: bool = False, kernel: str = "generic") -> Trajectory:
     """Run the compiled loop of ``plan`` on input samples ``u`` (shape (n_steps+1, p), node-wise).
+
+    ``kernel``: ``"generic"`` (one compiled kernel for every plan) or ``"specialised"`` (the same
+    kernel compiled for this plan's sizes: about half the time per step at N = 10, after a
+    one-off compilation of about 14 s that numba caches on disk; see
+    :mod:`coaxflow.solvers._fast_specialise`).
 
     The loop runs in chunks of about :data:`CHUNK_SECONDS` so that Ctrl-C and a progress bar
     work on long runs.  Raises :class:`FloatingPointError` with the time at which a non-finite
     value appeared.
     """
+    kern = kernel_for(plan, kernel)
     u = np.ascontiguousarray(u, dtype=float)
     if u.ndim != 2 or u.shape[1] != plan.p or u.shape[0] < 2:
         raise ValueError(f"inputs must have shape (n_steps + 1, {plan.p}), got {u.shape}")
@@ -105,7 +111,7 @@ def fast_trajectory(plan: FastPlan, u: np.ndarray, *, progress: bool = False) ->
         while k <= n_steps:
             k1 = min(n_steps + 1, k + chunk)
             t0 = time.perf_counter()
-            bad = K.solve_loop(plan.F, plan.I, S, u, k, k1, X, XDL, C)
+            bad = kern.solve_loop(plan.F, plan.I, S, u, k, k1, X, XDL, C)
             if bad:
                 raise FloatingPointError(
                     f"fast: non-finite state or co-state at t = {bad * plan.dt:.6g}; the system is unstable"

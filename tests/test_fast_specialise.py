@@ -1,0 +1,77 @@
+"""The ``fast`` kernel specialised to a plan's sizes (``kernel="specialised"``).
+
+It is the generic kernel's source with the plan's header values written in, so it must give the
+generic kernel's results up to round-off (the compiler may reassociate the fixed-length sums), on
+every kind of step: whole and fractional delays, transients, periodic coefficients, the stepper.
+"""
+
+import numpy as np
+import pytest
+
+from coaxflow.models.finite import FiniteBladeCoaxial
+from coaxflow.models.poc import Flapping, PocCoaxialRotor
+from coaxflow.solvers import _fast_specialise as spec
+from coaxflow.solvers.fast import build_plan, fast_trajectory
+from coaxflow.stepper import Stepper
+from coaxflow.system import steady_state
+from coaxflow.trim import pitch_for_loads
+
+FLAP = Flapping(lock_number=5.0, p_squared=1.08)
+
+
+@pytest.fixture(scope="module", autouse=True)
+def _kernel_cache(tmp_path_factory):
+    mp = pytest.MonkeyPatch()
+    mp.setenv("COAXFLOW_KERNEL_CACHE", str(tmp_path_factory.mktemp("kernels")))
+    yield
+    mp.undo()
+
+
+def _rel(a, b):
+    return np.max(np.abs(a - b)) / np.max(np.abs(b))
+
+
+def test_specialised_solve_agrees_with_the_generic_kernel_with_a_fractional_delay():
+    # φ = 0.30: the special step at d̄, the kink corrections and the step holding 2d̄ all run
+    s = PocCoaxialRotor(k=1.0, h=2.0, spacing=1.0, flapping=FLAP).system()
+    pitch = pitch_for_loads(s, {"F_U": (0, 0.5), "F_L": (0, 0.5)}).pitch
+    plan = build_plan(s, 0.0123, steady_state(s, pitch).terminal)
+    assert plan.grid.phi > 0.2
+    u = np.tile(pitch, (4001, 1))
+    u[2000:] *= 1.1  # a second step input, well after the transient
+    a = fast_trajectory(plan, u, kernel="specialised")
+    b = fast_trajectory(plan, u)
+    # measured: 7.6e-16 (x) and 8.0e-16 (c)
+    assert _rel(a.x, b.x) <= 1e-13 and _rel(a.costate, b.costate) <= 1e-13
+    text = next(spec.cache_dir().glob("fastk_*.py")).read_text()
+    assert "I[I_NC]" not in text and "I[O_PHIA]" not in text  # the header reads are literals
+
+
+def test_specialised_stepper_agrees_with_the_generic_one_on_a_periodic_system():
+    m = FiniteBladeCoaxial(blades=3, harmonics=3, states=2, sigma=0.09, lift_slope=5.9, freestream=0.13, climb=0.05,
+                           spacing=0.3, flapping=FLAP)  # fmt: skip
+    s = m.system()
+    dt = s.dynamics_period / 40
+    gen, sp = (Stepper(s, dt=dt, kernel=k) for k in ("generic", "specialised"))
+    u = np.tile([0.16, 0.18], (600, 1))
+    u[300:] += 0.01
+    ya, yb = sp.run(u), gen.run(u)
+    # measured: 1.3e-15
+    assert _rel(ya, yb) <= 1e-13
+
+
+def test_a_specialised_kernel_refuses_another_plan_layout():
+    s = PocCoaxialRotor(k=1.0, h=2.0, spacing=1.0).system()
+    a, b = build_plan(s, 0.05, np.zeros(1)), build_plan(s, 0.04, np.zeros(1))
+    module = spec.specialised_kernel(a)
+    assert spec.specialised_kernel(a) is module  # memoized
+    with pytest.raises(ValueError, match="another plan layout"):
+        spec.check_header(module, b)
+
+
+def test_unknown_kernel_is_refused_by_name():
+    s = PocCoaxialRotor(k=1.0, h=2.0, spacing=1.0).system()
+    with pytest.raises(ValueError, match=r"kernel must be one of \('generic', 'specialised'\), got 'fastest'"):
+        Stepper(s, dt=0.05, kernel="fastest")
+    with pytest.raises(ValueError, match="kernel must be one of"):
+        fast_trajectory(build_plan(s, 0.05, np.zeros(1)), np.zeros((5, 2)), kernel="fastest")
