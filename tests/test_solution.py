@@ -131,6 +131,9 @@ def test_result_config_reports_a_broken_config_json_as_one_line():
         ds.attrs["config_json"] = broken
         with pytest.raises(coaxflow.ConfigError, match=text):
             result_config(ds)
+    del ds.attrs["config_json"]
+    with pytest.raises(coaxflow.ConfigError, match=r"^config_json: the result has no config_json attribute \(not written by coaxflow run\?\)$"):
+        result_config(ds)
 
 
 def test_to_table_is_tidy_one_row_per_value():
@@ -152,3 +155,87 @@ def test_to_table_is_tidy_one_row_per_value():
     table = to_table(swept)
     assert list(table.columns) == ["variable", "t", "k", "value", "text", "units"]
     assert table[table.variable == "status"].text.tolist() == ["ok", "failed"]
+
+
+# ---------------------------------------------------------------------------------------------
+# Issue 15: the tidy table and the time stamp against docs/results.md, on a result written by hand
+# ---------------------------------------------------------------------------------------------
+
+
+def _tiny_result():
+    """A result as it comes back from a file (numpy attributes), with a scalar and a string variable."""
+    import xarray as xr
+
+    return xr.Dataset(
+        {"alpha_U": (("t", "state"), [[1.0, 2.0], [3.0, 4.0]], {"units": "1"}),
+         "b_U": (("t",), [0.1, 0.2], {"units": "rad"}),
+         "delay": ((), 2.5, {"units": "rad"}),
+         "status": (("k",), ["ok", "failed"])},  # a sweep's status: text, no units
+        coords={"t": [0.0, 0.5], "state": ["c0_1", "c0_2"], "k": [7, 8]},
+        attrs={"model.states": np.int64(2), "solver.dt": np.float64(0.5), "output.r": np.array([0.3, 0.6]), "kind": "x"},
+    )  # fmt: skip
+
+
+def test_to_table_gives_one_row_per_value_with_its_units_and_plain_attributes():
+    import json
+
+    import pandas as pd
+
+    from coaxflow.solution import table_rows, to_table
+
+    ds = _tiny_result()
+    df = to_table(ds)
+    # one row per value, the scalar included: 4 + 2 + 1 + 2, on a fresh 0..n-1 index
+    assert len(df) == table_rows(ds) == 9
+    pd.testing.assert_index_equal(df.index, pd.RangeIndex(9))
+    assert list(df.columns) == ["variable", "t", "state", "k", "value", "text", "units"]
+    want = {"alpha_U": "1", "b_U": "rad", "delay": "rad", "status": ""}  # the variables' own units; none: empty
+    assert {v: set(g.units.astype(str)) for v, g in df.groupby("variable", observed=True)} == {v: {u} for v, u in want.items()}
+    assert df.value.dtype == np.float64 and df.t.dtype == np.float64 and df.k.dtype.kind in "if"
+    np.testing.assert_array_equal(df.value.values, [1, 2, 3, 4, 0.1, 0.2, 2.5, np.nan, np.nan])
+    assert df[df.variable == "delay"][["t", "state", "k"]].isna().all(axis=None)
+    # attributes as plain Python values (JSON-ready), equal to the result's
+    assert df.attrs == {"model.states": 2, "solver.dt": 0.5, "output.r": [0.3, 0.6], "kind": "x"}
+    assert type(df.attrs["model.states"]) is int and type(df.attrs["output.r"]) is list
+    json.dumps(df.attrs)
+    # text variables alone: value is empty, not missing
+    text = to_table(ds, ["status"])
+    assert list(text.columns) == ["variable", "k", "value", "text", "units"] and text.value.isna().all()
+    assert table_rows(ds, ["status", "delay"]) == 3 and len(to_table(ds, ["b_U"])) == 2
+    for f in (to_table, table_rows):
+        with pytest.raises(KeyError, match=r"^'no variable nope, nada in the result; it has alpha_U, b_U, delay, status'$"):
+            f(ds, ["b_U", "nope", "nada"])
+
+
+def test_to_table_label_columns_are_categorical():
+    """The label dimensions too, like variable and units: pandas 2 made them object, pandas 3 makes
+    them str (issue 15: under pandas 3 only object columns were converted, so none was)."""
+    import pandas as pd
+
+    from coaxflow.solution import to_table
+
+    df = to_table(_tiny_result())
+    for col in ("variable", "state", "units"):
+        assert isinstance(df[col].dtype, pd.CategoricalDtype), col
+    assert sorted(df.state.cat.categories) == ["c0_1", "c0_2"] and df.state.isna().sum() == 5
+
+
+def test_stamp_prefixes_the_history_with_the_time_to_the_second_and_the_command():
+    import datetime
+    import re
+
+    from coaxflow.solution import stamp
+
+    ds = _tiny_result()
+    assert stamp(ds) is ds
+    now = ds.attrs["date_created"]
+    assert re.fullmatch(r"\d{4}-\d\d-\d\dT\d\d:\d\d:\d\dZ", now), now  # ISO 8601, UTC, whole seconds
+    created = datetime.datetime.fromisoformat(now.replace("Z", "+00:00"))
+    assert abs((datetime.datetime.now(datetime.timezone.utc) - created).total_seconds()) < 60
+    assert ds.attrs["history"] == f"{now} "  # no history before, no command: the time alone
+    ds.attrs["history"] = "coaxflow 1.0: run"
+    stamp(ds, "coaxflow run c.toml")
+    assert ds.attrs["history"] == f"{ds.attrs['date_created']} coaxflow run c.toml: coaxflow 1.0: run"
+    del ds.attrs["history"]
+    stamp(ds, "cmd")
+    assert ds.attrs["history"] == f"{ds.attrs['date_created']} cmd: "

@@ -381,7 +381,7 @@ def to_table(ds: xr.Dataset, variables=None):
     df["variable"] = df["variable"].astype("category")
     df["units"] = df["units"].astype("category")
     for d in dims:
-        if df[d].dtype == object:
+        if pd.api.types.is_string_dtype(df[d].dtype):  # label columns: object (pandas 2) or str (pandas 3)
             df[d] = df[d].astype("category")
     df.attrs = {k: (v.tolist() if isinstance(v, np.ndarray) else v.item() if isinstance(v, np.generic) else v) for k, v in ds.attrs.items()}
     return df
