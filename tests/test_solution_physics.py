@@ -10,6 +10,7 @@
 """
 
 import dataclasses
+import json
 import math
 
 import numpy as np
@@ -97,10 +98,13 @@ def test_velocity_profile_of_one_state_is_eqs_4_12_to_4_17():
     for name, val in expect.items():
         np.testing.assert_allclose(prof[name].values, val, rtol=1e-12, atol=1e-16, err_msg=name)
     assert prof.V_U.dims == ("t", "r")
-    with pytest.raises(ValueError, match="r:"):
-        velocity_profile(ds, [-0.1])
-    with pytest.raises(ValueError, match="r:"):
-        velocity_profile(ds, [1.01])
+    np.testing.assert_array_equal(prof.t.values, ds.t.values)
+    np.testing.assert_array_equal(prof.r.values, r)
+    ends = velocity_profile(ds, [0, 1])  # integer radii: the same float stations as 0.0 and 1.0
+    assert ends.r.dtype == np.float64 and list(ends.r.values) == [0.0, 1.0]
+    for bad in ([-0.1], [1.01]):
+        with pytest.raises(ValueError, match=r"^r: radial stations must be in \[0, 1\]$"):
+            velocity_profile(ds, bad)
 
 
 def test_velocity_profile_of_the_first_harmonic_carries_cos_sin_and_the_adjoint_azimuth():
@@ -111,7 +115,7 @@ def test_velocity_profile_of_the_first_harmonic_carries_cos_sin_and_the_adjoint_
     r, psi = np.array([0.25, 0.8]), 50.0
     p = math.radians(psi)
 
-    def shapes(x, sign=1.0):
+    def shapes(x, sign=1.0, p=p):
         nu = math.sqrt(1 - x * x)
         on = np.array([pbar1(nu), sign * pbar21(nu) * math.cos(p), sign * pbar21(nu) * math.sin(p)])
         off = np.array([off_shape1(x, 0.4), sign * off_shape21(x, 0.4) * math.cos(p), sign * off_shape21(x, 0.4) * math.sin(p)])
@@ -127,12 +131,16 @@ def test_velocity_profile_of_the_first_harmonic_carries_cos_sin_and_the_adjoint_
         np.testing.assert_allclose(prof.V_UL.values[:, j], aL @ off, rtol=1e-12, atol=1e-16)
         np.testing.assert_allclose(prof.V_LU.values[:, j], aUd @ on + c @ on_a - off_a @ T, rtol=1e-12, atol=1e-16)
     assert prof.attrs["psi_deg"] == psi
+    at_zero = velocity_profile(ds, r)  # the default azimuth is ψ = 0: cos = 1, sin = 0
+    assert at_zero.attrs["psi_deg"] == 0.0
+    for j, x in enumerate(r):
+        np.testing.assert_allclose(at_zero.V_UU.values[:, j], aU @ shapes(x, p=0.0)[0], rtol=1e-12, atol=1e-16)
 
 
 def test_velocity_profile_needs_a_multi_state_result():
     cfg = coaxflow.parse_config({"model": {"kind": "poc-coaxial"}})
     _, _, ds = _dataset(build_model(cfg), (1.0, 1.4), config=cfg)
-    with pytest.raises(ValueError, match="multi-state"):
+    with pytest.raises(ValueError, match="^velocity profiles need a multi-state model, not kind = 'poc-coaxial'$"):
         velocity_profile(ds, [0.5])
 
 
@@ -179,6 +187,14 @@ def test_dataset_places_every_signal_of_a_finite_blade_run():
     np.testing.assert_array_equal(ds.lag.values, lag)
 
 
+def test_dataset_stations_given_as_integers_are_float_coordinates():
+    cfg = _config({"kind": "infinite-blade", "states": 1, "spacing": 0.4})
+    model = dataclasses.replace(build_model(cfg), stations=Stations(r=(0, 1), psi_deg=(0, 90)))  # a model built in Python
+    _, _, ds = _dataset(model, (0.2, 0.25), config=cfg, t_end=0.5)
+    for name, values in (("r", [0.0, 1.0]), ("psi", [0.0, 90.0])):
+        assert ds[name].dtype == np.float64 and list(ds[name].values) == values, name
+
+
 def test_wind_turbine_results_name_the_turbines():
     T = 2 * math.pi / 3
     cfg = coaxflow.parse_config({"model": {"kind": "finite-blade", "harmonics": 1, "states": 1, "climb": 0.12, "spacing": 2.0},
@@ -207,3 +223,127 @@ def test_labels_name_the_rotors_they_concern():
         assert ds[name].attrs["units"] == "rad"
     for name in ("alpha_U", "tau_L", "delta_U"):
         assert ds[name].attrs["units"] == "1"
+
+
+# ---- the metadata schema of docs/results.md, written out from the docs --------------------------------
+_ROLES = {"U": "upper rotor", "L": "lower rotor", "F": "front turbine", "T": "trailing turbine"}
+_KINDS = {"poc-single": "single rotor, one inflow state (proof of concept)",
+          "poc-coaxial": "coaxial rotor, one inflow state per rotor (proof of concept)",
+          "infinite-blade": "coaxial rotor, axisymmetric inflow states, infinite blades",
+          "finite-blade": "coaxial rotor or tandem turbines with finite blades"}  # fmt: skip
+_SUMMARY = ("Coupled finite-state inflow (and blade flapping) of two rotors on one axis, the flow below the upper rotor "
+            "from its adjoint co-states over the convection delay; nondimensional (lengths per R, velocities per ΩR, "
+            "time Ωt).")  # fmt: skip
+_KEYWORDS = "rotor inflow, coaxial rotor, finite-state inflow, adjoint theorem, time delay, blade flapping"
+_COORD_SCHEMA = {"t": "rad", "profile_time": "rad", "lag": "rad", "r": "1", "psi": "degree",
+                 "state": None, "rotor": None, "blade": None, "mode": None}  # fmt: skip
+
+
+def _schema_long_names(roles, poc):
+    """The long_name table of docs/results.md for a model with these role letters."""
+    R = {r: _ROLES[r] for r in roles}
+    up, low = roles[0], (roles[1] if len(roles) > 1 else None)
+    names = {f"alpha_{up}_delayed": f"{R[up]} inflow states delayed by the convection time, α(t − d̄)",
+             f"delta_{up}": f"{R[up]} co-states δ(t − d̄ | t) felt by the {R[low] if low else 'flow below'}",
+             f"delta_{up}_terminal": f"{R[up]} co-state terminal value δ(t | t)",
+             "delta_profile": f"co-state profile δ_{up}(t − lag | t) at each profile time",
+             "V_below": "velocity at depth d below the rotor by the adjoint theorem, V/ΩR",
+             "pitch": "collective pitch input θ(t) of each rotor" + (" (scaled model units)" if poc else "")}  # fmt: skip
+    per_rotor = {"alpha": "{} inflow states α", "tau": "{} pressure coefficients (loads) τ, per ρΩ²R²",
+                 "C_T": "{} thrust coefficient C_T", "F": "{} lift F (scaled model units)", "b": "{} blade flapping angle b",
+                 "bdot": "{} blade flapping rate db/d(Ωt)", "flap": "{} flapping angles in multiblade coordinates",
+                 "flaprate": "{} flapping rates in multiblade coordinates, d/d(Ωt)"}  # fmt: skip
+    for r in roles:
+        names[f"V_{r}"] = f"induced velocity on the {R[r]} disk, V/ΩR"
+        names.update({f"V_{r}{s}": f"velocity on the {R[r]} disk due to the {R[s]}, V/ΩR" for s in roles})
+        names.update({f"{q}_{r}": text.format(R[r]) for q, text in per_rotor.items()})
+    return names
+
+
+def _schema_units(name, poc):
+    """The units table of docs/results.md: angles in rad (flapping, multi-state pitch), the rest nondimensional."""
+    if name == "pitch":
+        return "1" if poc else "rad"
+    return "rad" if name.split("_")[0] in ("b", "flap") else "1"
+
+
+def _schema_cases():
+    T = math.pi  # finite blades, Q = 4 with flapping: one dynamics period 4π/Q
+    flap = {"flapping": True, "lock_number": 6.2, "p_squared": 1.15}
+    lag = np.linspace(0.0, 0.5, 3)
+    yield {"model": {"kind": "poc-single", "spacing": 2.0}, "trim": {"mode": "pitch", "theta_U": 1.0},
+           "solver": {"method": "march", "dt": 0.25, "t_end": 1.0}}, (1.0,), {1.0: (lag, np.zeros((3, 1)))}  # fmt: skip
+    yield {"model": {"kind": "poc-coaxial", "spacing": 0.7, **flap}, "trim": {"mode": "pitch", "theta_U": 1.0, "theta_L": 1.2},
+           "solver": {"method": "march", "dt": 0.25, "t_end": 1.0}}, (1.0, 1.2), None  # fmt: skip
+    yield {"model": {"kind": "infinite-blade", "states": 2, "spacing": 0.4, **flap}, "trim": {"mode": "pitch", "theta_U": 0.2,
+           "theta_L": 0.25}, "solver": {"method": "march", "dt": 0.25, "t_end": 1.0}, "output": {"r": [0.3, 0.9]}}, (0.2, 0.25), {0.5: (lag, np.zeros((3, 2)))}  # fmt: skip
+    yield {"model": {"kind": "finite-blade", "blades": 4, "harmonics": 1, "states": 1, "spacing": 0.45, "climb": 0.03, **flap},
+           "trim": {"mode": "pitch", "theta_U": 0.2, "theta_L": 0.25}, "solver": {"method": "march", "dt": T / 8, "t_end": T},
+           "output": {"r": [0.5], "psi_deg": [0.0, 90.0]}}, (0.2, 0.25), None  # fmt: skip
+    yield {"model": {"kind": "finite-blade", "harmonics": 1, "states": 1, "climb": 0.12, "spacing": 2.0}, "trim": {"mode": "wind-turbine"},
+           "solver": {"method": "march", "dt": 2 * T / 3 / 8, "t_end": 2 * T / 3}}, None, None  # fmt: skip
+
+
+def _schema_dims(name, multi_state, finite):
+    """The dims column of docs/results.md."""
+    base = name.split("_")[0]
+    if name == "delta_profile":
+        return ("profile_time", "lag", "state")
+    if name.endswith("_terminal"):
+        return ("state",)
+    if base in ("alpha", "delta", "tau"):
+        return ("t", "state")
+    if name == "pitch":
+        return ("t", "rotor")
+    if base in ("flap", "flaprate"):
+        return ("t", "mode")
+    if base == "V" and name != "V_below":
+        return ("t", "r", "psi") if multi_state else ("t",)
+    if base in ("b", "bdot"):
+        return ("t", "blade") if finite else ("t",)
+    return ("t",)  # V_below, F_*, C_T_*
+
+
+def test_every_variable_coordinate_and_global_attribute_follows_the_documented_schema():
+    from coaxflow._version import __version__
+    from coaxflow.solution import REFERENCE, result_config
+
+    seen = set()
+    for table, pitch, profiles in _schema_cases():
+        cfg = coaxflow.parse_config(table)
+        model = build_model(cfg)
+        pitch = model.wind_turbine_pitch() if pitch is None else pitch
+        kind, poc = cfg.model.kind, cfg.model.kind.startswith("poc")
+        _, tr, ds = _dataset(model, pitch, config=cfg, dt=cfg.solver.dt, t_end=cfg.solver.t_end, profiles=profiles)
+        roles = ds.attrs["roles"]
+        long_names, where = _schema_long_names(roles, poc), f"{kind} ({roles})"
+        seen |= set(ds.data_vars)
+        assert (f"alpha_{roles[0]}_delayed" in ds) == (len(roles) > 1), where  # coaxial only
+        for name in ds.data_vars:
+            assert ds[name].attrs == {"long_name": long_names[name], "units": _schema_units(name, poc)}, (where, name)
+            assert ds[name].dims == _schema_dims(name, not poc, kind == "finite-blade"), (where, name)
+        for name in ds.coords:
+            assert ds[name].attrs.get("long_name"), (where, name)
+            assert ds[name].attrs.get("units") == _COORD_SCHEMA[name], (where, name)
+        np.testing.assert_array_equal(ds.t.values, tr.t)
+        assert list(ds.state.values) == list(model.state_labels) and list(ds.rotor.values) == list(roles)
+        if not poc:
+            assert list(ds.r.values) == list(cfg.output.r) and list(ds.psi.values) == list(cfg.output.psi_deg)
+        assert result_config(ds) == cfg  # config_json reads back as the validated config
+        # ... and names every input as its table.key attribute does (the TOML names: λ is "lambda"); None: no attribute
+        stored = json.loads(ds.attrs["config_json"])
+        assert {f"{tab}.{key}" for tab, keys in stored.items() for key, v in keys.items() if v is not None} == {
+            k for k in ds.attrs if "." in k}, where
+        for name in ds.coords:  # each coordinate on its own dimension
+            assert ds[name].dims == (name,), (where, name)
+        assert ds.attrs["kind"] == kind and ds.attrs["roles"] == roles and ds.attrs["delay"] == model.system().delay
+        d = cfg.model.spacing
+        assert ds.attrs["title"] == f"coaxflow run: {_KINDS[kind]}, spacing d = {d:g}, {cfg.trim.mode} trim", where
+        assert ds.attrs["history"] == f"coaxflow {__version__}: run of kind {kind}, method march, t = 0 to {tr.t[-1]:g}"
+        assert (ds.attrs["summary"], ds.attrs["keywords"], ds.attrs["references"]) == (_SUMMARY, _KEYWORDS, REFERENCE)
+        assert ds.attrs["Conventions"] == "CF-1.10, ACDD-1.3"
+        assert ds.attrs["source"] == f"coaxflow {__version__}" and ds.attrs["product_version"] == __version__
+        np.testing.assert_array_equal(ds.attrs["output.r"], cfg.output.r)  # lists as float arrays
+        assert ds.attrs["output.r"].dtype == np.float64
+    # every row of the long_name table was met (with both role pairs)
+    assert {"V_below", "delta_profile", "F_L", "bdot_L", "flap_U", "flaprate_L", "C_T_L", "tau_T", "V_TF", "delta_F"} <= seen
