@@ -210,3 +210,21 @@ def test_grid_steps_takes_one_step_and_long_runs_within_round_off():
     for dt, t_end in ((0.1, 0.25), (0.1, 0.0), (0.1, 0.04)):
         with pytest.raises(ValueError, match=rf"^t_end = {t_end} must be a positive integer multiple of dt = {dt}$"):
             grid_steps(dt, t_end)
+
+
+def test_solve_checks_the_step_first_defaults_to_fast_and_takes_the_terminal_value_as_nc_numbers():
+    from coaxflow.models.infinite import InfiniteBladeCoaxial
+
+    s = InfiniteBladeCoaxial(states=2, spacing=0.4).system()  # two co-states
+    u = Step((0.2, 0.25))
+    for method in ("march", "convolution", "fast"):  # one message whatever the solver's own check would say
+        for dt in (0.0, -0.1, math.inf, math.nan):
+            with pytest.raises(ValueError, match=rf"^dt must be positive, got {dt}$"):
+                solve(s, inputs=u, terminal=[0.0, 0.0], method=method, dt=dt, t_end=1.0)
+        flat = solve(s, inputs=u, terminal=[0.01, 0.02], method=method, dt=0.05, t_end=0.5)
+        row = solve(s, inputs=u, terminal=[[0.01, 0.02]], method=method, dt=0.05, t_end=0.5)  # any shape of nc numbers
+        np.testing.assert_array_equal(row.x, flat.x)
+        assert row.terminal.shape == (2,)
+        with pytest.raises(ValueError):
+            solve(s, inputs=u, terminal=[0.01], method=method, dt=0.05, t_end=0.5)  # one number for two co-states
+    assert solve(s, inputs=u, terminal=[0.0, 0.0], dt=0.05, t_end=0.5).method == "fast"  # the default method
