@@ -172,8 +172,8 @@ def _time_window_steps(
     return sb - sa, nb - na
 
 
-def _time_fast(system, inputs, delta_T, dt, t_end, repeat) -> tuple[float, int, float]:
-    """Best-of-``repeat`` wall time of the compiled loop (plan and compilation excluded)."""
+def _time_fast(system, inputs, delta_T, dt, t_end, repeat) -> tuple[float, int, float, float]:
+    """Best-of-``repeat`` wall and CPU time of the compiled loop (plan and compilation excluded)."""
     from coaxflow.solvers.fast import build_plan, fast_trajectory
 
     t0 = time.perf_counter()
@@ -182,12 +182,12 @@ def _time_fast(system, inputs, delta_T, dt, t_end, repeat) -> tuple[float, int, 
     n = max(1, round(t_end / dt))
     u = inputs(dt * np.arange(n + 1))
     fast_trajectory(plan, u[: min(n + 1, 64)])  # compile, or load numba's cache
-    best = math.inf
+    best, best_cpu = math.inf, math.inf
     for _ in range(max(1, repeat)):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         fast_trajectory(plan, u)
-        best = min(best, time.perf_counter() - t0)
-    return best, n, plan_s
+        best, best_cpu = min(best, time.perf_counter() - t0), min(best_cpu, time.process_time() - c0)
+    return best, n, plan_s, best_cpu
 
 
 def _time_stepper(system, pitch, dt, t_end, repeat, kernel) -> tuple[float, int, float]:
@@ -218,7 +218,8 @@ def run_benchmarks(
     """Time every case with every method; return one record per (case, method).
 
     Records: ``case``, ``method``, ``n_states``, ``n_costates``, ``window_steps`` (d̄/dt),
-    ``dt``, ``steps`` timed, ``seconds``, ``us_per_step``, ``realtime_factor`` (Ω = 40 rad/s),
+    ``dt``, ``steps`` timed, ``seconds``, ``us_per_step`` (wall), ``cpu_us_per_step`` (``fast`` and
+    ``stepper``), ``realtime_factor`` (Ω = 40 rad/s, from wall time),
     ``speedup`` (for ``fast``: dict of µs-per-step ratios over the other methods), ``note``.
     Cases with ``stepper_dt`` also time the real-time stepper's compiled loop
     (:meth:`~coaxflow.stepper.Stepper.run`) with each kernel (method ``"stepper"``, field
@@ -257,8 +258,9 @@ def run_benchmarks(
             rec = dict(base, method=method, dt=dt, window_steps=int(round(system.delay / dt)), group=case.group)
             try:
                 if method == "fast":
-                    secs, steps, plan_s = _time_fast(system, inputs, delta_T, dt, case.t_fast, repeat)
+                    secs, steps, plan_s, cpu = _time_fast(system, inputs, delta_T, dt, case.t_fast, repeat)
                     rec["plan_seconds"] = plan_s
+                    rec["cpu_us_per_step"] = 1e6 * cpu / steps
                 else:
                     secs, steps = _time_window_steps(method, system, inputs, delta_T, dt, case.t_reference, quick)
             except FloatingPointError as exc:
@@ -293,8 +295,12 @@ def run_benchmarks(
 
 
 def window_scan_ratio(records: list[dict]) -> float | None:
-    """µs per step at the longest scanned window over that at d̄/dt = 200 (the cost model: 1)."""
-    scan = {r["window_steps"]: r["us_per_step"] for r in records if r.get("group") == "window scan" and r["method"] == "fast"}
+    """CPU time per step at the longest scanned window over that at d̄/dt = 200 (the cost model: 1).
+
+    CPU time rather than wall time: other jobs on the machine stretch wall time by run-to-run
+    factors of up to 2 (measured), which would swamp the ratio."""
+    scan = {r["window_steps"]: r.get("cpu_us_per_step", r["us_per_step"]) for r in records
+            if r.get("group") == "window scan" and r["method"] == "fast"}  # fmt: skip
     if 200 not in scan or len(scan) < 2:
         return None
     return scan[max(scan)] / scan[200]
@@ -325,7 +331,7 @@ def format_benchmarks(records: list[dict]) -> str:
     ratio = window_scan_ratio(records)
     if ratio is not None:
         longest = max(r["window_steps"] for r in records if r.get("group") == "window scan")
-        lines += ["", f"window scan: µs/step at d̄/dt = {longest} over d̄/dt = 200: {ratio:.2f}× (1.00 = cost independent of the delay)"]
+        lines += ["", f"window scan: CPU time per step at d̄/dt = {longest} over d̄/dt = 200: {ratio:.2f}× (1.00 = cost independent of the delay)"]
     return "\n".join(lines)
 
 
