@@ -52,6 +52,7 @@ class BenchCase:
     terminal: str = "steady"  # co-state terminal value: the steady one of the pitch, or zero
     group: str = ""  # cases of one scan (e.g. the window-length scan) share a group
     stepper_dt: float | None = None  # also time the real-time stepper's compiled loop at this step
+    stepper_kernels: tuple[str, ...] = ("generic", "specialised")  # kernels timed for the stepper
 
 
 def machine() -> str:
@@ -124,7 +125,8 @@ def default_cases(*, quick: bool = False) -> tuple[list[BenchCase], list[str]]:
             return InfiniteBladeCoaxial(states=10, spacing=d, flapping=Flapping(5.0, 1.08)).system()
 
         cases.append(BenchCase(f"window scan N=10 d̄/dt={ratio}", build, dt=0.05, t_fast=max(40.0, 4000.0 * scale),
-                               t_reference=0.0, pitch=(0.05, 0.05), methods=("fast",), group="window scan"))  # fmt: skip
+                               t_reference=0.0, pitch=(0.05, 0.05), methods=("fast",), group="window scan",
+                               stepper_dt=0.05, stepper_kernels=("generic",)))  # fmt: skip
     # finite blades (Chapter 5): Q = 3, M = 3 and Q = 4, M = 16, flapping, d = 1, zero terminal values
     from coaxflow.models.finite import FiniteBladeCoaxial
 
@@ -275,7 +277,7 @@ def run_benchmarks(
             records.append(rec)
             say(f"{case.name:34s} {method:12s} dt={dt:<6g} {us:12.2f} µs/step  RTF {rec['realtime_factor']:10.3g}")
         if case.stepper_dt is not None and "fast" in use:
-            for kernel in ("generic",) if quick else ("generic", "specialised"):
+            for kernel in tuple(k for k in case.stepper_kernels if not (quick and k == "specialised")):
                 dt = case.stepper_dt
                 rec = dict(base, method="stepper", kernel=kernel, dt=dt, window_steps=int(round(system.delay / dt)), group=case.group)
                 secs, steps, cpu = _time_stepper(system, pitch, dt, case.t_fast, repeat, kernel)
@@ -295,15 +297,26 @@ def run_benchmarks(
 
 
 def window_scan_ratio(records: list[dict]) -> float | None:
-    """CPU time per step at the longest scanned window over that at d̄/dt = 200 (the cost model: 1).
+    """Cost per step at the longest scanned window over that at d̄/dt = 200 (the cost model: 1).
 
-    CPU time rather than wall time: other jobs on the machine stretch wall time by run-to-run
-    factors of up to 2 (measured), which would swamp the ratio."""
-    scan = {r["window_steps"]: r.get("cpu_us_per_step", r["us_per_step"]) for r in records
-            if r.get("group") == "window scan" and r["method"] == "fast"}  # fmt: skip
-    if 200 not in scan or len(scan) < 2:
-        return None
-    return scan[max(scan)] / scan[200]
+    From the stepper's compiled loop in CPU time where it was timed (else ``fast``'s wall time):
+    on a shared machine other jobs stretch wall time by run-to-run factors up to 2 (measured),
+    and the ``fast`` solve also counts its BLAS threads and the trajectory's assembly."""
+    found = _window_scan(records)
+    return None if found is None else found[0]
+
+
+def _window_scan(records: list[dict]) -> tuple[float, str] | None:
+    """:func:`window_scan_ratio` and what it was measured on."""
+    def pick(method, key):
+        return {r["window_steps"]: r[key] for r in records
+                if r.get("group") == "window scan" and r["method"] == method and key in r}  # fmt: skip
+
+    for method, key, source in (("stepper", "cpu_us_per_step", "stepper, CPU time"), ("fast", "us_per_step", "fast, wall time")):
+        scan = pick(method, key)
+        if 200 in scan and len(scan) >= 2:
+            return scan[max(scan)] / scan[200], source
+    return None
 
 
 def _label(record: dict) -> str:
@@ -328,10 +341,11 @@ def format_benchmarks(records: list[dict]) -> str:
             f"{r['case']:34s} {r['n_states']:4d} {r['n_costates']:4d} {r['dt']:6g} {r['window_steps']:6d} "
             f"{_label(r):12s} {r['us_per_step']:12.2f} {r['realtime_factor']:10.3g}  {sp}"
         )
-    ratio = window_scan_ratio(records)
-    if ratio is not None:
+    found = _window_scan(records)
+    if found is not None:
+        ratio, source = found
         longest = max(r["window_steps"] for r in records if r.get("group") == "window scan")
-        lines += ["", f"window scan: CPU time per step at d̄/dt = {longest} over d̄/dt = 200: {ratio:.2f}× (1.00 = cost independent of the delay)"]
+        lines += ["", f"window scan: cost per step ({source}) at d̄/dt = {longest} over d̄/dt = 200: {ratio:.2f}× (1.00 = cost independent of the delay)"]
     return "\n".join(lines)
 
 
