@@ -5,6 +5,8 @@ generic kernel's results up to round-off (the compiler may reassociate the fixed
 every kind of step: whole and fractional delays, transients, periodic coefficients, the stepper.
 """
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -17,6 +19,7 @@ from coaxflow.system import steady_state
 from coaxflow.trim import pitch_for_loads
 
 FLAP = Flapping(lock_number=5.0, p_squared=1.08)
+EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "poc_coaxial.toml"
 
 
 @pytest.fixture(scope="module", autouse=True)
@@ -75,3 +78,5 @@ def test_unknown_kernel_is_refused_by_name():
         Stepper(s, dt=0.05, kernel="fastest")
     with pytest.raises(ValueError, match="kernel must be one of"):
         fast_trajectory(build_plan(s, 0.05, np.zeros(1)), np.zeros((5, 2)), kernel="fastest")
+    with pytest.raises(ValueError, match="got 'fastest'"):  # from_config hands the choice on
+        Stepper.from_config(EXAMPLE, kernel="fastest")
