@@ -483,9 +483,8 @@ def build_plan(system: DelaySystem, dt: float, delta_T, outputs=(), *, window: s
             prop[a] = prop[a - 1] @ P1  # contracting products: no growth of round-off
     phi_d = scipy.linalg.expm(-Lam * float(system.delay))
     phi_frac = scipy.linalg.expm(-Lam * (phi * h)) if frac else np.eye(nc)
-    mom_k = np.zeros((len(_TYPES), 4, nc, nc))
-    mom_p = np.zeros((len(_TYPES), 4, nc, nc))
-    core_k = np.zeros((len(_TYPES), 4, nc, nc))  # the moments before the factor K: mom = core K
+    # the moments before their factor K (mom = core K): in modal coordinates they are diagonal
+    core_k = np.zeros((len(_TYPES), 4, nc, nc))
     core_p = np.zeros((len(_TYPES), 4, nc, nc))
     if frac:  # partial interval [1−φ, 1] of σ: h∫ e^{−Λ(σ−1+φ)h} σ^q dσ, σ = 1 − φ + φu
         D = _decay_moments(Lam * (phi * h))
@@ -494,27 +493,29 @@ def build_plan(system: DelaySystem, dt: float, delta_T, outputs=(), *, window: s
         coef = _lagrange(off, deg)
         for k in range(deg + 1):
             core_k[t, k] = phi_frac @ sum(coef[k, q] * JL[q] for q in range(4))
-            mom_k[t, k] = core_k[t, k] @ Kf
             if frac:
                 core_p[t, k] = sum(coef[k, q] * JP[q] for q in range(4))
-                mom_p[t, k] = core_p[t, k] @ Kf
-    # standard weights of the window nodes m−N−e+k (k = 0..N+e)
+    mom_k, mom_p = core_k @ Kf, core_p @ Kf
+    # standard weights of the window nodes m−N−e+k (k = 0..N+e), and in modal coordinates also
+    # their diagonal factors wcore (weights = wcore K) for the κ mode below
     weights = np.zeros((N + e + 1, nc, nc))
-    wcore = np.zeros((N + e + 1, nc, nc))  # weights = wcore K
+    wcore = np.zeros((N + e + 1, nc, nc)) if tm is not None else None
     for a in range(N):  # full interval a: [t_{m−N+a}, t_{m−N+a+1}]
         s_w = min(max(a + e - 1, 0), N + e - 3)
         t = K.stencil_type(s_w - (a + e), 3)
         for k in range(4):
             weights[s_w + k] += prop[a] @ mom_k[t, k]
-            wcore[s_w + k] += prop[a] @ core_k[t, k]
+            if wcore is not None:
+                wcore[s_w + k] += prop[a] @ core_k[t, k]
     if frac:  # the partial far-end interval, centred stencil m−N−2 … m−N+1
         t = K.stencil_type(-1, 3)
         for k in range(4):
             weights[k] += mom_p[t, k]
-            wcore[k] += core_p[t, k]
+            if wcore is not None:
+                wcore[k] += core_p[t, k]
     # κ mode: in modal coordinates every weight is diag(w_k) K, so the kernel keeps κ_j = K f_j
     # and a window node costs n_c multiply-adds instead of n_c²
-    kappa = tm is not None and _is_diagonal(wcore) and _is_diagonal(phi_d[None])
+    kappa = wcore is not None and _is_diagonal(wcore) and _is_diagonal(phi_d[None])
 
     plan = FastPlan(F=np.zeros(0), I=np.zeros(0, dtype=np.int64), grid=grid, n=n, p=p, nc=nc, nd=nd, ny=0, state_len=0,
                     weights=weights, system=system, delta_T=delta_T, dcols=dcols, window="direct", e=e,

@@ -22,6 +22,7 @@ kernel source and the header, so a changed kernel or plan layout never meets a s
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import importlib.util
 import os
@@ -61,9 +62,15 @@ def _header(plan) -> np.ndarray:
     return np.asarray(plan.I[: K.I_VBASE], dtype=np.int64)
 
 
+@functools.cache
+def _kernel_source() -> str:
+    """The generic kernel's source, read once per process."""
+    return Path(K.__file__).read_text(encoding="utf-8")
+
+
 def _source(header: np.ndarray) -> str:
     """The kernel's source with every header read replaced by its value in ``header``."""
-    text = Path(K.__file__).read_text(encoding="utf-8")
+    text = _kernel_source()
     head, sep, body = text.partition(_MARK)
     if not sep:  # pragma: no cover - the kernel's layout is fixed
         raise RuntimeError("fast kernel: no @intrinsic marker to specialise after")
@@ -96,8 +103,7 @@ def specialised_kernel(plan) -> ModuleType:
     one's (:func:`check_header` guards the calls).
     """
     header = _header(plan)
-    kernel_text = Path(K.__file__).read_bytes()
-    key = hashlib.sha256(kernel_text + header.tobytes()).hexdigest()[:20]
+    key = hashlib.sha256(_kernel_source().encode("utf-8") + header.tobytes()).hexdigest()[:20]
     with _LOCK:
         if key in _LOADED:
             return _LOADED[key]
