@@ -65,11 +65,12 @@ class ModelTable(FlappingKeys):
     trim mode; ``period``: the period of the dynamics' periodic coefficients (Ωt) or None;
     ``load_sharing_key``: the ``[trim]`` key a load-sharing trim needs (``"C_T"`` or
     ``"total_lift"``); ``trim_modes``: the trim modes the kind accepts; ``closed_form``: whether
-    ``method = "closed-form"`` exists for it.
+    ``method = "closed-form"`` exists for it; ``cyclic_pitch``: whether ``[trim]`` cyclic pitch applies.
     """
 
     rotors: ClassVar[int] = 2
     load_sharing_key: ClassVar[str] = "C_T"
+    cyclic_pitch: ClassVar[bool] = False
     trim_modes: ClassVar[tuple[str, ...]] = ("load-sharing", "pitch")
 
     def delay_for(self, trim_mode: str) -> float:

@@ -51,6 +51,11 @@ class TrimConfig(_Strict):
     C_T: Real | None = Field(None, gt=0, le=0.1, description="Thrust coefficient of each rotor (multi-state models), in (0, 0.1].")
     theta_U: Real | None = Field(None, ge=-100, le=100, description="Upper-rotor pitch θ_U.")
     theta_L: Real | None = Field(None, ge=-100, le=100, description="Lower-rotor pitch θ_L.")
+    theta_1c_U: Real = Field(0.0, ge=-1, le=1, description="Upper-rotor cyclic pitch θ_1c (rad, multiplies cos ψ' in the rotor's own azimuth), in [-1, 1]; finite blades.")
+    theta_1s_U: Real = Field(0.0, ge=-1, le=1, description="Upper-rotor cyclic pitch θ_1s (rad, multiplies sin ψ'), in [-1, 1]; finite blades.")
+    theta_1c_L: Real = Field(0.0, ge=-1, le=1, description="Lower-rotor cyclic pitch θ_1c (rad), in [-1, 1]; finite blades.")
+    theta_1s_L: Real = Field(0.0, ge=-1, le=1, description="Lower-rotor cyclic pitch θ_1s (rad), in [-1, 1]; finite blades.")
+    cyclic: Literal["given", "zero-flapping"] = Field("given", description='Cyclic pitch: "given" (the theta_1c/theta_1s keys) or "zero-flapping" (trimmed so that each rotor\'s first-harmonic flapping vanishes; load-sharing trim, finite blades with flapping).')
 
     @model_validator(mode="after")
     def _mode_keys(self):
@@ -185,6 +190,10 @@ class Config(_Strict):
                 raise ValueError(f"trim.{other}: kind = '{kind}' takes {need}, not {other}")
             if need == "C_T" and self.trim.C_T is None:
                 raise ValueError(f"trim.C_T: kind = '{kind}' with mode = 'load-sharing' needs C_T")
+        cyclic = [k for k in ("theta_1c_U", "theta_1s_U", "theta_1c_L", "theta_1s_L") if getattr(self.trim, k) != 0.0]
+        if (cyclic or self.trim.cyclic != "given") and not m.cyclic_pitch:
+            key = cyclic[0] if cyclic else "cyclic"
+            raise ValueError(f"trim.{key}: kind = '{kind}' has no cyclic pitch (only the finite-blade model has)")
         if self.trim.mode == "pitch" and m.rotors == 2 and self.trim.theta_L is None:
             raise ValueError("trim.theta_L: a coaxial rotor in mode = 'pitch' needs theta_L")
         if self.trim.mode == "pitch" and m.rotors == 1 and self.trim.theta_L is not None:

@@ -64,6 +64,8 @@ def _describe(name: str, roles, pitch_units: str = "rad") -> tuple[str, str]:
         return f"{rn(name[4:])} thrust coefficient C_T", "1"
     if base == "F":
         return f"{rn(suffix)} lift F (scaled model units)", "1"
+    if base == "b" and suffix[:3] in ("1c_", "1s_"):
+        return f"{rn(suffix[3:])} first-harmonic flapping b_{suffix[:2]} (fixed-frame multiblade coordinate)", "rad"
     if base == "b":
         return f"{rn(suffix)} blade flapping angle b", "rad"
     if base == "bdot":
@@ -76,6 +78,8 @@ def _describe(name: str, roles, pitch_units: str = "rad") -> tuple[str, str]:
         if pitch_units == "rad":
             return "collective pitch input θ(t) of each rotor", "rad"
         return "collective pitch input θ(t) of each rotor (scaled model units)", "1"
+    if name in ("pitch_1c", "pitch_1s"):
+        return f"cyclic pitch input θ_{name[-2:]} of each rotor (its own azimuth)", "rad"
     if name == "delta_profile":
         return f"co-state profile δ_{up}(t − lag | t) at each profile time", "1"
     return name, "1"
@@ -263,9 +267,13 @@ def to_dataset(
         ds.attrs[label] = float(val)
         if roles != ("U", "L")[: len(roles)]:  # e.g. wind turbines: theta_F, theta_T as well
             ds.attrs[f"theta_{roles[model.inputs.index(label)]}"] = float(val)
-    n_c = len(model.inputs)
+    n_c = min(len(model.inputs), len(roles))  # the collective of each rotor
     ds["pitch"] = (("t", "rotor"), traj.u[:, :n_c])
     ds = ds.assign_coords(rotor=("rotor", list(roles[:n_c])))
+    for part in ("1c", "1s"):  # cyclic pitch inputs, when the system has them
+        cols = [system.input_labels.index(f"theta_{part}_{X}") for X in ("U", "L") if f"theta_{part}_{X}" in system.input_labels]
+        if len(cols) == n_c:
+            ds[f"pitch_{part}"] = (("t", "rotor"), traj.u[:, cols])
     pitch_units = model.pitch_units
     for name in ds.data_vars:
         long_name, units = _describe(name, roles, pitch_units)

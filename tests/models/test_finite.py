@@ -32,7 +32,9 @@ class _CT:
 
 
 def _model(**kw):
-    base = dict(blades=3, harmonics=3, states=2, sigma=0.1, lift_slope=5.73, freestream=0.1, climb=0.1, spacing=0.5, flapping=FLAP)
+    # the printed μ terms only (skew = "off"): the oracles here are the blade-element sums of 5.31–5.48
+    base = dict(blades=3, harmonics=3, states=2, sigma=0.1, lift_slope=5.73, freestream=0.1, climb=0.1, spacing=0.5, flapping=FLAP,
+                skew="off")
     base.update(kw)
     return FiniteBladeCoaxial(**base)
 
@@ -341,7 +343,7 @@ def test_edgewise_flow_warning_names_the_left_out_term_and_points_at_the_caller(
         _model(advance_ratio=0.1, harmonics=2).system()
     assert str(rec[0].message) == (
         "advance_ratio = 0.1: edgewise flow runs with the printed μ terms of eqs. 5.31-5.32 "
-        "and 5.47-5.48 but without the wake skew L̃(χ) (axial-flow inflow matrices)"
+        "and 5.47-5.48 but without the wake skew L̃(χ) (axial-flow inflow matrices; model.skew = 'off')"
     )
     # stacklevel: the warning points at the caller, not at the model's own line (under mutmut the
     # caller is its trampoline, so the check is only that it is not finite.py itself)

@@ -39,7 +39,7 @@ class _Trim:
 def _quiet(**kw):
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", SkewedWakeWarning)
-        m = FiniteBladeCoaxial(**kw)
+        m = FiniteBladeCoaxial(**({"skew": "off"} | kw))  # the printed μ terms (the oracles' model)
         return m, m.system()
 
 

@@ -233,12 +233,13 @@ def test_wind_turbine_operating_point_is_eqs_6_1_to_6_3():
     assert wind_turbine_flow(eta) == pytest.approx(eta + nu, rel=1e-14)
 
 
-def test_edgewise_flow_warns():
+def test_edgewise_flow_warns_only_without_the_wake_skew():
     with pytest.warns(SkewedWakeWarning, match=r"advance_ratio = 0\.2"):
-        FiniteBladeCoaxial(harmonics=0, states=1, advance_ratio=0.2).system()
+        FiniteBladeCoaxial(harmonics=0, states=1, advance_ratio=0.2, skew="off").system()
     with warnings.catch_warnings():
         warnings.simplefilter("error", SkewedWakeWarning)
         FiniteBladeCoaxial(harmonics=0, states=1, advance_ratio=0.0).system()
+        FiniteBladeCoaxial(harmonics=0, states=1, advance_ratio=0.2).system()  # skew = "auto": the skewed wake
 
 
 def test_finite_blade_flow_and_wind_turbine_checks():

@@ -59,11 +59,16 @@ from coaxflow.coupling import coaxial_velocity_maps, coupling
 from coaxflow.matrices import galerkin
 from coaxflow.models.base import ModelBase, Stations
 from coaxflow.models.poc import Flapping
+from coaxflow.skew import mass_flow as mass_flow_vector
+from coaxflow.skew import skew_angle
+from coaxflow.skew_coupling import skewed_coupling, skewed_velocity_maps
 from coaxflow.system import DelaySystem, LinearForm, SampledForm, SignalSpace
 from coaxflow.velocity import VelocityMaps
 
-__all__ = ["FiniteBladeCoaxial", "FiniteBladeModel", "SkewedWakeWarning", "mbc_modes", "DEFAULT_FREESTREAM", "MAX_COND_M"]
+__all__ = ["FiniteBladeCoaxial", "FiniteBladeModel", "SkewedWakeWarning", "mbc_modes", "DEFAULT_FREESTREAM", "MAX_COND_M", "CYCLIC_KEYS"]
 
+#: The cyclic pitch inputs, rad: θ_q = θ + θ_1c cos ψ'_q + θ_1s sin ψ'_q in each rotor's own azimuth ψ'.
+CYCLIC_KEYS = ("theta_1c_U", "theta_1s_U", "theta_1c_L", "theta_1s_L")
 #: Flow through the disks v (per ΩR) when ``freestream`` is not given (helicopter runs, §5.3).
 DEFAULT_FREESTREAM = 0.1
 #: Largest cond₂(M) of the Galerkin mass matrix a configuration may ask for (docs/matrices.md).
@@ -88,8 +93,10 @@ class FiniteBladeModel(ModelTable):
     climb: Real = Field(0.0, ge=-1, le=1, description="Climb (or wind) speed η through the disks (per ΩR), in [-1, 1].")
     advance_ratio: Real = Field(0.0, ge=0, le=1, description="Advance ratio μ (per ΩR), in [0, 1].")
     spacing: Real = Field(1.0, gt=0, le=100, description="Rotor spacing d (rotor radii), in (0, 100].")
+    skew: Literal["auto", "off"] = Field("auto", description='Wake skew in edgewise flow: "auto" (the skewed inflow L̃(χ), mass flow and coupling, χ = atan(μ/v), when μ > 0) or "off" (the printed μ terms only, axial inflow matrices).')
 
     trim_modes: ClassVar[tuple[str, ...]] = ("load-sharing", "pitch", "wind-turbine")
+    cyclic_pitch: ClassVar[bool] = True
 
     @model_validator(mode="after")
     def _conditioning(self):
@@ -121,7 +128,15 @@ class FiniteBladeModel(ModelTable):
     def check(self, config) -> None:
         if config.trim.mode == "wind-turbine" and not self.climb > 0:
             raise ValueError(f"model.climb: a wind-turbine trim needs the wind η = climb > 0 (got {self.climb:g})")
-        # then the default flow v = η + ν = 2η/3 (eq. 6.1) is positive too: nothing more to check
+        # then the default flow v = η + ν = 2η/3 (eq. 6.1) is positive too
+        if config.trim.cyclic == "zero-flapping":
+            if config.trim.mode != "load-sharing":
+                raise ValueError(f"trim.cyclic: 'zero-flapping' trims the cyclic pitch with mode = 'load-sharing', not '{config.trim.mode}'")
+            if not self.flapping or self.blades < 3:
+                raise ValueError("trim.cyclic: 'zero-flapping' needs flapping = true and blades >= 3 (the first-harmonic "
+                                 f"multiblade coordinates; got flapping = {str(self.flapping).lower()}, blades = {self.blades})")
+            if any(getattr(config.trim, k) != 0.0 for k in CYCLIC_KEYS):
+                raise ValueError("trim.theta_1c_U: with cyclic = 'zero-flapping' the cyclic pitch is trimmed; give no theta_1c/theta_1s")
 
 #: Relative size above which a harmonic that blade symmetry forbids is treated as a bug.
 _SYMMETRY_CHECK = 1e-11
@@ -211,8 +226,10 @@ class FiniteBladeCoaxial(ModelBase):
     flapping: Flapping | None = None
     stations: Stations = field(default_factory=Stations)
     roles: tuple[str, str] = ("U", "L")
+    skew: Literal["auto", "off"] = "auto"
+    cyclic: tuple[float, float, float, float] | None = None
+    cyclic_trim: Literal["given", "zero-flapping"] = "given"
 
-    inputs = ("theta_U", "theta_L")
     kind: ClassVar[str] = "finite-blade"
     config_table: ClassVar[type] = FiniteBladeModel
     description: ClassVar[str] = "coaxial rotor or tandem turbines with finite blades"
@@ -224,12 +241,34 @@ class FiniteBladeCoaxial(ModelBase):
 
     @classmethod
     def from_config(cls, config) -> "FiniteBladeCoaxial":
-        m = config.model
-        mode = config.trim.mode
+        m, tr = config.model, config.trim
+        mode = tr.mode
+        given = tuple(float(getattr(tr, k)) for k in CYCLIC_KEYS)
+        cyclic = given if (tr.cyclic == "zero-flapping" or any(given)) else None
         return cls(blades=m.blades, harmonics=m.harmonics, states=m.states, sigma=m.sigma, lift_slope=m.lift_slope,
                    freestream=m.flow(mode), climb=m.climb, advance_ratio=m.advance_ratio, spacing=m.spacing,
                    flapping=Flapping.from_config(m), stations=Stations.from_config(config.output),
-                   roles=("F", "T") if mode == "wind-turbine" else ("U", "L"))  # fmt: skip
+                   roles=("F", "T") if mode == "wind-turbine" else ("U", "L"), skew=m.skew, cyclic=cyclic,
+                   cyclic_trim=tr.cyclic)  # fmt: skip
+
+    @property
+    def inputs(self) -> tuple[str, ...]:
+        """The control inputs: the collective pitch of each rotor, and the cyclic pitch when it is trimmed (rad)."""
+        return ("theta_U", "theta_L") + (CYCLIC_KEYS if self.cyclic_trim == "zero-flapping" else ())
+
+    @property
+    def chi(self) -> float:
+        """The wake skew angle χ = atan(μ/v) (rad; the flow v through the disks read as the normal flow λ,
+        docs/forward-flight.md), 0 in axial flow or with ``skew = "off"``."""
+        if self.skew == "off" or self.advance_ratio == 0.0:
+            return 0.0
+        return skew_angle(self.advance_ratio, self.freestream)
+
+    @property
+    def mass_flow(self) -> float:
+        """The mass-flow parameter of both rotors (per ΩR): V_T = V = √(μ² + v²) in skewed flow (Peters–He
+        with a prescribed normal flow v and no separate mean induced flow), v otherwise."""
+        return math.hypot(self.advance_ratio, self.freestream) if self.chi != 0.0 else self.freestream
 
     def __post_init__(self):
         for name, lo in (("blades", 1), ("harmonics", 0), ("states", 1)):
@@ -245,6 +284,14 @@ class FiniteBladeCoaxial(ModelBase):
                 raise ValueError(f"{name} must be finite")
         if self.advance_ratio < 0:
             raise ValueError("advance_ratio must be >= 0")
+        if self.skew not in ("auto", "off"):
+            raise ValueError(f"skew must be 'auto' or 'off', got {self.skew!r}")
+        if self.cyclic_trim not in ("given", "zero-flapping"):
+            raise ValueError(f"cyclic_trim must be 'given' or 'zero-flapping', got {self.cyclic_trim!r}")
+        if self.cyclic is not None and (len(self.cyclic) != 4 or not all(math.isfinite(v) for v in self.cyclic)):
+            raise ValueError("cyclic must be four finite angles (theta_1c_U, theta_1s_U, theta_1c_L, theta_1s_L), rad")
+        if self.cyclic_trim == "zero-flapping" and (self.cyclic is None or not self.flapping or self.blades < 3):
+            raise ValueError("cyclic_trim = 'zero-flapping' needs cyclic inputs, flapping and blades >= 3")
 
     # ---- structure ------------------------------------------------------------------------
     @property
@@ -312,11 +359,16 @@ class FiniteBladeCoaxial(ModelBase):
         return {}
 
     def load_targets(self, trim) -> dict[str, tuple[int, float]]:
-        """Equal revolution-averaged thrust: mean τ₁⁰ = (√3/4) C_T on both rotors (D.24, D.35)."""
+        """Equal revolution-averaged thrust: mean τ₁⁰ = (√3/4) C_T on both rotors (D.24, D.35); with
+        ``cyclic_trim = "zero-flapping"`` also zero revolution-mean first-harmonic flapping b_1c, b_1s of
+        each rotor (the multiblade coordinates of the fixed frame: no tip-path-plane tilt)."""
         i = self.first_pressure_state
         goal = math.sqrt(3.0) / 4.0 * trim.C_T
         U, L = self.roles
-        return {f"tau_{U}": (i, goal), f"tau_{L}": (i, goal)}
+        targets = {f"tau_{U}": (i, goal), f"tau_{L}": (i, goal)}
+        if self.cyclic_trim == "zero-flapping":
+            targets |= {f"b_{mode}_{X}": (0, 0.0) for X in (U, L) for mode in ("1c", "1s")}
+        return targets
 
     def state_groups(self):
         S = self.basis.size
@@ -347,167 +399,277 @@ class FiniteBladeCoaxial(ModelBase):
 
     def velocity_maps(self, r, psi_deg) -> VelocityMaps:
         """Disk velocities at fixed-frame points (r̄, ψ in deg), eqs. 5.15-5.16 and 5.27-5.30."""
-        return coaxial_velocity_maps(self.basis, self.spacing, r, psi_deg, self.roles)
+        if self.chi == 0.0:
+            return coaxial_velocity_maps(self.basis, self.spacing, r, psi_deg, self.roles)
+        return skewed_velocity_maps(self.basis, self.spacing, self.chi, r, psi_deg, self.roles)  # Eqs. (2.44), (5.29)
 
     def harmonic_bound(self) -> int:
         """An upper bound on the harmonic degree of any coefficient (for exact sampling)."""
         return 2 * int(self.harmonics) + int(self.blades) + 4
 
+    @property
+    def input_labels(self) -> tuple[str, ...]:
+        """Inputs of the system: collectives, the cyclic pitch when present, the climb η (fixed, last)."""
+        return ("theta_U", "theta_L") + (CYCLIC_KEYS if self.cyclic is not None else ()) + ("eta",)
+
     # ---- assembly -------------------------------------------------------------------------
     def system(self) -> DelaySystem:
-        if self.advance_ratio > 0:
+        """The periodic delay system of Chapter 5 (eqs. 5.1–5.48), with the wake skew of forward flight."""
+        if self.advance_ratio > 0 and self.chi == 0.0:
             warnings.warn(
                 f"advance_ratio = {self.advance_ratio:g}: edgewise flow runs with the printed μ terms of eqs. 5.31-5.32 "
-                "and 5.47-5.48 but without the wake skew L̃(χ) (axial-flow inflow matrices)",
+                "and 5.47-5.48 but without the wake skew L̃(χ) (axial-flow inflow matrices; model.skew = 'off')",
                 SkewedWakeWarning,
                 stacklevel=2,
             )
-        basis = self.basis
-        S = basis.size
-        Q = int(self.blades)
-        modes = self.modes
-        nz = len(modes)
-        flap = self.flapping
-        n = 2 * S + (4 * nz if flap else 0)
-        sp = SignalSpace(n=n, p=3, nc=S)
-        Lam = galerkin(basis).inflow_operator()  # Λ = M⁻¹D (axial flow, L̃ = M)
-        cp = coupling(basis, self.spacing)
-        v, mu, eta_in = self.freestream, self.advance_ratio, sp.u(2)
-        si = basis.shape_index  # state -> radial shape
-        n_sh = len(basis.shapes)
-        msign = np.where(basis.m % 2 == 0, 1.0, -1.0)  # cos/sin(m(ψ + π)) = (−1)^m cos/sin(mψ)
-        adj = np.diag(msign)
-        P = basis.pressure_mask.astype(float)
-        kappa = np.where(basis.m == 0, self.sigma * self.lift_slope / 8.0, self.sigma * self.lift_slope / 4.0)
-        rowscale = np.diag(P * kappa / Q)  # κ_m/Q on pressure rows only (5.7-5.9, 5.31)
+        return _Assembly(self).system()
 
-        aU, aL, aUd = sp.x(slice(0, S)), sp.x(slice(S, 2 * S)), sp.xd(slice(0, S))
-        c, T = sp.c(), sp.T()
-        U, L = self.roles
+
+class _Assembly:
+    """The finite-blade delay system of one :class:`FiniteBladeCoaxial`, built in stages.
+
+    Signals (:class:`~coaxflow.system.SignalSpace`): x = (α_U, α_L, [z_U, ż_U, z_L, ż_L]) with the
+    multiblade flapping coordinates z; u = (θ_U, θ_L, [θ_1c_U, θ_1s_U, θ_1c_L, θ_1s_L], η).  The blade
+    loads and flapping are written at sample times (:meth:`blade_terms`) and their harmonics recovered
+    exactly (:meth:`periodic`).
+    """
+
+    def __init__(self, model: FiniteBladeCoaxial):
+        self.model = m = model
+        self.basis = basis = m.basis
+        self.S = S = basis.size
+        self.Q = int(m.blades)
+        self.modes = m.modes
+        self.nz = nz = len(self.modes)
+        self.flap = m.flapping
+        n = 2 * S + (4 * nz if self.flap else 0)
+        self.inputs = m.input_labels
+        self.sp = sp = SignalSpace(n=n, p=len(self.inputs), nc=S)
+        self.Lam = galerkin(basis).inflow_operator()  # M⁻¹D: Λ in axial flow (L̃ = M)
+        self.chi = m.chi
+        if self.chi == 0.0:
+            self.generator = m.freestream * self.Lam  # Eqs. (5.3), (5.6): −δ* + vΛδ = ΛSτ_U
+            self.skewed = None
+        else:  # Eq. (2.42) with the Peters–He mass flow, V_T = V = √(μ² + v²): Λ_v = M⁻¹D V L̃⁻¹M
+            V = m.mass_flow
+            self.generator = galerkin(basis, self.chi).inflow_operator(mass_flow_vector(basis, V, V))
+            self.skewed = skewed_coupling(basis, float(m.spacing), self.chi)
+        self.cp = coupling(basis, m.spacing)
+        U, L = self.roles = m.roles
+        self.aU, self.aL, self.aUd = sp.x(slice(0, S)), sp.x(slice(S, 2 * S)), sp.xd(slice(0, S))
+        self.c, self.T = sp.c(), sp.T()
         o = 2 * S
-        z = {U: sp.x(slice(o, o + nz)), L: sp.x(slice(o + 2 * nz, o + 3 * nz))} if flap else {}
-        zd = {U: sp.x(slice(o + nz, o + 2 * nz)), L: sp.x(slice(o + 3 * nz, o + 4 * nz))} if flap else {}
-        # sources of the velocity each rotor's blades see: on-disk (own) and off-disk (other) states
-        own = {U: aU, L: aL + aUd + adj @ c}  # Eqs. (5.27), (5.28) + (5.30) delayed terms
-        off = {U: aL, L: -(adj @ T)}  # Eqs. (5.29), (5.30) current co-states (ψ*)
-        theta = {U: sp.u(0), L: sp.u(1)}
-        direction = {U: 1, L: -1}  # Eqs. (5.10), (5.11)
+        self.z = {U: sp.x(slice(o, o + nz)), L: sp.x(slice(o + 2 * nz, o + 3 * nz))} if self.flap else {}
+        self.zd = {U: sp.x(slice(o + nz, o + 2 * nz)), L: sp.x(slice(o + 3 * nz, o + 4 * nz))} if self.flap else {}
+        self.theta = {U: sp.u(0), L: sp.u(1)}
+        self.cyclic = {U: (sp.u(2), sp.u(3)), L: (sp.u(4), sp.u(5))} if m.cyclic is not None else None
+        self.eta = sp.u(len(self.inputs) - 1)
+        msign = np.where(basis.m % 2 == 0, 1.0, -1.0)  # cos/sin(m(ψ + π)) = (−1)^m cos/sin(mψ)
+        self.adj = np.diag(msign)
+        P = basis.pressure_mask.astype(float)
+        kappa = np.where(basis.m == 0, m.sigma * m.lift_slope / 8.0, m.sigma * m.lift_slope / 4.0)
+        self.rowscale = np.diag(P * kappa / self.Q)  # κ_m/Q on pressure rows only (5.7-5.9, 5.31)
+
+    def azimuth(self, psi: np.ndarray) -> np.ndarray:
+        """(L, n_shapes, S): each state's azimuthal factor at blade azimuth ψ, in its shape's row."""
+        basis = self.basis
+        mpsi = psi[:, None] * basis.m[None, :]
+        fac = np.where(basis.is_cos[None, :], np.cos(mpsi), np.sin(mpsi))
+        Az = np.zeros((psi.size, len(basis.shapes), self.S))
+        Az[:, basis.shape_index, np.arange(self.S)] = fac
+        return Az
+
+    def coupling_terms(self, X: str, psi, s, Az):
+        """The other rotor's velocity in rotor X's blade load and flapping moment at blade azimuths ψ.
+
+        Axial flow: the separable couplings (own-disk shapes for the upper rotor's delayed states and
+        co-states on the lower disk, off-disk shapes otherwise; 5.27–5.30, 5.36–5.44).  Skewed flow:
+        the projected fields of :mod:`coaxflow.skew_coupling` at ψ.  Returns (load, flap) forms
+        without the sign (they are subtracted) and the own-disk form whose loads use B, B2, B̃, B̃2.
+        """
+        U, L = self.roles
+        cp, mu = self.cp, self.model.advance_ratio
+        col = _col
+        if self.skewed is None:
+            own = {U: self.aU, L: self.aL + self.aUd + self.adj @ self.c}[X]  # Eqs. (5.27), (5.28) + (5.30) delayed
+            off = {U: self.aL, L: -(self.adj @ self.T)}[X]  # Eqs. (5.29), (5.30) current co-states (ψ*)
+            w_off = Az @ off
+            load = (cp.C + col(mu * s) * cp.C2) @ w_off
+            flap = (cp.Ct[None, :] + col(mu * s) * cp.Ct2[None, :]) @ w_off if self.flap else None
+            return Az @ own, load, flap
+        sc = self.skewed
+        side, signals = ("upper", {"alpha_other": self.aL}) if X == U else \
+            ("lower", {"alpha_delayed": self.aUd, "costate": self.c, "terminal": self.T})  # fmt: skip
+        load = flap = None
+        for name, form in signals.items():
+            term = (sc.matrices(side, "load", name, psi) + col(mu * s) * sc.matrices(side, "load_mu", name, psi)) @ form
+            load = term if load is None else load + term
+            if self.flap:
+                ft = (sc.matrices(side, "flap", name, psi) + col(mu * s) * sc.matrices(side, "flap_mu", name, psi)) @ form
+                flap = ft if flap is None else flap + ft
+        own = self.aU if X == U else self.aL
+        return Az @ own, load, flap
+
+    def pitch(self, X: str, s, co):
+        """Blade pitch θ_q = θ + θ_1c cos ψ'_q + θ_1s sin ψ'_q (ψ' the rotor's own azimuth: cos ψ' = cos ψ,
+        sin ψ' = s, the same mirror as the in-plane flow of eq. 5.13)."""
+        if self.cyclic is None:
+            return self.theta[X]
+        c1, s1 = self.cyclic[X]
+        return self.theta[X] + co * c1 + s * s1
+
+    def blade_terms(self, t: np.ndarray):
+        """Loads (5.31-5.32), MBC flapping accelerations (5.47-5.48) and per-blade outputs at the
+        sample times ``t`` (all at once)."""
+        m, sp, cp, Q, S, nz, flap = self.model, self.sp, self.cp, self.Q, self.S, self.nz, self.flap
+        mu, eta_in, col = m.advance_ratio, self.eta, _col
         A, A2, A3 = cp.A[:, None], cp.A2[:, None], cp.A3[:, None]
-        Bt, Bt2, Ct, Ct2 = cp.Bt[None, :], cp.Bt2[None, :], cp.Ct[None, :], cp.Ct2[None, :]
-
-        def azimuth(psi: np.ndarray) -> np.ndarray:
-            """(L, n_shapes, S): each state's azimuthal factor at blade azimuth ψ, in its shape's row."""
-            mpsi = psi[:, None] * basis.m[None, :]
-            fac = np.where(basis.is_cos[None, :], np.cos(mpsi), np.sin(mpsi))
-            Az = np.zeros((psi.size, n_sh, S))
-            Az[:, si, np.arange(S)] = fac
-            return Az
-
-        def col(v):  # one coefficient per sample time, as (L, 1, 1) for matrix sums
-            return v[:, None, None]
-
-        def at(t: np.ndarray):
-            """Loads (5.31-5.32), MBC flapping accelerations (5.47-5.48) and per-blade outputs at
-            the sample times ``t`` (all at once)."""
-            loads, flaps, b_out, bd_out = {}, {}, {}, {}
-            for X in (U, L):
-                tau = sp.zero(S)
-                zdd = sp.zero(nz) if flap else None
-                bq_rows, bdq_rows = [], []
-                for q in range(1, Q + 1):
-                    psi = direction[X] * (t + 2.0 * math.pi * (q - 1) / Q)
-                    # U_T = r̄ + μ s: the lower rotor turns the other way, so its blades meet the
-                    # in-plane flow as the mirror image, s = −sin ψ_{q,L} (Eq. (5.13), errata)
-                    s, co = direction[X] * np.sin(psi), np.cos(psi)
-                    Az = azimuth(psi)
-                    w_own, w_off = Az @ own[X], Az @ off[X]
-                    if flap:
-                        Tq, Tdq, Tddq, Wq = _mbc(modes, Q, q, psi, direction[X])
-                        bq = Tq[:, None, :] @ z[X]
-                        bdq = Tq[:, None, :] @ zd[X] + Tdq[:, None, :] @ z[X]
-                        bq_rows.append(bq)
-                        bdq_rows.append(bdq)
-                    else:
-                        bq = bdq = sp.zero(1)
-                    bracket = (  # Eqs. (5.31), (5.32)
-                        (A + col(2 * mu * s) * A2 + col(mu * mu * s * s) * A3) @ theta[X]
-                        - (A2 + col(mu * s) * A3) @ eta_in
-                        - (cp.B + col(mu * s) * cp.B2) @ w_own
-                        - (cp.C + col(mu * s) * cp.C2) @ w_off
-                        - (A + col(mu * s) * A2) @ bdq
-                        - (col(mu * co) * A2 + col(mu * mu * co * s) * A3) @ bq
-                    )
-                    tau = tau + rowscale @ (Az.transpose(0, 2, 1) @ bracket)
-                    if flap:
-                        g2, p2 = flap.lock_number / 2.0, flap.p_squared
-                        rhs = (  # Eqs. (5.47), (5.48) with ψ_{q,L} and b (errata)
-                            (0.25 + 2.0 / 3.0 * mu * s + 0.5 * mu * mu * s * s) * theta[X]
-                            - (1.0 / 3.0 + 0.5 * mu * s) * eta_in
-                            - (Bt + col(mu * s) * Bt2) @ w_own
-                            - (Ct + col(mu * s) * Ct2) @ w_off
-                            - (0.25 + mu * s / 3.0) * bdq
-                            - (mu * co / 3.0 + 0.5 * mu * mu * co * s) * bq
-                        )
-                        bdd = -p2 * bq + g2 * rhs  # Eq. (5.40) in the form (5.47)
-                        # MBC: z̈_j = Σ_q W_j b̈_q − 2(Σ_q W_j Ṫ) ż − (Σ_q W_j T̈) z
-                        zdd = (zdd + Wq[:, :, None] @ bdd - (2.0 * np.einsum("li,lj->lij", Wq, Tdq)) @ zd[X]
-                               - np.einsum("li,lj->lij", Wq, Tddq) @ z[X])  # fmt: skip
-                loads[X] = tau
+        Bt, Bt2 = cp.Bt[None, :], cp.Bt2[None, :]
+        U, L = self.roles
+        direction = {U: 1, L: -1}  # Eqs. (5.10), (5.11)
+        loads, flaps, b_out, bd_out = {}, {}, {}, {}
+        for X in (U, L):
+            tau = sp.zero(S)
+            zdd = sp.zero(nz) if flap else None
+            bq_rows, bdq_rows = [], []
+            for q in range(1, Q + 1):
+                psi = direction[X] * (t + 2.0 * math.pi * (q - 1) / Q)
+                # U_T = r̄ + μ s: the lower rotor turns the other way, so its blades meet the
+                # in-plane flow as the mirror image, s = −sin ψ_{q,L} (Eq. (5.13), errata)
+                s, co = direction[X] * np.sin(psi), np.cos(psi)
+                Az = self.azimuth(psi)
+                w_own, other_load, other_flap = self.coupling_terms(X, psi, s, Az)
+                theta = self.pitch(X, s, co)
                 if flap:
-                    flaps[X] = zdd
-                    b_out[X] = SampledForm.stack(bq_rows)
-                    bd_out[X] = SampledForm.stack(bdq_rows)
-            return loads, flaps, b_out, bd_out
+                    Tq, Tdq, Tddq, Wq = _mbc(self.modes, Q, q, psi, direction[X])
+                    bq = Tq[:, None, :] @ self.z[X]
+                    bdq = Tq[:, None, :] @ self.zd[X] + Tdq[:, None, :] @ self.z[X]
+                    bq_rows.append(bq)
+                    bdq_rows.append(bdq)
+                else:
+                    bq = bdq = sp.zero(1)
+                bracket = (  # Eqs. (5.31), (5.32)
+                    (A + col(2 * mu * s) * A2 + col(mu * mu * s * s) * A3) @ theta
+                    - (A2 + col(mu * s) * A3) @ eta_in
+                    - (cp.B + col(mu * s) * cp.B2) @ w_own
+                    - other_load
+                    - (A + col(mu * s) * A2) @ bdq
+                    - (col(mu * co) * A2 + col(mu * mu * co * s) * A3) @ bq
+                )
+                tau = tau + self.rowscale @ (Az.transpose(0, 2, 1) @ bracket)
+                if flap:
+                    g2, p2 = flap.lock_number / 2.0, flap.p_squared
+                    rhs = (  # Eqs. (5.47), (5.48) with ψ_{q,L} and b (errata)
+                        (0.25 + 2.0 / 3.0 * mu * s + 0.5 * mu * mu * s * s) * theta
+                        - (1.0 / 3.0 + 0.5 * mu * s) * eta_in
+                        - (Bt + col(mu * s) * Bt2) @ w_own
+                        - other_flap
+                        - (0.25 + mu * s / 3.0) * bdq
+                        - (mu * co / 3.0 + 0.5 * mu * mu * co * s) * bq
+                    )
+                    bdd = -p2 * bq + g2 * rhs  # Eq. (5.40) in the form (5.47)
+                    # MBC: z̈_j = Σ_q W_j b̈_q − 2(Σ_q W_j Ṫ) ż − (Σ_q W_j T̈) z
+                    zd = self.zd[X]
+                    zdd = (zdd + Wq[:, :, None] @ bdd - (2.0 * np.einsum("li,lj->lij", Wq, Tdq)) @ zd
+                           - np.einsum("li,lj->lij", Wq, Tddq) @ self.z[X])  # fmt: skip
+            loads[X] = tau
+            if flap:
+                flaps[X] = zdd
+                b_out[X] = SampledForm.stack(bq_rows)
+                bd_out[X] = SampledForm.stack(bdq_rows)
+        return loads, flaps, b_out, bd_out
 
+    def harmonic_bound(self) -> int:
+        """An upper bound on the harmonic degree of any coefficient (for exact sampling)."""
+        extra = self.skewed.harmonics if self.skewed is not None else 0
+        return self.model.harmonic_bound() + extra
+
+    def outputs(self, tau, periodic) -> tuple[dict, dict]:
+        """Velocities at the stations, loads, C_T, flapping per blade (and its first harmonic when trimmed)."""
+        m, basis, S, Q, flap = self.model, self.basis, self.S, self.Q, self.flap
+        U, L = self.roles
+        outputs = {}
+        if flap:
+            for X in (U, L):
+                outputs[f"b_{X}"] = periodic(lambda smp, X=X: smp[2][X], blade_sum=False)
+                outputs[f"bdot_{X}"] = periodic(lambda smp, X=X: smp[3][X], blade_sum=False)
+        r, psi_deg = m.stations.grid()
+        maps = m.velocity_maps(r, psi_deg)
+        vel = maps.forms({f"alpha_{U}": self.aU, f"alpha_{L}": self.aL, f"alpha_{U}_delayed": self.aUd,
+                          f"delta_{U}": self.c, f"delta_{U}_terminal": self.T})  # fmt: skip
+        i1 = m.first_pressure_state
+        CT = 4.0 / math.sqrt(3.0)  # τ₁⁰ = (√3/4) C_T (D.24)
+        outputs |= vel
+        outputs |= {f"tau_{U}": tau[U], f"tau_{L}": tau[L],
+                    f"C_T_{U}": CT * (np.eye(S)[i1 : i1 + 1] @ tau[U]), f"C_T_{L}": CT * (np.eye(S)[i1 : i1 + 1] @ tau[L])}  # fmt: skip
+        pts = tuple(f"r={ri:g},psi={np.rad2deg(pi):g}" for ri, pi in zip(*m.stations.points()))
+        coords = {name: pts for name in vel}
+        coords |= {f"tau_{U}": basis.labels, f"tau_{L}": basis.labels, f"C_T_{U}": (f"C_T_{U}",), f"C_T_{L}": (f"C_T_{L}",)}
+        blades = tuple(str(q) for q in range(1, Q + 1))
+        if flap:
+            coords |= {f"b_{U}": blades, f"b_{L}": blades, f"bdot_{U}": blades, f"bdot_{L}": blades}
+        if m.cyclic is not None and flap and Q >= 3:  # the first-harmonic (tip-path-plane) flapping, fixed frame
+            for X in (U, L):
+                for mode in ("1c", "1s"):
+                    name = f"b_{mode}_{X}"
+                    outputs[name] = self.sp.x(self._mode_row(X, mode))
+                    coords[name] = (name,)
+        return outputs, coords
+
+    def _mode_row(self, X: str, mode: str) -> int:
+        U, L = self.roles
+        o = 2 * self.S + (0 if X == U else 2 * self.nz)
+        return o + self.modes.index(mode)
+
+    def system(self) -> DelaySystem:
+        m, basis, S, Lam, flap = self.model, self.basis, self.S, self.Lam, self.flap
+        U, L = self.roles
         K = self.harmonic_bound()
         L_s = 2 * K + 3
-        sample = at(2.0 * math.pi * np.arange(L_s) / L_s)
-        period_harmonic = self.dynamics_harmonic
+        sample = self.blade_terms(2.0 * math.pi * np.arange(L_s) / L_s)
+        period_harmonic = m.dynamics_harmonic
 
         def periodic(pick, *, blade_sum: bool) -> LinearForm:
             form = LinearForm.sampled(SampledForm.lift(pick(sample), L_s))
             return form.keep_multiples(period_harmonic, check=_SYMMETRY_CHECK * _scale(form)) if blade_sum else form
 
         tau = {X: periodic(lambda smp, X=X: smp[0][X], blade_sum=True) for X in (U, L)}
-        rows = [-v * (Lam @ aU) + Lam @ tau[U], -v * (Lam @ aL) + Lam @ tau[L]]  # Eqs. (5.1)-(5.2), (5.4)-(5.5)
-        outputs = {}
+        if self.skewed is None:
+            v = m.freestream
+            rows = [-v * (Lam @ self.aU) + Lam @ tau[U], -v * (Lam @ self.aL) + Lam @ tau[L]]  # Eqs. (5.1)-(5.2), (5.4)-(5.5)
+        else:  # Eq. (2.42): α* + Λ_v α = M⁻¹D τ
+            G = self.generator
+            rows = [-(G @ self.aU) + Lam @ tau[U], -(G @ self.aL) + Lam @ tau[L]]
         if flap:
             for X in (U, L):
-                rows += [zd[X], periodic(lambda smp, X=X: smp[1][X], blade_sum=True)]
-                outputs[f"b_{X}"] = periodic(lambda smp, X=X: smp[2][X], blade_sum=False)
-                outputs[f"bdot_{X}"] = periodic(lambda smp, X=X: smp[3][X], blade_sum=False)
-        r, psi_deg = self.stations.grid()
-        maps = self.velocity_maps(r, psi_deg)
-        vel = maps.forms({f"alpha_{U}": aU, f"alpha_{L}": aL, f"alpha_{U}_delayed": aUd, f"delta_{U}": c, f"delta_{U}_terminal": T})
-        i1 = self.first_pressure_state
-        CT = 4.0 / math.sqrt(3.0)  # τ₁⁰ = (√3/4) C_T (D.24)
-        outputs |= vel
-        outputs |= {f"tau_{U}": tau[U], f"tau_{L}": tau[L],
-                    f"C_T_{U}": CT * (np.eye(S)[i1 : i1 + 1] @ tau[U]), f"C_T_{L}": CT * (np.eye(S)[i1 : i1 + 1] @ tau[L])}  # fmt: skip
-        pts = tuple(f"r={ri:g},psi={np.rad2deg(pi):g}" for ri, pi in zip(*self.stations.points()))
-        coords = {name: pts for name in vel}
-        coords |= {f"tau_{U}": basis.labels, f"tau_{L}": basis.labels, f"C_T_{U}": (f"C_T_{U}",), f"C_T_{L}": (f"C_T_{L}",)}
-        blades = tuple(str(q) for q in range(1, Q + 1))
-        if flap:
-            coords |= {f"b_{U}": blades, f"b_{L}": blades, f"bdot_{U}": blades, f"bdot_{L}": blades}
+                rows += [self.zd[X], periodic(lambda smp, X=X: smp[1][X], blade_sum=True)]
+        outputs, coords = self.outputs(tau, periodic)
         labels = [f"alpha_{U}[{s}]" for s in basis.labels] + [f"alpha_{L}[{s}]" for s in basis.labels]
         if flap:
             for X in (U, L):
-                labels += [f"z_{X}[{m}]" for m in modes] + [f"zdot_{X}[{m}]" for m in modes]
+                labels += [f"z_{X}[{mode}]" for mode in self.modes] + [f"zdot_{X}[{mode}]" for mode in self.modes]
+        fixed = {"eta": float(m.climb)}
+        if m.cyclic is not None and m.cyclic_trim == "given":
+            fixed = dict(zip(CYCLIC_KEYS, (float(v) for v in m.cyclic))) | fixed
         return DelaySystem.from_forms(
             derivatives=LinearForm.stack(rows),
             load=tau[U],
-            generator=v * Lam,  # Eqs. (5.3), (5.6): −δ* + vΛδ = ΛSτ_U
+            generator=self.generator,  # Eqs. (5.3), (5.6), (2.45): −δ* + Λ_v δ = M⁻¹D S τ_U
             forcing=Lam @ np.diag(basis.adjoint_diagonal),
-            delay=self.delay,
+            delay=m.delay,
             state_labels=labels,
-            input_labels=("theta_U", "theta_L", "eta"),
+            input_labels=self.inputs,
             costate_labels=tuple(f"delta_{U}[{s}]" for s in basis.labels),
             outputs=outputs,
             output_coords=coords,
             period=2.0 * math.pi,
-            fixed_inputs={"eta": float(self.climb)},
+            fixed_inputs=fixed,
         )
+
+
+def _col(v):
+    """One coefficient per sample time, as (L, 1, 1) for matrix sums."""
+    return v[:, None, None]
 
 
 def _scale(form: LinearForm) -> float:
