@@ -240,14 +240,16 @@ def region_errors(p, w, ref, w00):
     return {k: float(np.max(e[sel])) for k, sel in (("on", on), ("above", up), ("below", down))}
 
 
-#: measured max error / w(0,0,0) at N = 20 (M = 8) on convergence_points(χ): on, below.  The
-#: must-show (3 %) holds at 30°, not at 45° (on the disk) and 60° (on and below):
-#: test_must_show_three_percent documents the gap (docs/forward-flight.md).
+#: measured max error / w(0,0,0) at N = 20 (M = 8) on convergence_points(χ): on the disk, and below
+#: it with the literal Galerkin reading at b and c (method="galerkin-below").  The default reading
+#: below (the derived-potential fields at b and c, as the coaxial model uses) is exact.  The
+#: must-show (3 %) holds at 30°, not at 45° and 60° on the disk: test_must_show_three_percent
+#: documents the gap (docs/forward-flight.md).
 MEASURED_N20 = {0.0: (0.0, 0.0), 30.0: (0.0219, 0.0127), 45.0: (0.0532, 0.0241), 60.0: (0.1226, 0.0482)}
 
 
 @functools.lru_cache(maxsize=None)
-def _states_errors(chi_deg, Ns=(2, 8, 20), M=8, study=False):
+def _states_errors(chi_deg, Ns=(2, 8, 20), M=8, study=False, method="states"):
     chi = math.radians(chi_deg)
     p = convergence_points(chi, rings=(0.0, 0.2, 0.4, 0.6, 0.8, 0.9, 0.95), n_psi=16, depths=(0.3, 1.0)) if study \
         else convergence_points(chi)
@@ -257,25 +259,37 @@ def _states_errors(chi_deg, Ns=(2, 8, 20), M=8, study=False):
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # cond(M) > 1e10 at N = 20: IllConditionedBasisWarning
         out = {N: region_errors(p, induced_velocity(p[:, 0], p[:, 1], p[:, 2], load, skew=chi, harmonics=M,
-                                                    states=N), ref, w00) for N in Ns}
+                                                    states=N, method=method), ref, w00) for N in Ns}
     return out
 
 
 @pytest.mark.parametrize("chi_deg", [0.0, 30.0, 45.0, 60.0])
 def test_states_converge_to_the_oracle(chi_deg):
-    """The finite-state field (Galerkin velocity on the disk, Σ â g above, the adjoint theorem
-    below) against the oracle as N grows (M = 8): exact above; on and below the error falls with N."""
+    """The finite-state field (Galerkin velocity on the disk, Σ â g above, the adjoint theorem with the
+    derived-potential fields below) against the oracle as N grows (M = 8): exact above and below; on the
+    disk the error falls with N."""
     errs = _states_errors(chi_deg)
     for N, e in errs.items():
-        assert e["above"] < 1e-9, (N, e)
+        assert e["above"] < 1e-9 and e["below"] < 1e-9, (N, e)
     if chi_deg == 0.0:
-        assert all(e["on"] < 1e-12 and e["below"] < 1e-12 for e in errs.values())
+        assert all(e["on"] < 1e-12 for e in errs.values())
         return
-    for region, k in (("on", 0), ("below", 1)):
-        assert errs[20][region] < errs[8][region] < errs[2][region], (region, errs)
-        assert errs[20][region] == pytest.approx(MEASURED_N20[chi_deg][k], rel=0.05)
+    assert errs[20]["on"] < errs[8]["on"] < errs[2]["on"], errs
+    assert errs[20]["on"] == pytest.approx(MEASURED_N20[chi_deg][0], rel=0.05)
     if chi_deg <= 30.0:
-        assert errs[20]["on"] < 0.03 and errs[20]["below"] < 0.03  # the must-show
+        assert errs[20]["on"] < 0.03  # the must-show
+
+
+@pytest.mark.parametrize("chi_deg", [0.0, 30.0, 60.0])
+def test_galerkin_reading_below_converges_more_slowly(chi_deg):
+    """The literal reading of Eq. 2.44 with the Galerkin velocities at b and c on the disk: the error
+    below falls with N like the one on the disk (the jump at the wake boundary of that reading)."""
+    errs = _states_errors(chi_deg, method="galerkin-below")
+    if chi_deg == 0.0:
+        assert all(e["below"] < 1e-12 for e in errs.values())
+        return
+    assert errs[20]["below"] < errs[8]["below"] < errs[2]["below"], errs
+    assert errs[20]["below"] == pytest.approx(MEASURED_N20[chi_deg][1], rel=0.05)
 
 
 @pytest.mark.slow
@@ -286,10 +300,11 @@ def test_convergence_study(chi_deg):
     Ns = (1, 2, 4, 8, 12, 16, 20)
     for M in (4, 8, 12):
         errs = _states_errors(chi_deg, Ns, M, study=True)
-        for region in ("on", "below"):
-            assert errs[20][region] < 0.5 * errs[1][region], (M, region, errs)
-            assert errs[20][region] < errs[4][region], (M, region, errs)
-        assert max(e["above"] for e in errs.values()) < 1e-9
+        assert errs[20]["on"] < 0.5 * errs[1]["on"], (M, errs)
+        assert errs[20]["on"] < errs[4]["on"], (M, errs)
+        assert max(max(e["above"], e["below"]) for e in errs.values()) < 1e-9
+        gal = _states_errors(chi_deg, Ns, M, study=True, method="galerkin-below")
+        assert gal[20]["below"] < 0.5 * gal[1]["below"] and gal[20]["below"] < gal[4]["below"], (M, gal)
 
 
 @pytest.mark.xfail(strict=True, reason="the Galerkin velocity on the disk converges slowly in skewed flow "
@@ -297,7 +312,7 @@ def test_convergence_study(chi_deg):
 @pytest.mark.parametrize("chi_deg", [45.0, 60.0])
 def test_must_show_three_percent(chi_deg):
     e = _states_errors(chi_deg)[20]
-    assert e["on"] < 0.03 and e["below"] < 0.03
+    assert e["on"] < 0.03 and e["below"] < 0.03 and e["above"] < 0.03
 
 
 # ------------------------------------------------------------------ errors
@@ -315,6 +330,7 @@ def test_must_show_three_percent(chi_deg):
     (dict(harmonics=-1), "harmonics"),
     (dict(flow=0.0), "flow"),
     (dict(method="galerkin"), "method"),
+    (dict(method="State"), "method"),
     (dict(z=math.nan), "finite"),
 ])
 def test_errors_name_the_argument(kwargs, match):

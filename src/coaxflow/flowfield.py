@@ -10,11 +10,15 @@ represented the way the model represents it:
 * **above it** (and in the plane outside it): the derived-potential field w = Σ âₙ gₙ(P) with the
   skewed field shapes of :func:`coaxflow.skew.field_shapes` (exact for a load in the basis);
 * **below it**: the adjoint theorem (Eq. 2.44) at the points b (trace of the upstream line on the
-  disk plane), c = −b and d = −a: w(a) = W_b + W*_c − W*_d, where W_b is the state velocity at b (the
-  Galerkin form if b is on the disk, Σ â g(b) if outside), W*_c the co-state velocity at c (the same
-  rule with the steady co-states δ = M⁻¹ L̃ δ̂, δ̂ = S τ/V, S = diag((−1)ⁿ⁺¹), Eq. 2.45) and
-  W*_d = Σ δ̂ g(d).  The derivation (docs/forward-flight.md) reflects the segment a → b of the
-  upstream line through the centre of the disk: ∂Φₙ/∂z(−x) = (−1)ⁿ⁺¹ ∂Φₙ/∂z(x).
+  disk plane), c = −b and d = −a: w(a) = W_b + W*_c − W*_d with the derived-potential fields of the
+  states at b, W_b = Σ â g(b), and of the steady co-states (δ̂ = S τ/V, S = diag((−1)ⁿ⁺¹), Eq. 2.45)
+  at c and d, W*_c = Σ δ̂ g(c), W*_d = Σ δ̂ g(d) — the way the coaxial model evaluates the upper
+  rotor's field on the lower disk (:mod:`coaxflow.skew_coupling`): continuous across the boundary
+  of the wake (whether b falls on the disk or beside it).  The derivation (docs/forward-flight.md)
+  reflects the segment a → b of the upstream line through the centre of the disk:
+  ∂Φₙ/∂z(−x) = (−1)ⁿ⁺¹ ∂Φₙ/∂z(x).  ``method="galerkin-below"`` takes the Galerkin velocities of the
+  states and co-states at b and c when they lie on the disk instead (the literal reading of Eq. 2.44
+  with the on-disk velocities; discontinuous at the wake boundary in skewed flow).
 
 Frame (the flow frame): x aft (towards ψ = 0), y towards ψ = 90°, z up, the disk the unit circle in
 z = 0, lengths in rotor radii; the wake moves along (sin χ, 0, −cos χ) (Eq. 2.8).  The load is
@@ -39,7 +43,7 @@ from coaxflow.skew import adjoint_points, field_shapes
 
 __all__ = ["induced_velocity", "load_vector"]
 
-Method = Literal["states", "exact"]
+Method = Literal["states", "exact", "galerkin-below"]
 
 
 def load_vector(load: Mapping, basis: InflowBasis) -> np.ndarray:
@@ -88,8 +92,8 @@ def _check(skew, harmonics, states, flow, method) -> tuple[float, InflowBasis, f
     V = float(flow)
     if not (math.isfinite(V) and V > 0.0):
         raise ValueError(f"flow must be finite and > 0 (the freestream V, per ΩR), got {flow!r}")
-    if method not in ("states", "exact"):
-        raise ValueError(f"method must be 'states' or 'exact', got {method!r}")
+    if method not in ("states", "exact", "galerkin-below"):
+        raise ValueError(f"method must be 'states', 'exact' or 'galerkin-below', got {method!r}")
     return chi, InflowBasis(int(harmonics), int(states)), V
 
 
@@ -114,7 +118,7 @@ def induced_velocity(x, y, z, load: Mapping, *, skew: float = 0.0, harmonics: in
     ahat = tau / V  # steady solution of Eq. (2.42): D L̃⁻¹ M a V = D τ
     dhat = basis.adjoint_diagonal * ahat  # steady co-states of Eq. (2.45)
     loaded = np.flatnonzero(tau)
-    if method == "states":
+    if method != "exact":
         gal = galerkin(basis, chi)
         # a = M⁻¹ L̃ â (Eq. 2.40); at χ = 0 L̃ = M exactly
         a = ahat if chi == 0.0 else np.linalg.solve(gal.M, gal.L @ ahat)
@@ -131,10 +135,10 @@ def induced_velocity(x, y, z, load: Mapping, *, skew: float = 0.0, harmonics: in
         out = np.empty(q.shape[0])
         r = np.hypot(q[:, 0], q[:, 1])
         disk = r <= 1.0
-        if method == "states" and np.any(disk):
+        if galerkin_coef is not None and np.any(disk):
             psi = np.arctan2(q[disk, 1], q[disk, 0])
             out[disk] = on_disk_shapes(basis, r[disk], psi) @ galerkin_coef  # Eqs. (4.12), (5.27)
-        rest = ~disk if method == "states" else np.ones(q.shape[0], dtype=bool)
+        rest = ~disk if galerkin_coef is not None else np.ones(q.shape[0], dtype=bool)
         out[rest] = field(q[rest], coef)
         return out
 
@@ -142,11 +146,12 @@ def induced_velocity(x, y, z, load: Mapping, *, skew: float = 0.0, harmonics: in
     on = p[:, 2] == 0.0
     up = p[:, 2] > 0.0
     down = p[:, 2] < 0.0
-    w[on] = plane(p[on], ahat, a if method == "states" else None)
+    w[on] = plane(p[on], ahat, None if method == "exact" else a)
     w[up] = field(p[up], ahat)
     if np.any(down):
         b, c, d = adjoint_points(p[down], chi)  # Eq. (2.44), Fig. 2-2
-        w_b = plane(b, ahat, a if method == "states" else None)
-        w_c = plane(c, dhat, delta if method == "states" else None)
+        below_galerkin = method == "galerkin-below"
+        w_b = plane(b, ahat, a if below_galerkin else None)
+        w_c = plane(c, dhat, delta if below_galerkin else None)
         w[down] = w_b + w_c - field(d, dhat)  # Eq. (2.44)
     return w.reshape(shape)

@@ -445,6 +445,7 @@ def reproduce(
     dpi: Annotated[int | None, typer.Option("--dpi", help="Resolution of raster figures (dots per inch).")] = None,
     data: Annotated[Path | None, typer.Option("--data", help="chapter7 only: the dataset (parquet from `coaxflow dataset chapter7`); default: built into --out on first use.")] = None,
     lift_slope: Annotated[float | None, typer.Option("--lift-slope", help="chapter6 only: blade lift slope a per rad, in (0, 10] (default 5.73; 6.0 reproduces the printed θ = 0.0432).")] = None,
+    quick: Annotated[bool, typer.Option("--quick", help="A reduced run of the study (fewer cases and states; a smoke test of every figure).")] = False,
 ):
     """Regenerate a chapter's figure set of the dissertation, with index.md listing each file and caption."""
     import inspect
@@ -467,6 +468,10 @@ def reproduce(
         if not (0.0 < lift_slope <= 10.0):  # the models' range; False for NaN
             raise _InputError(f"--lift-slope: must be in (0, 10] per rad, got {lift_slope:g}")
         options["lift_slope"] = lift_slope
+    if quick:
+        if "quick" not in inspect.signature(STUDIES[chapter]).parameters:
+            raise _InputError(f"--quick: {chapter} has no reduced run")
+        options["quick"] = True
     if format not in plots.FORMATS:
         raise _InputError(f"--format: choose one of {', '.join(plots.FORMATS)}, got {format!r}")
     dpi = _dpi(dpi)
