@@ -20,12 +20,18 @@ from coaxflow.inputs import Step, WithFixed
 from coaxflow.models.finite import FiniteBladeCoaxial, SkewedWakeWarning
 from coaxflow.models.poc import Flapping
 from coaxflow.solvers import solve
-from coaxflow.trim import _modal, _window_transfer, _window_transfers, periodic_steady_state, pitch_for_loads
+from coaxflow.costate import CostateModes, CostateWindow
+from coaxflow.trim import periodic_steady_state, pitch_for_loads
 
 FLAP = Flapping(lock_number=6.2, p_squared=1.15)
 
 
 _KERNELS = {}
+
+
+def _window(Lam):
+    nc = Lam.shape[0]
+    return CostateWindow(generator=Lam, forcing=np.eye(nc), state_map=np.zeros((nc, 1)), input_map=np.zeros((nc, 1)))
 
 
 def _quadrature(Lam, d, w, n=60):
@@ -43,22 +49,22 @@ def test_window_transfer_is_its_defining_integral(w):
     Lam = np.array([[2.0, 0.7, 0.0], [0.3, 1.1, -0.4], [0.0, 0.5, 3.3]])
     d = 1.3
     ref = _quadrature(Lam, d, w)
-    np.testing.assert_allclose(_window_transfer(Lam, d, w), ref, rtol=0, atol=1e-12 * np.abs(ref).max())
-    ws = np.array([-w, 0.0, w])  # harmonics −1, 0, 1 at ±w
-    modal = _window_transfers(Lam, d, ws)
-    assert _modal(Lam) is not None  # real eigenvalues, well-conditioned eigenvectors: the modal form
+    win = _window(Lam)
+    np.testing.assert_allclose(win.block_transform(1j * w, d)[0], ref, rtol=0, atol=1e-12 * np.abs(ref).max())
+    modal = win.harmonic_transforms(d, w, [-1, 0, 1])  # harmonics −1, 0, 1 at ±w
+    assert win.modes is not None and win.modes.is_real  # real eigenvalues, well-conditioned eigenvectors: the modal form
     np.testing.assert_allclose(modal[1], ref, rtol=0, atol=1e-12 * np.abs(ref).max())
     np.testing.assert_allclose(modal[-1], _quadrature(Lam, d, -w), rtol=0, atol=1e-12 * np.abs(ref).max())
 
 
 def test_window_transfer_without_an_eigenvector_basis_uses_the_block_exponential():
     Lam = np.array([[2.0, 1.0], [0.0, 2.0]])  # a Jordan block: no eigenvector basis
-    assert _modal(Lam) is None
-    Lc = np.array([[1.0, -2.0], [2.0, 1.0]])  # complex eigenvalues: not the modal form either
-    assert _modal(Lc) is None
+    assert CostateModes.of(Lam) is None
+    Lc = np.array([[1.0, -2.0], [2.0, 1.0]])  # complex eigenvalues: the complex modal form
+    assert CostateModes.of(Lc) is not None and not CostateModes.of(Lc).is_real
     for L in (Lam, Lc):
         ws = np.array([-0.9, 0.0, 0.9])
-        out = _window_transfers(L, 0.8, ws)
+        out = _window(L).harmonic_transforms(0.8, 0.9, [-1, 0, 1])
         assert sorted(out) == [-1, 0, 1]
         for k, w in zip((-1, 0, 1), ws):
             ref = _quadrature(L, 0.8, w)

@@ -49,8 +49,8 @@ from types import MappingProxyType
 from typing import Mapping
 
 import numpy as np
-import scipy.linalg
 
+from coaxflow.costate import CostateWindow
 from coaxflow.periodic import Fourier, Harmonics, fundamental_divisor, sample_fourier
 
 __all__ = [
@@ -320,44 +320,6 @@ class SignalSpace:
 
 
 @dataclass(frozen=True)
-class CostateWindow:
-    """Backward co-state equation of the upper rotor, ``-δ* + Λ_v δ = K f`` (eqs. 2.45, 3.4).
-
-    Attributes
-    ----------
-    generator : (nc, nc) array
-        ``Λ_v = v M⁻¹D`` (nondimensional, per unit Ωt); stable in reverse time.
-    forcing : (nc, nc) array
-        ``K = M⁻¹D S`` with ``S = diag((−1)^{n+1})`` (eq. 2.45).
-    state_map, input_map : (nc, n), (nc, p) arrays
-        ``f = G x + H u``: the upper rotor's pressure coefficients (loads) in terms of the states
-        and inputs at the same instant.
-    """
-
-    generator: np.ndarray
-    forcing: np.ndarray
-    state_map: np.ndarray
-    input_map: np.ndarray
-
-    @property
-    def size(self) -> int:
-        return self.generator.shape[0]
-
-    def decay(self, s: float) -> np.ndarray:
-        """``e^{−Λ_v s}``, the homogeneous co-state propagator over a reverse-time span ``s``."""
-        return scipy.linalg.expm(-self.generator * s)
-
-    def window_gain(self, s: float) -> np.ndarray:
-        """``∫₀ˢ e^{−Λ_v u} du · K``: the co-state gain of a load held constant over span ``s``."""
-        n = self.size
-        # Van Loan block exponential: exp([[−Λ, K], [0, 0]] s) holds ∫ e^{−Λu} du K in its corner.
-        blk = np.zeros((2 * n, 2 * n))
-        blk[:n, :n] = -self.generator
-        blk[:n, n:] = self.forcing
-        return scipy.linalg.expm(blk * s)[:n, n:]
-
-
-@dataclass(frozen=True)
 class LinearOutput:
     """An output ``y = C x + C_d x(t−d̄) + E c + E_T δ_T + D u`` (all matrices (ny, ·); means)."""
 
@@ -443,7 +405,7 @@ class DelaySystem:
     def harmonics(self, name: str) -> Harmonics:
         """Harmonic parts of block ``name`` (empty if it is constant)."""
         h = self.periodic.get(name)
-        return h if h is not None else Harmonics.none(self._block_mean(name).shape)
+        return h if h is not None else Harmonics.none(self.block_mean(name).shape)
 
     @property
     def dynamics_period(self) -> float | None:
@@ -453,7 +415,9 @@ class DelaySystem:
         g = fundamental_divisor(ks)
         return self.period / g if g else None
 
-    def _block_mean(self, name: str) -> np.ndarray:
+    def block_mean(self, name: str) -> np.ndarray:
+        """The mean (constant part) of block ``name``: a field (``"A"``, ``"B"``, …), the window's
+        ``"state_map"``/``"input_map"``, or an output's part (``"V_L.C"``)."""
         if name in ("state_map", "input_map"):
             return getattr(self.window, name)
         if "." in name:
@@ -461,9 +425,35 @@ class DelaySystem:
             return getattr(self.outputs[out], part)
         return getattr(self, name)
 
+    # alias for modules being migrated (solution.py, solvers/_fast_plan.py); remove at merge
+    _block_mean = block_mean
+
+    def fourier_blocks(self, name: str, period: float) -> dict[int, np.ndarray]:
+        """Complex coefficients ``{j: X_j}`` of block ``name`` in harmonics of ``Ω = 2π/period``.
+
+        ``X(t) = Σ_j X_j e^{ijΩt}`` with ``X_0`` the mean and ``X_{±j} = (C_k ∓ i S_k)/2`` from the
+        real harmonics ``C_k cos(kωt) + S_k sin(kωt)`` of the declared period (ω = 2π/:attr:`period`,
+        ``j = k·period/self.period``).  ``period`` (Ωt) is normally :attr:`dynamics_period`; raises
+        ``ValueError`` if a harmonic of the block is not a harmonic of Ω.
+        """
+        mean = np.asarray(self.block_mean(name), dtype=float)
+        out = {0: mean.astype(complex)}
+        h = self.harmonics(name)
+        if not h:
+            return out
+        ratio = self.period / float(period)  # declared period / T: a harmonic k of ω is k/ratio of Ω
+        for k, C, S in zip(h.ks, h.cos, h.sin):
+            j = k / ratio
+            if abs(j - round(j)) > 1e-9 * max(1.0, abs(j)):
+                raise ValueError(f"block {name}: harmonic {k} of the declared period is not a harmonic of T = {period:.10g}")
+            j = int(round(j))
+            out[j] = out.get(j, 0) + 0.5 * (C - 1j * S)
+            out[-j] = out.get(-j, 0) + 0.5 * (C + 1j * S)
+        return out
+
     def block(self, name: str, t) -> np.ndarray:
         """Block ``name`` at times ``t`` (scalar or array): mean + harmonics, shape t.shape + block."""
-        mean = self._block_mean(name)
+        mean = self.block_mean(name)
         t = np.asarray(t, dtype=float)
         h = self.periodic.get(name)
         if not h:
@@ -472,7 +462,7 @@ class DelaySystem:
 
     def block_rate(self, name: str, t) -> np.ndarray:
         """Time derivative of block ``name`` at times ``t``."""
-        mean = self._block_mean(name)
+        mean = self.block_mean(name)
         h = self.periodic.get(name)
         t = np.asarray(t, dtype=float)
         if not h:
@@ -675,7 +665,7 @@ def steady_state(system: DelaySystem, u, *, terminal: str = "steady") -> SteadyS
     Phi = w.decay(system.delay)
     W = w.window_gain(system.delay)
     # terminal T = Tf f with Tf = Λ⁻¹K (steady) or 0 (zero); c = Phi T + W f
-    Tf = np.linalg.solve(w.generator, w.forcing) if terminal == "steady" else np.zeros_like(W)
+    Tf = w.steady_gain if terminal == "steady" else np.zeros_like(W)
     Cf = Phi @ Tf + W
     Amat = system.A + system.A_delay + (system.E_costate @ Cf + system.E_terminal @ Tf) @ w.state_map
     rhs = -(system.B + (system.E_costate @ Cf + system.E_terminal @ Tf) @ w.input_map) @ u

@@ -12,7 +12,6 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.linalg
 
 from coaxflow.system import DelaySystem, SteadyState, steady_state
 
@@ -149,20 +148,6 @@ class PeriodicSteadyState:
         return self.output_at(system, name, t).mean(axis=0)
 
 
-def _complex_harmonics(system: DelaySystem, name: str, g: int) -> dict[int, np.ndarray]:
-    """Complex coefficients ``{j: M_j}`` of block ``name`` in harmonics of Ω = g·ω."""
-    mean = system._block_mean(name)
-    out = {0: mean.astype(complex)}
-    h = system.harmonics(name)
-    for k, C, S in zip(h.ks, h.cos, h.sin):
-        if k % g:
-            raise ValueError(f"block {name} has harmonic {k} that is not a multiple of the dynamics harmonic {g}")
-        j = k // g
-        out[j] = out.get(j, 0) + 0.5 * (C - 1j * S)
-        out[-j] = out.get(-j, 0) + 0.5 * (C + 1j * S)
-    return out
-
-
 def periodic_steady_state(
     system: DelaySystem, u, *, terminal: str = "steady", harmonics: int | None = None, tol: float = 1e-11
 ) -> PeriodicSteadyState:
@@ -197,19 +182,17 @@ def _harmonic_balance(
     n, nc, p = system.n_states, system.n_costates, system.n_inputs
     U = np.array([np.asarray(u, dtype=float).reshape(p) for u in inputs]).T  # (p, n_rhs)
     T = system.dynamics_period
-    g = round(system.period / T)
     Om = 2.0 * math.pi / T
-    blocks = {name: _complex_harmonics(system, name, g) for name in ("A", "A_delay", "B", "E_costate", "E_terminal", "state_map", "input_map")}
+    blocks = {name: system.fourier_blocks(name, T) for name in ("A", "A_delay", "B", "E_costate", "E_terminal", "state_map", "input_map")}
     J = max(abs(j) for b in blocks.values() for j in b)
-    Lam, Kf, d = system.window.generator, system.window.forcing, system.delay
-    modal = _modal(Lam)
-    Phi_d = (modal[1] * np.exp(-modal[0] * d)) @ modal[2] if modal is not None else scipy.linalg.expm(-Lam * d)
+    window, d = system.window, system.delay
+    Kf = window.forcing
+    Phi_d = window.decay(d)
     K = max(16, 6 * J) if harmonics is None else int(harmonics)
     while True:
         ks = np.arange(-K, K + 1)
         nk = ks.size
-        windows = _window_transfers(Lam, d, ks * Om, modal)
-        WK = {m: W @ Kf for m, W in windows.items()}
+        WK = {m: W @ Kf for m, W in window.harmonic_transforms(d, Om, ks).items()}
         N_x, N_f = nk * n, nk * nc
         size = N_x + N_f + nc
         z = lambda r, c: np.zeros((r, c))  # noqa: E731
@@ -242,7 +225,7 @@ def _harmonic_balance(
         # terminal rows: δ_T − Λ⁻¹ K F_0 = 0 (steady) or δ_T = 0 (zero)
         TF = sps.lil_matrix((nc, N_f), dtype=complex)
         if terminal == "steady":
-            TF[:, K * nc : (K + 1) * nc] = -np.linalg.solve(Lam, Kf)
+            TF[:, K * nc : (K + 1) * nc] = -window.steady_gain
         Mx = sps.bmat([[XX, XF, sps.csr_matrix(XT)], [FX, sps.eye(N_f), None], [None, TF.tocsr(), sps.eye(nc)]], format="csc")
         rhs = np.zeros((size, U.shape[1]), dtype=complex)
         for a, k in enumerate(ks):
@@ -271,42 +254,3 @@ def _harmonic_balance(
         C[K] += Phi_d @ dT
         out.append(PeriodicSteadyState(system=system, u=U[:, r].copy(), terminal=dT, ks=ks, X=Xr, C=C, F=F, Omega=Om, truncation=top))
     return out
-
-
-def _modal(Lam: np.ndarray):
-    """(μ, V, V⁻¹) of Λ if its eigenvalues are real and its eigenvectors well conditioned, else None."""
-    mu, V = np.linalg.eig(Lam)
-    if np.abs(mu.imag).max(initial=0.0) <= 1e-12 * max(1.0, np.abs(mu).max()) and np.linalg.cond(V) < 1e8:
-        return mu.real, V.real, np.linalg.inv(V.real)
-    return None
-
-
-def _window_transfers(Lam: np.ndarray, d: float, ws, modal=None) -> dict[int, np.ndarray]:
-    """{k: W(iω_k)} for the frequencies ``ws`` (harmonics k = −K..K in order).
-
-    In Λ's eigenvector coordinates (real eigenvalues μ > 0, well-conditioned eigenvectors)
-    W(iω) = V diag((e^{−iωd} − e^{−μd})/(μ − iω)) V⁻¹; otherwise a block exponential per frequency.
-    """
-    ws = np.asarray(ws, dtype=float)
-    K = (ws.size - 1) // 2
-    if modal is None:
-        modal = _modal(Lam)
-    if modal is not None:
-        mu, V, Vi = modal
-        out = {}
-        for a, w in enumerate(ws):
-            z = mu - 1j * w
-            g = (np.exp(-1j * w * d) - np.exp(-mu * d)) / z
-            out[a - K] = (V * g) @ Vi
-        return out
-    return {a - K: _window_transfer(Lam, d, w) for a, w in enumerate(ws)}
-
-
-def _window_transfer(Lam: np.ndarray, d: float, w: float) -> np.ndarray:
-    """W(iw) = ∫₀^d e^{−Λ(d−s)} e^{−iws} ds = e^{−iwd} ∫₀^d e^{−(Λ−iw)u} du (contracting factors only)."""
-    nc = Lam.shape[0]
-    Z = Lam.astype(complex) - 1j * w * np.eye(nc)
-    blk = np.zeros((2 * nc, 2 * nc), dtype=complex)
-    blk[:nc, :nc] = -Z
-    blk[:nc, nc:] = np.eye(nc)
-    return np.exp(-1j * w * d) * scipy.linalg.expm(blk * d)[:nc, nc:]

@@ -354,7 +354,8 @@ MODAL_COND_MAX = 1e8
 
 
 def modal_transform(system: DelaySystem):
-    """``T`` with ``T Λ T⁻¹`` diagonal (real eigenvalues, cond(T) ≤ :data:`MODAL_COND_MAX`), or None.
+    """``(T, T⁻¹)`` with ``T Λ T⁻¹`` diagonal, or None: Λ's modes under the co-state window's rule
+    (:meth:`coaxflow.costate.CostateModes.of`, unit-column cond ≤ 1e8), when they are real.
 
     Λ = vM⁻¹D of the Peters–He matrices is similar to the symmetric M^{−1/2} v D M^{−1/2}: real
     eigenvalues, but its eigenvectors are far from orthogonal for many states (cond ≈ √cond(M),
@@ -363,18 +364,10 @@ def modal_transform(system: DelaySystem):
     and the window weights, large and of both signs, cancel.  In modal coordinates every
     propagator is a diagonal of decaying exponentials: exact, truly contracting.
     """
-    Lam = system.window.generator
-    mu, V = np.linalg.eig(Lam)
-    if np.abs(mu.imag).max(initial=0.0) > 1e-12 * max(1.0, np.abs(mu).max()):
+    modes = system.window.modes  # the co-state window's one modal rule (coaxflow.costate)
+    if modes is None or not modes.is_real:  # the kernel needs real diagonal modes
         return None
-    V = V.real
-    V /= np.linalg.norm(V, axis=0)
-    cond = np.linalg.cond(V)
-    if not np.isfinite(cond) or cond > MODAL_COND_MAX:
-        return None
-    Tinv = V
-    T = np.linalg.inv(V)
-    return T, Tinv
+    return modes.inverse.copy(), modes.vectors.copy()  # the plan owns its arrays
 
 
 def _in_modal_coordinates(system: DelaySystem, T: np.ndarray, Tinv: np.ndarray) -> DelaySystem:
