@@ -15,6 +15,8 @@ import pytest
 
 import coaxflow
 from coaxflow import analysis as an
+from coaxflow.analysis.hill import Hill
+from coaxflow.analysis.response import output_rows
 from coaxflow.models import build_model
 from coaxflow.models.infinite import InfiniteBladeCoaxial
 from coaxflow.models.poc import Flapping, PocCoaxialRotor
@@ -131,7 +133,7 @@ def test_eigen_and_block_exponential_forms_of_the_window_agree():
     system = InfiniteBladeCoaxial(states=4, flapping=Flapping(5.0, 1.08)).system()
     eig, vl = an.Characteristic(system), an.Characteristic(system)
     vl.use_eigen = False
-    rows = an._output_rows(system, "V_L", None)
+    rows = output_rows(system, "V_L", None)
     for s in (0.3 + 0.2j, -0.5 + 4.0j, 2.5j, complex(np.linalg.eigvals(system.window.generator)[0].real)):
         (D1, d1), (D2, d2) = eig.matrix_and_derivative(s), vl.matrix_and_derivative(s)
         assert np.max(np.abs(D1 - D2)) <= 1e-14 * np.max(np.abs(D1))
@@ -605,15 +607,15 @@ def test_unstable_flapping_in_edgewise_flow():
 
 def test_hill_matrix_derivative_and_constant_blocks():
     system = build_model(_cfg(SMALL, trim=PITCH, solver=FB_SOLVER)).system()
-    hill = an._Hill(system, T3, 6)
+    hill = Hill(system, T3, 6)
     for s in (-0.1 + 0.3j, 0.05 - 1.1j):
-        D, dD = hill.matrix(s, derivative=True)
+        D, dD = hill.matrix_and_derivative(s)
         h = 1e-6
         fd = (hill.matrix(s + h) - hill.matrix(s - h)) / (2 * h)
         assert abs(dD - fd).max() <= 1e-7 * abs(dD).max()
     # constant coefficients: Hill's matrix is block diagonal with Δ(s + ikΩ)
     base = InfiniteBladeCoaxial(states=2, flapping=Flapping(5.0, 1.08)).system()
-    hill = an._Hill(base, T3, 2)
+    hill = Hill(base, T3, 2)
     D = hill.matrix(0.2 + 0.1j).toarray()
     n = base.n_states
     for b, k in enumerate(range(-2, 3)):
