@@ -74,3 +74,45 @@ def test_steady_state_rejects_unknown_terminal_and_singular_systems():
         steady_state(s, [1.0], terminal="exact")
     with pytest.raises(np.linalg.LinAlgError):
         steady_state(_scalar_system(a=0.0, H=0.0), [1.0])
+
+
+def _periodic_system(period=2.0 * np.pi):
+    from coaxflow.periodic import Harmonics
+
+    rng = np.random.default_rng(3)
+    hA = Harmonics((3, 6), rng.standard_normal((2, 2, 2)), rng.standard_normal((2, 2, 2)))
+    hG = Harmonics((3,), rng.standard_normal((1, 1, 2)), rng.standard_normal((1, 1, 2)))
+    return DelaySystem.build(
+        A=-np.eye(2), B=np.ones((2, 1)), delay=1.0, generator=[[2.0]], forcing=[[2.0]], state_map=[[1.0, 0.5]],
+        input_map=[[0.0]], state_labels=("x", "y"), input_labels=("u",), costate_labels=("d",),
+        period=period, periodic={"A": hA, "state_map": hG},
+    )
+
+
+def test_block_mean_names_fields_window_maps_and_output_parts():
+    s = _scalar_system(a=-3.0, G=0.25)
+    assert s.block_mean("A").tolist() == [[-3.0]]
+    assert s.block_mean("state_map") is s.window.state_map and s.block_mean("state_map").tolist() == [[0.25]]
+    sp = SignalSpace(n=1, p=1, nc=1)
+    o = DelaySystem.from_forms(derivatives=-sp.x(0), load=sp.x(0), generator=[[1]], forcing=[[1]], delay=1.0,
+                               state_labels=("x",), input_labels=("u",), costate_labels=("d",),
+                               outputs={"y": 2.0 * sp.c() + sp.u(0)}, output_coords={"y": ("y",)})
+    assert o.block_mean("y.E_costate").tolist() == [[2.0]] and o.block_mean("y.D").tolist() == [[1.0]]
+
+
+def test_fourier_blocks_rebuild_the_block_in_harmonics_of_the_dynamics_period():
+    s = _periodic_system()
+    T = s.dynamics_period
+    assert np.isclose(T, 2.0 * np.pi / 3.0)  # the gcd of the harmonics 3 and 6 present
+    t = np.linspace(0.0, 7.0, 23)
+    for name in ("A", "state_map", "B"):
+        blocks = s.fourier_blocks(name, T)
+        Om = 2.0 * np.pi / T
+        rebuilt = sum(X[None] * np.exp(1j * j * Om * t)[:, None, None] for j, X in blocks.items())
+        np.testing.assert_allclose(rebuilt.imag, 0.0, atol=1e-14)
+        np.testing.assert_allclose(rebuilt.real, s.block(name, t), rtol=0, atol=1e-13)
+    assert sorted(s.fourier_blocks("A", T)) == [-2, -1, 0, 1, 2]  # harmonics 3, 6 of ω are 1, 2 of Ω
+    assert sorted(s.fourier_blocks("B", T)) == [0]
+    with pytest.raises(ValueError, match="harmonic 3 of the declared period is not a harmonic"):
+        s.fourier_blocks("A", T / 2.0)  # Ω' = 6ω: harmonic 3 of ω is half a harmonic of Ω'
+    assert sorted(s.fourier_blocks("A", 2.0 * T)) == [-4, -2, 0, 2, 4]  # Ω' = 3ω/2: harmonics 3, 6 are 2, 4

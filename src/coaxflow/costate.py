@@ -208,10 +208,6 @@ class CostateWindow:
         gain.setflags(write=False)
         return gain
 
-    def steady_costate(self, load) -> np.ndarray:
-        """The steady co-state ``Λ⁻¹K f`` of a constant load ``f`` (nc,)."""
-        return self.steady_gain @ np.asarray(load, dtype=float)
-
     def decay(self, s) -> np.ndarray:
         """``e^{−Λ_v s}``, the homogeneous co-state propagator over a reverse-time span ``s`` (Ωt).
 
