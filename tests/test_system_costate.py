@@ -128,6 +128,14 @@ def test_steady_gain_and_window_gain():
     np.testing.assert_allclose(win.window_gain(400.0), win.steady_gain, rtol=0, atol=1e-12 * np.abs(ref).max())
 
 
+def test_spectral_radius():
+    assert _window(SKEWED).spectral_radius == pytest.approx(np.abs(np.linalg.eigvals(SKEWED)).max(), rel=1e-14)
+    assert _window(np.array([[1.0, -2.0], [2.0, 1.0]])).spectral_radius == pytest.approx(math.sqrt(5.0), rel=1e-15)  # |1 ± 2i|
+    empty = CostateWindow(generator=np.zeros((0, 0)), forcing=np.zeros((0, 0)), state_map=np.zeros((0, 1)),
+                          input_map=np.zeros((0, 1)))
+    assert empty.spectral_radius == 0.0 and empty.modes is None and empty.transform(1j, 1.0).shape == (0, 0)
+
+
 def test_modes_are_cached_and_read_only():
     win = _window(SKEWED)
     assert win.modes is win.modes and win.steady_gain is win.steady_gain

@@ -202,6 +202,12 @@ class CostateWindow:
         return CostateModes.of(self.generator)
 
     @cached_property
+    def spectral_radius(self) -> float:
+        """``max |μ|`` over the eigenvalues of Λ (per unit Ωt; 0 without co-states): the fastest
+        co-state rate, which sizes quadrature panels over the window."""
+        return float(np.max(np.abs(np.linalg.eigvals(self.generator)))) if self.size else 0.0
+
+    @cached_property
     def steady_gain(self) -> np.ndarray:
         """``Λ⁻¹K``: the steady co-state of a constant load is ``Λ⁻¹K f`` (eqs. 4.65-4.66)."""
         gain = np.linalg.solve(self.generator, self.forcing)

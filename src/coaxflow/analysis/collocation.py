@@ -91,9 +91,7 @@ def generator_matrix(system: DelaySystem, points: int) -> np.ndarray:
         E = system.E_costate
         if system.n_costates and np.any(E != 0.0):
             KG = (system.window.forcing @ system.window.state_map)[:, cols]
-            Lam = system.window.generator
-            mu_max = float(np.max(np.abs(np.linalg.eigvals(Lam)))) if Lam.size else 0.0
-            panels = max(2, int(math.ceil(mu_max * d / 8.0)))
+            panels = max(2, int(math.ceil(system.window.spectral_radius * d / 8.0)))
             k = int(math.ceil((M + 1) / 2)) + 12
             gx, gw = np.polynomial.legendre.leggauss(k)
             edges = np.linspace(0.0, d, panels + 1)

@@ -198,9 +198,7 @@ class Monodromy:
         nc = system.n_costates
         window = system.window
         Kf = window.forcing
-        mu = np.linalg.eigvals(window.generator)
-        mu_max = float(np.max(np.abs(mu))) if mu.size else 0.0
-        rate = max(1.0, mu_max, bandwidth(system, self.T) * 2.0 * math.pi / self.T)
+        rate = max(1.0, window.spectral_radius, bandwidth(system, self.T) * 2.0 * math.pi / self.T)
         gx, gw = np.polynomial.legendre.leggauss(int(math.ceil((M + 1) / 2)) + 10)
         for r in range(ns):
             if not np.any(E[r]):
