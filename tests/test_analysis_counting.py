@@ -106,5 +106,159 @@ def test_a_system_without_states_has_no_roots():
     empty = DelaySystem.build(A=np.zeros((0, 0)), B=np.zeros((0, 1)), delay=1.0, generator=[[1.0]], forcing=[[1.0]],
                               state_map=np.zeros((1, 0)), input_map=[[0.0]], state_labels=(), input_labels=("u",),
                               costate_labels=("c",))
-    rc = count_roots(empty, 0.0)
-    assert (rc.count, rc.evaluations, rc.tail) == (0, 0, 0.0)
+    rc = count_roots(empty, -0.5)
+    assert (rc.count, rc.sigma, rc.evaluations, rc.tail) == (0, -0.5, 0, 0.0)
+
+
+# ------------------------------------------------------------------ two states: the sweep's branches
+def _oscillator(eps=0.02, d=1.5):
+    """ẋ = A x + ε x(t − d̄), A a lightly damped oscillator (eigenvalues a = −0.05 ± 5i), no co-states.
+
+    A_d = εI commutes with A, so the characteristic function is Π_a (s − a − ε e^{−sd̄}) and the roots
+    are s = a + W_k(ε d̄ e^{−ad̄})/d̄.  Along Re s = 0 the resolvent of A peaks near y = 5: the bound
+    holds on [0, ≈3.2], fails on [≈3.2, ≈6.7] and holds again in the tail — every branch of the sweep.
+    """
+    return DelaySystem.build(
+        A=[[-0.05, 5.0], [-5.0, -0.05]], A_delay=eps * np.eye(2), B=np.ones((2, 1)), delay=d,
+        generator=np.zeros((0, 0)), forcing=np.zeros((0, 0)), state_map=np.zeros((0, 2)), input_map=np.zeros((0, 1)),
+        state_labels=("x", "y"), input_labels=("u",), costate_labels=(),
+    )
+
+
+def _oscillator_count(sigma, eps=0.02, d=1.5) -> int:
+    return sum(1 for a in (-0.05 + 5j, -0.05 - 5j) for k in range(-60, 61)
+               if (a + complex(mp.lambertw(eps * d * mp.exp(-a * d), k)) / d).real > sigma)
+
+
+@pytest.mark.parametrize("sigma", [0.0, -0.04, -0.1, -1.0, -2.5])
+def test_count_with_a_safe_stretch_before_the_unsafe_one_is_the_lambert_count(sigma):
+    counter = RootCounter(_oscillator(), sigma)
+    ys = counter.grid()
+    safe = counter.bound(ys) <= SAFE_BOUND
+    if sigma > -0.5:  # safe, unsafe, safe: the end-point phase of a safe stretch that is not the tail
+        assert safe[0] and not safe.all() and safe[-1] and np.count_nonzero(np.diff(safe.astype(int))) == 2
+    assert counter.count().count == _oscillator_count(sigma)
+
+
+def _coupled(sigma_shift=0.0):
+    """Two badly scaled states with a delayed term and a two-co-state window (non-normal Λ)."""
+    return DelaySystem.build(
+        A=[[-1.0, 40.0], [-0.02, -2.0]], A_delay=[[0.1, 5.0], [0.0, 0.2]], B=np.ones((2, 1)),
+        E_costate=[[1.0, 0.5], [0.0, 0.02]], delay=2.5, generator=[[1.0, 3.0], [0.0, 2.0]],
+        forcing=[[1.0, 0.0], [0.2, 1.0]], state_map=[[1.0, 0.0], [0.5, 30.0]], input_map=np.zeros((2, 1)),
+        state_labels=("x", "y"), input_labels=("u",), costate_labels=("c1", "c2"),
+    )
+
+
+def test_balanced_matrices_are_a_similarity_and_the_bound_holds_in_that_basis():
+    import scipy.linalg
+
+    system = _coupled()
+    ch = RootCounter(system, 0.0).ch
+    KG, PKG = ch.KG, scipy.linalg.expm(-ch.Lam * ch.d) @ ch.KG
+    for sigma in (0.0, -0.3, 0.4):
+        c = RootCounter(system, sigma)
+        assert c.window and c.alpha == max(0.0, float(np.max(np.linalg.eigvals(ch.A).real)) - sigma) + 1.0
+        assert math.isclose(c.decay, math.exp(-sigma * ch.d), rel_tol=1e-15)
+        ev = lambda M: np.sort_complex(np.linalg.eigvals(M))  # noqa: E731
+        for bal, orig in ((c.Ab, ch.A), (c.Adb, ch.Ad), (c.Eb @ c.KGb, ch.E @ KG), (c.Eb @ c.PKGb, ch.E @ PKG),
+                          (c.Ab + 0.3 * c.Adb + 0.7 * c.Eb @ c.KGb - 0.2 * c.Eb @ c.PKGb,
+                           ch.A + 0.3 * ch.Ad + 0.7 * ch.E @ KG - 0.2 * ch.E @ PKG)):
+            np.testing.assert_allclose(ev(bal), ev(orig), rtol=1e-9, atol=1e-9 * np.abs(orig).max())
+        # ‖X(σ+iy)‖ in the balanced basis, X = R (A_d e^{−sd̄} + E W(s) K G + αI), never exceeds the bound
+        y = np.concatenate([np.linspace(0.0, 3.0, 61), np.geomspace(3.0, 400.0, 60)])
+        rho = c.bound(y)
+        for yk, rk in zip(y, rho):
+            s = complex(sigma, yk)
+            R = np.linalg.inv((s + c.alpha) * np.eye(2) - c.Ab)
+            W = np.linalg.solve(ch.Lam - s * np.eye(2), np.exp(-s * ch.d) * c.KGb - c.PKGb)  # W(s) K G, balanced
+            X = R @ (c.Adb * np.exp(-s * ch.d) + c.Eb @ W + c.alpha * np.eye(2))
+            assert np.linalg.norm(X, 2) <= rk * (1 + 1e-12), (sigma, yk)
+        # beyond `far` the closed form bounds the sampled bound, and it is ≤ 1/2 there
+        far = c.far()
+        for r in (far, 1.5 * far, 4 * far):
+            assert c.bound(np.array([r]))[0] <= c.far_bound(r) * (1 + 1e-12) and c.far_bound(r) <= SAFE_BOUND
+        # below the radius where the closed form holds it is refused (inf), just above it finite
+        edge = abs(sigma + c.alpha) + c.nA
+        assert c.far_bound(edge) == math.inf and c.far_bound(0.0) == math.inf
+        assert c.far_bound(max(edge, abs(sigma) + c.nL) + 0.5) < math.inf
+        assert c.far_bound(abs(sigma) + c.nL) == math.inf  # the window's resolvent bound needs |s| > ‖Λ‖
+
+
+def test_scalar_bound_is_eq_2_7_term_by_term():
+    # n = 1: the balanced basis is the original one and every norm is a modulus, so ρ(y) is eq. 2.7
+    a, b, lam, k, g, e, d, sigma = -0.7, 0.9, 1.3, 1.3, 0.8, 1.5, 2.5, -0.2
+    system = DelaySystem.build(A=[[a]], A_delay=[[b]], B=[[1.0]], E_costate=[[e]], delay=d, generator=[[lam]],
+                               forcing=[[k]], state_map=[[g]], input_map=[[0.0]], state_labels=("x",),
+                               input_labels=("u",), costate_labels=("c",))
+    c = RootCounter(system, sigma)
+    alpha = max(0.0, a - sigma) + 1.0
+    assert c.alpha == alpha
+    y = np.array([0.0, 0.4, 1.3, 7.0, 90.0])
+    s = sigma + 1j * y
+    R = 1.0 / (s + alpha - a)
+    want = (np.abs(R * b) * math.exp(-sigma * d) + np.abs(R * e * k * g / (lam - s)) * math.exp(-sigma * d)
+            + np.abs(R * e * math.exp(-lam * d) * k * g / (lam - s)) + alpha * np.abs(R))
+    np.testing.assert_allclose(c.bound(y), want, rtol=1e-13)
+    r = 50.0
+    far_want = (abs(b) * math.exp(-sigma * d) + alpha + abs(e) * (abs(k * g) * math.exp(-sigma * d)
+                + abs(math.exp(-lam * d) * k * g)) / (r - abs(sigma) - lam)) / (r - abs(sigma + alpha) - abs(a))
+    assert math.isclose(c.far_bound(r), far_want, rel_tol=1e-13)
+    # without a window term (E = 0) the closed form has only the delayed and α parts
+    c0 = RootCounter(_scalar(a, b, d), sigma)
+    assert not c0.window
+    assert math.isclose(c0.far_bound(r), (abs(b) * math.exp(-sigma * d) + alpha) / (r - abs(sigma + alpha) - abs(a)), rel_tol=1e-13)
+
+
+def test_long_delay_winds_fast_and_is_still_counted():
+    # d̄ = 10: e^{−iyd̄} turns by π every 0.31 along the line; the tracked pieces must follow it
+    for a, b in ((-0.05, -0.5), (0.02, -1.1), (-0.3, 0.9)):
+        assert count_roots(_scalar(a, b, 10.0), a).count == _lambert_count(a, b, 10.0)
+
+
+def test_tail_is_where_the_bound_holds_from_on_and_the_grid_has_no_gap():
+    for system, sigma in ((_oscillator(), 0.0), (_coupled(), -0.3), (_scalar(0.0, -3.0), 0.0)):
+        c = RootCounter(system, sigma)
+        ys = c.grid()
+        safe = c.bound(ys) <= SAFE_BOUND
+        rc = RootCounter(system, sigma).count()
+        last = np.flatnonzero(~safe)[-1]
+        assert rc.tail == ys[last + 1] and np.all(safe[last + 1 :]) and rc.sigma == sigma
+        steps = np.diff(ys)
+        assert ys[0] == 0.0 and np.all(steps > 0) and np.all(steps <= np.maximum(0.0101, 0.05 * ys[:-1]))
+
+
+def test_evaluations_are_counted_and_the_cap_is_inclusive():
+    c = RootCounter(_scalar(0.0, -3.0), 0.0)
+    assert (c.sigma, c.max_evaluations, c.evaluations) == (0.0, 200_000, 0)
+    c.bound(np.array([0.0, 1.0, 2.0, 3.0]))
+    c.g(np.array([0.5, 1.5, 2.5]))
+    c.eig_phase(0.7)
+    assert c.evaluations == 8
+    need = count_roots(_oscillator(), 0.0).evaluations
+    assert count_roots(_oscillator(), 0.0, max_evaluations=need).count == 0
+    with pytest.raises(AnalysisError, match="more than 60 evaluations needed; the certificate is not available for this system"):
+        count_roots(_oscillator(), 0.0, max_evaluations=60)
+    with pytest.raises(AnalysisError, match="the certificate is not available"):
+        unstable_root_count(_oscillator(), max_evaluations=60)
+    assert count_roots(_scalar(0.0, -3.0)).count == count_roots(_scalar(0.0, -3.0), 0.0).count == 2  # σ = 0 by default
+
+
+def test_a_root_exactly_on_the_line_is_named():
+    # ẋ = 0: Δ(s) = s vanishes at s = 0, a point of the sweep
+    with pytest.raises(AnalysisError, match=r"a characteristic root lies on the line Re s = 0 \(at Im s ≈ 0\)"):
+        count_roots(_scalar(0.0, 0.0), 0.0)
+
+
+def test_the_count_must_come_out_whole_and_non_negative():
+    for total, msg in ((0.3 * math.pi, r"did not come out whole \(-0.300\)"), (math.pi, r"did not come out whole \(-1.000\)")):
+        c = RootCounter(_scalar(0.0, -3.0), 0.0)
+        c.phase_change = lambda ys, safe, total=total: total
+        with pytest.raises(AnalysisError, match=msg):
+            c.count()
+    c = RootCounter(_scalar(0.0, -3.0), 0.0)
+    c.phase_change = lambda ys, safe: -2.04 * math.pi  # within 0.05 of a whole count: accepted
+    assert c.count().count == 2
+    c = RootCounter(_scalar(0.0, -3.0), 0.0)
+    with pytest.raises(AnalysisError, match="the perturbation bound never held"):
+        c.phase_change(c.grid(), np.zeros(c.grid().size, dtype=bool))

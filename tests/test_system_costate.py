@@ -190,3 +190,61 @@ def test_a_nearly_real_pair_is_refused_rather_than_given_a_singular_real_basis()
     # a real spectrum computed as real takes real modes
     m = CostateModes.of(np.array([[2.0, 1.0], [0.0, 3.0]]))
     assert m.is_real and m.values.dtype == float and m.vectors.dtype == float
+
+
+def test_scalar_window_is_the_closed_form():
+    # nc = 1: W(s) = (e^{−sd̄} − e^{−λd̄})/(λ − s), W'(s) = (W − d̄e^{−sd̄})/(λ − s), e^{−λs}, K/λ
+    lam, d = 1.7, 0.9
+    win = _window(np.array([[lam]]))
+    for s in (0.3 + 2.0j, -4.0 + 0.5j, 5.0j):
+        W = (np.exp(-s * d) - np.exp(-lam * d)) / (lam - s)
+        dW = (W - d * np.exp(-s * d)) / (lam - s)
+        got, dgot = win.transform_and_derivative(s, d)
+        assert got.shape == (1, 1) and abs(got[0, 0] - W) <= 1e-15 * abs(W) and abs(dgot[0, 0] - dW) <= 1e-14 * abs(dW)
+        assert abs(win.transform(s, d)[0, 0] - W) <= 1e-15 * abs(W)
+    assert win.harmonic_transforms(d, 2.0, [1])[1][0, 0] == pytest.approx((np.exp(-2j * d) - np.exp(-lam * d)) / (lam - 2j), rel=1e-15)
+    assert win.decay(0.5)[0, 0] == pytest.approx(math.exp(-lam * 0.5), rel=1e-15)
+    assert win.steady_gain[0, 0] == pytest.approx(win.forcing[0, 0] / lam, rel=1e-15)
+
+
+def test_empty_window_transforms_are_empty_complex_matrices():
+    empty = CostateWindow(generator=np.zeros((0, 0)), forcing=np.zeros((0, 0)), state_map=np.zeros((0, 1)),
+                          input_map=np.zeros((0, 1)))
+    W = empty.transform(0.5j, 1.0)
+    W2, dW = empty.transform_and_derivative(0.5j, 1.0)
+    for M in (W, W2, dW):
+        assert M.shape == (0, 0) and M.dtype == complex
+
+
+def test_transform_at_an_eigenvalue_is_finite_and_silent():
+    # s = μ exactly: the closed form divides 0 by 0; the φ₁ series takes over, without a warning
+    import warnings
+
+    for Lam in (SKEWED, AXISYM):
+        win = _window(Lam)
+        mu = win.modes.values[int(np.argmax(np.abs(win.modes.values.imag)))]
+        with warnings.catch_warnings():
+            warnings.simplefilter("error")
+            W, dW = win.transform_and_derivative(complex(mu), 1.1)
+            blocks = win.harmonic_transforms(1.1, 1.0, [0])
+        assert np.all(np.isfinite(W)) and np.all(np.isfinite(dW)) and np.all(np.isfinite(blocks[0]))
+        ref = _quad(Lam, 1.1, complex(mu))
+        assert np.abs(W - ref).max() <= 1e-12 * np.abs(ref).max()
+
+
+def test_modal_windows_do_not_use_the_block_exponential(monkeypatch):
+    def refuse(self, s, delay):
+        raise AssertionError("block exponential used for a window with modes")
+
+    monkeypatch.setattr(CostateWindow, "block_transform", refuse)
+    for Lam in (SKEWED, AXISYM):
+        win = _window(Lam)
+        win.transform(0.2 + 1j, 1.0), win.transform_and_derivative(0.2 + 1j, 1.0), win.harmonic_transforms(1.0, 2.0, [-1, 0, 1])
+
+
+def test_real_spectrum_tolerance_is_relative_to_the_largest_eigenvalue():
+    # 100 ± 1e-11 i: |Im μ| = 1e-13 |μ| is real by the rule (and then refused: the real parts of the two
+    # eigenvectors are parallel); 0.5 ± 1.5e-12 i: |Im μ| > 1e-12 · max(1, |μ|), complex modes
+    assert CostateModes.of(np.array([[100.0, 1e-11], [-1e-11, 100.0]])) is None
+    m = CostateModes.of(np.array([[0.5, 1.5e-12], [-1.5e-12, 0.5]]))
+    assert m is not None and not m.is_real
