@@ -229,7 +229,7 @@ def test_tail_is_where_the_bound_holds_from_on_and_the_grid_has_no_gap():
 
 
 def test_evaluations_are_counted_and_the_cap_is_inclusive():
-    c = RootCounter(_scalar(0.0, -3.0), 0.0)
+    c = RootCounter(_scalar(0.0, -3.0))
     assert (c.sigma, c.max_evaluations, c.evaluations) == (0.0, 200_000, 0)
     c.bound(np.array([0.0, 1.0, 2.0, 3.0]))
     c.g(np.array([0.5, 1.5, 2.5]))
@@ -262,3 +262,44 @@ def test_the_count_must_come_out_whole_and_non_negative():
     c = RootCounter(_scalar(0.0, -3.0), 0.0)
     with pytest.raises(AnalysisError, match="the perturbation bound never held"):
         c.phase_change(c.grid(), np.zeros(c.grid().size, dtype=bool))
+
+
+def _two_oscillators(eps=0.02, d=1.5):
+    """Oscillators at 5 and 15 rad per unit Ωt (eigenvalues −0.05 ± 5i, −0.1 ± 15i), A_d = εI: the
+    bound fails near both, so a safe stretch lies between two unsafe ones."""
+    A = np.zeros((4, 4))
+    A[:2, :2] = [[-0.05, 5.0], [-5.0, -0.05]]
+    A[2:, 2:] = [[-0.1, 15.0], [-15.0, -0.1]]
+    return DelaySystem.build(
+        A=A, A_delay=eps * np.eye(4), B=np.ones((4, 1)), delay=d, generator=np.zeros((0, 0)),
+        forcing=np.zeros((0, 0)), state_map=np.zeros((0, 4)), input_map=np.zeros((0, 1)),
+        state_labels=("x1", "y1", "x2", "y2"), input_labels=("u",), costate_labels=(),
+    ), (-0.05 + 5j, -0.05 - 5j, -0.1 + 15j, -0.1 - 15j)
+
+
+@pytest.mark.parametrize("sigma", [0.0, -0.07, -0.2])
+def test_a_safe_stretch_between_two_unsafe_ones(sigma):
+    system, eig = _two_oscillators()
+    eps, d = 0.02, 1.5
+    c = RootCounter(system, sigma)
+    safe = c.bound(c.grid()) <= SAFE_BOUND
+    assert np.count_nonzero(np.diff(safe.astype(int))) == 4  # safe, unsafe, safe, unsafe, safe
+    want = sum(1 for a in eig for k in range(-60, 61) if (a + complex(mp.lambertw(eps * d * mp.exp(-a * d), k)) / d).real > sigma)
+    assert c.count().count == want
+
+
+def test_many_roots_of_a_long_strong_delay():
+    # ẋ = −50 x(t − 10): 160 roots right of the imaginary axis, the phase turning fast far out
+    assert count_roots(_scalar(0.0, -50.0, 10.0), 0.0).count == 160 == sum(
+        1 for k in range(-150, 151) if mp.re(mp.lambertw(-500.0, k)) > 0)
+
+
+def test_bound_holds_everywhere_gives_tail_zero():
+    rc = count_roots(_scalar(-10.0, 0.5), 0.0)
+    assert (rc.count, rc.tail) == (0, 0.0)
+
+
+def test_bound_at_an_eigenvalue_of_the_window_is_infinite():
+    # σ = λ: (Λ − s)⁻¹ does not exist at y = 0; that point is simply not safe
+    c = RootCounter(_scalar(-0.5, 0.2, 1.0, window=0.3, lam=1.3), 1.3)
+    assert c.bound(np.array([0.0]))[0] == math.inf and np.isfinite(c.bound(np.array([0.5]))[0])

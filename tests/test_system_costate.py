@@ -248,3 +248,17 @@ def test_real_spectrum_tolerance_is_relative_to_the_largest_eigenvalue():
     assert CostateModes.of(np.array([[100.0, 1e-11], [-1e-11, 100.0]])) is None
     m = CostateModes.of(np.array([[0.5, 1.5e-12], [-1.5e-12, 0.5]]))
     assert m is not None and not m.is_real
+
+
+def test_phi1_series_is_the_function_and_complex():
+    from coaxflow.costate import _phi1
+
+    z = np.array([0.0, 0.5, -0.9, 0.3 + 0.6j, -0.7j])
+    p, dp = _phi1(z)
+    assert p.dtype == complex and dp.dtype == complex and p.shape == z.shape
+    nz = z != 0
+    np.testing.assert_allclose(p[nz], np.expm1(z[nz]) / z[nz], rtol=1e-15)
+    np.testing.assert_allclose(dp[nz], (np.exp(z[nz]) * z[nz] - np.expm1(z[nz])) / z[nz] ** 2, rtol=1e-13)
+    assert p[0] == 1.0 and dp[0] == 0.5
+    p_real, _ = _phi1(np.array([0.25]))  # a real argument still gives complex values
+    assert p_real.dtype == complex

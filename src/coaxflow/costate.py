@@ -89,7 +89,7 @@ def _window_factors(mu, s, d: float) -> tuple[np.ndarray, np.ndarray]:
     es = np.broadcast_to(np.exp(-s * d), z.shape)
     em = np.broadcast_to(np.exp(-mu * d), z.shape)
     small = np.abs(z) < 1.0
-    with np.errstate(divide="ignore", invalid="ignore"):
+    with np.errstate(invalid="ignore"):  # 0/0 at s = μ exactly (then es = em); the series replaces it
         phi = (es - em) / (mu - s)
         dphi = (phi - d * es) / (mu - s)
     if np.any(small):
@@ -155,8 +155,7 @@ class CostateModes:
 
         ``W(s) = V diag(φ(μ, s)) V⁻¹`` and ``W'(s) = V diag(∂φ/∂s) V⁻¹``.
         """
-        s = np.asarray(s, dtype=complex)
-        return _window_factors(self.values, s[..., None], float(delay))
+        return _window_factors(self.values, np.asarray(s)[..., None], float(delay))
 
 
 def decay_matrices(generator, spans, modes: CostateModes | None = None) -> np.ndarray:
