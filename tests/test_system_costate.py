@@ -106,16 +106,23 @@ def test_harmonic_blocks_are_the_transform_at_the_harmonics(Lam):
 
 
 @pytest.mark.parametrize("Lam", [SKEWED, AXISYM, DEFECTIVE])
-def test_decay_is_the_matrix_exponential_and_real(Lam):
+def test_decay_and_propagate_are_the_matrix_exponential_and_real(Lam):
     win = _window(Lam)
     s = np.array([0.0, 0.4, 3.0])
-    out = win.decay(s)
-    assert out.dtype == float and out.shape == (3,) + Lam.shape
-    for si, P in zip(s, out):
+    dec, prop = win.decay(s), win.propagate(s)
+    for out in (dec, prop):
+        assert out.dtype == float and out.shape == (3,) + Lam.shape
+    for si, P, Q in zip(s, dec, prop):
         ref = scipy.linalg.expm(-Lam * si)
-        assert np.abs(P - ref).max() <= 1e-12 * np.abs(ref).max()
-    np.testing.assert_array_equal(win.decay(0.4), out[1])
-    np.testing.assert_array_equal(Propagator(Lam)(s), out)  # the solvers' propagator is the same rule
+        np.testing.assert_array_equal(P, ref)  # decay is scipy's expm itself
+        assert np.abs(Q - ref).max() <= 1e-12 * np.abs(ref).max()
+    np.testing.assert_array_equal(win.decay(0.4), dec[1])
+    np.testing.assert_array_equal(Propagator(Lam)(s), prop)  # the solvers' propagator is the window's
+    if win.modes is not None:  # the modal form: V diag(e^{−μs}) V⁻¹
+        m = win.modes
+        np.testing.assert_allclose(prop[2], ((m.vectors * np.exp(-3.0 * m.values)) @ m.inverse).real, rtol=0, atol=1e-15)
+    else:
+        np.testing.assert_array_equal(prop, dec)
 
 
 def test_steady_gain_and_window_gain():

@@ -21,23 +21,29 @@ gain ``∫₀ˢ e^{−Λu} du K``, the steady co-state ``Λ⁻¹K f``, and the w
 (docs/analysis.md eq. 1.3) with its derivative, at complex ``s`` and at the azimuth harmonics
 ``s = ikΩ``.
 
-**The modal rule** (:meth:`CostateModes.of`, one rule for every site).  ``Λ = V diag(μ) V⁻¹`` is
-used when the eigenvector matrix, its columns normalised to unit 2-norm, has
-``cond₂(V) ≤`` :data:`MODAL_CONDITION_MAX` ``= 1e8``; otherwise every function falls back to matrix
-exponentials (scipy's ``expm``, Van Loan block exponentials).  Why so: a function of Λ formed in
-modal coordinates carries a relative error of about ``cond(V)·ε`` (ε = 2.2e-16), so 1e8 keeps it
-below ~2e-8 — far below the discretisation errors it feeds — while the Peters–He operators, which
-are similar to symmetric matrices but have far-from-orthogonal eigenvectors (cond ≈ 5e5 at 20
-axisymmetric states, 500 at 10), keep their exact, truly contracting modal form: against a 40-digit
-reference, ``e^{−Λd̄}`` for 20 axisymmetric states (v = 0.1, d̄ = 10) has relative error 8.6e-11
-in modal form and 7.2e-8 by ``expm``; for ``examples/infinite_blade.toml`` 3.8e-14 and 6.1e-14
-(measured), and repeated products of ``expm``'s ``e^{−Λh}`` lose digits to transient growth
-(8e-7 relative after ten steps at 20 states, measured for the fast solver).  Normalising the columns makes the number a property of
-the basis, not of LAPACK's scaling.  A defective or nearly defective Λ (a Jordan block) fails the
-test.  The eigenvalues are *real* when ``max |Im μ| ≤ 1e-12·max(1, max|μ|)``; then μ and V are
-taken real.  Otherwise the modes are complex (the skewed wake of forward flight gives conjugate
-pairs): everything below is written in complex modal form and returns real matrices where the
-quantity is real (``e^{−Λs}``, for a real Λ).
+**The modal rule** (:meth:`CostateModes.of`, one rule for every site that uses modes).
+``Λ = V diag(μ) V⁻¹`` is used when the eigenvector matrix, its columns normalised to unit 2-norm,
+has ``cond₂(V) ≤`` :data:`MODAL_CONDITION_MAX` ``= 1e8``; otherwise the functions fall back to
+matrix exponentials (scipy's ``expm``, Van Loan block exponentials).  Why so: a function of Λ
+formed in modal coordinates carries a relative error of about ``cond(V)·ε`` (ε = 2.2e-16), so 1e8
+keeps it below ~2e-8, far below the discretisation errors it feeds, while the Peters–He
+operators, which are similar to symmetric matrices but have far-from-orthogonal eigenvectors
+(cond ≈ 5e5 at 20 axisymmetric states, 500 at 10), keep their exact, truly contracting modal form:
+against a 40-digit reference, ``e^{−Λd̄}`` for 20 axisymmetric states (v = 0.1, d̄ = 10) has
+relative error 8.6e-11 in modal form and 7.2e-8 by ``expm``; for ``examples/infinite_blade.toml``
+3.8e-14 and 6.1e-14 (measured); repeated products of ``expm``'s ``e^{−Λh}`` lose digits to
+transient growth (8e-7 relative after ten steps at 20 states, measured for the fast solver).
+Normalising the columns makes the number a property of the basis, not of LAPACK's scaling.  A
+defective or nearly defective Λ (a Jordan block) fails the test.  The eigenvalues are *real* when
+``max |Im μ| ≤ 1e-12·max(1, max|μ|)``; then μ and V are taken real.  Otherwise the modes are
+complex (the skewed wake of forward flight gives conjugate pairs): everything below is written in
+complex modal form and returns real matrices where the quantity is real (``e^{−Λs}`` for a real Λ).
+
+Two exponentials, kept apart so that results do not move: :meth:`CostateWindow.decay` is scipy's
+``expm`` (the steady state, the FMU's initial co-state, the collocation kernels of the
+characteristic roots), :meth:`CostateWindow.propagate` the modal form under the rule (the
+solvers' propagator, the trim's harmonic balance, the monodromy collocation), as each site used
+before the window had one home.
 
 Units: spans ``s`` and the delay ``d̄`` in Ωt (rad of rotor azimuth), ``Λ`` and the Laplace variable
 per unit Ωt; ``K`` maps the upper rotor's loads to co-state rates.
@@ -214,13 +220,21 @@ class CostateWindow:
         return gain
 
     def decay(self, s) -> np.ndarray:
-        """``e^{−Λ_v s}``, the homogeneous co-state propagator over a reverse-time span ``s`` (Ωt).
+        """``e^{−Λ_v s}``, the homogeneous co-state propagator over a reverse-time span ``s`` (Ωt),
+        by ``scipy.linalg.expm`` (the same exponential the steady state has always used).
 
-        A scalar span gives (nc, nc); a 1-D array of spans (ns, nc, nc).  Real.
+        A scalar span gives (nc, nc); a 1-D array of spans (ns, nc, nc).  Real.  For the modal
+        form under the rule of this module see :meth:`propagate`.
         """
         spans = np.asarray(s, dtype=float)
-        out = decay_matrices(self.generator, spans, self.modes)
+        out = decay_matrices(self.generator, spans)
         return out[0] if spans.ndim == 0 else out
+
+    def propagate(self, spans) -> np.ndarray:
+        """``e^{−Λ_v s}`` for a 1-D array of spans (Ωt), shape (ns, nc, nc), real: in modal form
+        (``V diag(e^{−μs}) V⁻¹``, cheap for many spans and truly contracting) when Λ passes the modal
+        rule, else as :meth:`decay`."""
+        return decay_matrices(self.generator, spans, self.modes)
 
     def window_gain(self, s: float) -> np.ndarray:
         """``∫₀ˢ e^{−Λ_v u} du · K``: the co-state gain of a load held constant over span ``s``."""

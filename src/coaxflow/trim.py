@@ -187,7 +187,7 @@ def _harmonic_balance(
     J = max(abs(j) for b in blocks.values() for j in b)
     window, d = system.window, system.delay
     Kf = window.forcing
-    Phi_d = window.decay(d)
+    Phi_d = window.propagate([d])[0]
     K = max(16, 6 * J) if harmonics is None else int(harmonics)
     while True:
         ks = np.arange(-K, K + 1)

@@ -216,7 +216,7 @@ class Monodromy:
                     taus = ((e[:-1, None] + e[1:, None]) / 2.0 + half * gx[None, :]).ravel()
                     wts = (half * gw[None, :]).ravel()
                     u = d - t + taus
-                    eu = window.decay(u)  # e^{−Λu} at every quadrature lag
+                    eu = window.propagate(u)  # e^{−Λu} at every quadrature lag
                     G = system.block("state_map", taus)[:, :, cols]
                     kern = wts[:, None, None] * (eu @ (Kf[None] @ G))  # (nq, nc, m)
                     W, idx = mesh.weights(np.clip(taus, a, c))
