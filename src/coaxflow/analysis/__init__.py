@@ -63,7 +63,16 @@ from coaxflow.analysis.characteristic import Characteristic, characteristic_matr
 from coaxflow.analysis.characteristic_roots import roots
 from coaxflow.analysis.collocation import generator_matrix
 from coaxflow.analysis.counting import RootCount, count_roots, unstable_root_count
-from coaxflow.analysis.floquet_multipliers import floquet
+from coaxflow.analysis.floquet_multipliers import (  # the limits, as before the split: coaxflow.analysis.FLOQUET_MAX_ENTRIES …
+    FLOQUET_DEGREE,
+    FLOQUET_FLOOR,
+    FLOQUET_MAX_ENTRIES,
+    FLOQUET_PIECE,
+    FLOQUET_STEP,
+    WARNING_MAX_ENTRIES,
+    floquet,
+)
+from coaxflow.analysis.hill import HILL_MAX_FILL
 from coaxflow.analysis.response import FrequencyResponse, frequency_response, parse_output_spec, transfer_function
 from coaxflow.analysis.spectrum import FloquetMode, FloquetSpectrum, Root, Spectrum
 from coaxflow.analysis.stability_summary import (
