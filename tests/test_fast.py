@@ -14,6 +14,7 @@ from coaxflow.models.infinite import InfiniteBladeCoaxial
 from coaxflow.models.poc import Flapping, PocCoaxialRotor
 from coaxflow.solvers import SOLVERS, solve
 from coaxflow.solvers import _fast_kernel as K
+from coaxflow.solvers import _fast_layout as L
 from coaxflow.solvers.fast import build_plan, fast_trajectory, step_grid, window_steps
 from coaxflow.system import DelaySystem, steady_state
 from coaxflow.trim import pitch_for_loads
@@ -124,7 +125,7 @@ def test_million_steps_bounded_and_identical_to_a_short_run():
 def test_window_weights_integrate_constants_exactly():
     s, _ = _poc(1.0, FLAP)
     plan = build_plan(s, 0.05, np.zeros(1))
-    np.testing.assert_allclose(plan.weights.sum(axis=0), s.window.window_gain(s.delay), rtol=1e-13)
+    np.testing.assert_allclose(plan.quadrature.weights.sum(axis=0), s.window.window_gain(s.delay), rtol=1e-13)
 
 
 def test_kernel_costate_is_the_direct_quadrature_of_its_load_history():
@@ -139,10 +140,10 @@ def test_kernel_costate_is_the_direct_quadrature_of_its_load_history():
     for m in range(2, 4 * N):
         if m == N + 1:
             continue  # segment-start upgrade also uses f'
-        W = plan.window_weights(m)
+        W = plan.quadrature.window_weights(m)
         nodes = np.arange(m - N - 2, m + 1)
         fv = np.where((nodes >= 0)[:, None], f[np.clip(nodes, 0, None)], 0.0)
-        c = plan.phi_d @ dT + np.einsum("kij,kj->i", W, fv)
+        c = plan.quadrature.phi_d @ dT + np.einsum("kij,kj->i", W, fv)
         np.testing.assert_allclose(tr.costate[m], c, rtol=1e-12, atol=1e-14)
 
 
@@ -308,7 +309,7 @@ def test_kappa_window_agrees_with_the_full_matrices_of_the_original_coordinates(
         s, tr = _ten_states(10)
         pitch, dT, dt, n, tol = tr.pitch, tr.steady.terminal, (0.0493 if "fractional" in case else 0.05), 20_000, 1e-11
     kappa, full = build_plan(s, dt, dT), build_plan(s, dt, dT, modal=False)
-    assert (kappa.I[K.I_KAPPA], full.I[K.I_KAPPA]) == (1, 0)
+    assert (kappa.I[L.I_KAPPA], full.I[L.I_KAPPA]) == (1, 0)
     assert (kappa.grid.phi > 0) == (case != "poc" and case != "N=10")
     u = np.tile(pitch, (n + 1, 1))
     a, b = fast_trajectory(kappa, u), fast_trajectory(full, u)
@@ -322,8 +323,8 @@ def test_state_rows_skip_only_trailing_zero_columns():
     plan = build_plan(s, 0.05, tr.steady.terminal)
     n, nd, nc = plan.n, plan.nd, plan.nc
     width = n + nd + nc
-    rows = plan.F[plan.I[K.O_AS] : plan.I[K.O_AS] + nd * width].reshape(nd, width)
-    used = int(plan.I[K.I_ASW])
+    rows = plan.F[plan.I[L.O_AS] : plan.I[L.O_AS] + nd * width].reshape(nd, width)
+    used = int(plan.I[L.I_ASW])
     assert used < n  # the A_d and E columns of these rows are zero for this model
     assert np.any(rows[:, used - 1] != 0.0) and not np.any(rows[:, used:])
 
