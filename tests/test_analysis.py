@@ -587,7 +587,7 @@ def test_unstable_flapping_in_edgewise_flow():
     # pump the flapping (parametric resonance: the isolated blade's multiplier is 2.48 per rev,
     # measured); the hover case is stable, and so is γ = 12, p² = 0.25 once the lower rotor's
     # in-plane flow is mirrored (errata, eq. 5.13)
-    model = {**SMALL, "advance_ratio": 1.0, "lock_number": 50.0, "p_squared": 1.0}
+    model = {**SMALL, "advance_ratio": 1.0, "skew": "off", "lock_number": 50.0, "p_squared": 1.0}
     cfg = _cfg(model, trim=PITCH, solver={"dt": T3 / 40, "t_end": 40 * T3, "terminal": "zero"})
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # the skewed-wake and instability warnings

@@ -74,7 +74,7 @@ def test_window_transfer_without_an_eigenvector_basis_uses_the_block_exponential
 @pytest.fixture(scope="module")
 def periodic():
     # edgewise flow (μ = 0.1): every blade's flapping varies over the revolution
-    m = FiniteBladeCoaxial(blades=3, harmonics=2, states=1, spacing=0.4, freestream=0.13, climb=0.03, advance_ratio=0.1, flapping=FLAP)
+    m = FiniteBladeCoaxial(blades=3, harmonics=2, states=1, spacing=0.4, freestream=0.13, climb=0.03, advance_ratio=0.1, flapping=FLAP, skew="off")
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", SkewedWakeWarning)
         s = m.system()
@@ -130,7 +130,7 @@ def test_revolution_means_when_the_dynamics_period_is_one_revolution(blades):
 def slow_series():
     # one blade at μ = 1: the harmonics decay slowly enough that the first truncation (K = 18) is
     # not converged (measured top/max 5.8e-9) and the harmonic balance must double K
-    m = FiniteBladeCoaxial(blades=1, harmonics=1, states=1, spacing=0.1, freestream=0.03, advance_ratio=1.0, flapping=Flapping(12.0, 1.0))
+    m = FiniteBladeCoaxial(blades=1, harmonics=1, states=1, spacing=0.1, freestream=0.03, advance_ratio=1.0, flapping=Flapping(12.0, 1.0), skew="off")
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", SkewedWakeWarning)
         s = m.system()
@@ -185,7 +185,7 @@ def test_steady_terminal_periodic_state_is_the_long_run_from_that_terminal_value
     so Λ is not diagonal and its eigenvectors enter e^{−Λd̄}.  The run's error after 40 blade
     periods (transient and fast's O(dt²)): measured 6.5e-7 in x and 1.4e-7 in c, relative; bounds
     2e-6 and 5e-7.  The zero-terminal periodic state differs by 1.5e-2 in x."""
-    m = FiniteBladeCoaxial(blades=3, harmonics=1, states=2, spacing=0.4, freestream=0.13, climb=0.03, advance_ratio=0.1, flapping=FLAP)
+    m = FiniteBladeCoaxial(blades=3, harmonics=1, states=2, spacing=0.4, freestream=0.13, climb=0.03, advance_ratio=0.1, flapping=FLAP, skew="off")
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", SkewedWakeWarning)
         s = m.system()
