@@ -249,10 +249,18 @@ def _schema_long_names(roles, poc):
              "delta_profile": f"co-state profile δ_{up}(t − lag | t) at each profile time",
              "V_below": "velocity at depth d below the rotor by the adjoint theorem, V/ΩR",
              "pitch": "collective pitch input θ(t) of each rotor" + (" (scaled model units)" if poc else "")}  # fmt: skip
+    if not poc:  # torque, power and figure of merit of the rotors (issue 23)
+        names |= {"C_T": "total thrust coefficient of the rotors ΣC_T, per one disk area",
+                  "C_Q": "total torque coefficient of the rotors ΣC_Q = C_P, per one disk area",
+                  "FM": "figure of merit of the rotors ΣC_T^1.5/(√2 ΣC_Q), one disk area (NaN where undefined)"}  # fmt: skip
     per_rotor = {"alpha": "{} inflow states α", "tau": "{} pressure coefficients (loads) τ, per ρΩ²R²",
                  "C_T": "{} thrust coefficient C_T", "F": "{} lift F (scaled model units)", "b": "{} blade flapping angle b",
                  "bdot": "{} blade flapping rate db/d(Ωt)", "flap": "{} flapping angles in multiblade coordinates",
-                 "flaprate": "{} flapping rates in multiblade coordinates, d/d(Ωt)"}  # fmt: skip
+                 "flaprate": "{} flapping rates in multiblade coordinates, d/d(Ωt)",
+                 "C_Q": "{} torque coefficient C_Q = C_P (induced + profile), per one disk area",
+                 "C_Qi": "{} induced torque coefficient C_Qi (lift × inflow angle), per one disk area",
+                 "C_Q0": "{} profile torque coefficient C_Q0 (section drag), per one disk area",
+                 "FM": "{} figure of merit C_T^1.5/(√2 C_Q) (NaN where C_T ≤ 0 or C_Q ≤ 0)"}  # fmt: skip
     for r in roles:
         names[f"V_{r}"] = f"induced velocity on the {R[r]} disk, V/ΩR"
         names.update({f"V_{r}{s}": f"velocity on the {R[r]} disk due to the {R[s]}, V/ΩR" for s in roles})
@@ -282,6 +290,8 @@ def _schema_cases():
            "output": {"r": [0.5], "psi_deg": [0.0, 90.0]}}, (0.2, 0.25), None  # fmt: skip
     yield {"model": {"kind": "finite-blade", "harmonics": 1, "states": 1, "climb": 0.12, "spacing": 2.0}, "trim": {"mode": "wind-turbine"},
            "solver": {"method": "march", "dt": 2 * T / 3 / 8, "t_end": 2 * T / 3}}, None, None  # fmt: skip
+    yield {"model": {"kind": "infinite-blade", "states": 2, "spacing": 0.4, "rotors": 1, "taper": 2.0, "tip_loss": 0.97},
+           "trim": {"mode": "pitch", "theta_U": 0.2}, "solver": {"method": "march", "dt": 0.25, "t_end": 1.0}}, (0.2,), None  # fmt: skip
 
 
 def _schema_dims(name, multi_state, finite):
@@ -297,11 +307,11 @@ def _schema_dims(name, multi_state, finite):
         return ("t", "rotor")
     if base in ("flap", "flaprate"):
         return ("t", "mode")
-    if base == "V" and name != "V_below":
+    if base == "V":  # V_below too: over the stations for an isolated multi-state rotor
         return ("t", "r", "psi") if multi_state else ("t",)
     if base in ("b", "bdot"):
         return ("t", "blade") if finite else ("t",)
-    return ("t",)  # V_below, F_*, C_T_*
+    return ("t",)  # F_*, C_T_*, C_Q*, FM*
 
 
 def test_every_variable_coordinate_and_global_attribute_follows_the_documented_schema():
@@ -346,4 +356,5 @@ def test_every_variable_coordinate_and_global_attribute_follows_the_documented_s
         np.testing.assert_array_equal(ds.attrs["output.r"], cfg.output.r)  # lists as float arrays
         assert ds.attrs["output.r"].dtype == np.float64
     # every row of the long_name table was met (with both role pairs)
-    assert {"V_below", "delta_profile", "F_L", "bdot_L", "flap_U", "flaprate_L", "C_T_L", "tau_T", "V_TF", "delta_F"} <= seen
+    assert {"V_below", "delta_profile", "F_L", "bdot_L", "flap_U", "flaprate_L", "C_T_L", "tau_T", "V_TF", "delta_F",
+            "C_Q_L", "C_Qi_T", "C_Q0_U", "FM_F", "C_T", "C_Q", "FM"} <= seen

@@ -7,11 +7,23 @@ Each model kind defines its own ``[model]`` table (a pydantic class beside the m
 from __future__ import annotations
 
 import math
-from typing import Annotated, ClassVar
+from typing import Annotated, ClassVar, Union
 
 from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, StrictBool, model_validator
 
-__all__ = ["Strict", "Real", "Count", "FlappingKeys", "ModelTable"]
+from coaxflow.coupling import BladeGeometry
+
+__all__ = ["Strict", "Real", "Count", "Flow", "MOMENTUM", "FlappingKeys", "BladeKeys", "ModelTable", "ConfigError"]
+
+#: The ``freestream`` value that asks for the momentum-consistent flow (coaxflow.models.massflow).
+MOMENTUM = "momentum"
+
+
+class ConfigError(ValueError):
+    """Invalid configuration; ``str(err)`` is a single line naming the field and the allowed values.
+
+    Defined here so that the models can raise it too; :mod:`coaxflow.config` exports it.
+    """
 
 
 class Strict(BaseModel):
@@ -34,10 +46,30 @@ def _count(v):
     return int(v)
 
 
+def _flow(v):
+    """A flow parameter: a number, or the string ``"momentum"``."""
+    if isinstance(v, str):
+        if v == MOMENTUM:
+            return v
+        raise ValueError(f'must be a number (per ΩR) or "{MOMENTUM}"')
+    return _real(v)
+
+
 #: A finite real number from TOML (int or float, not bool or str).
 Real = Annotated[float, BeforeValidator(_real)]
 #: A whole number from TOML.
 Count = Annotated[int, BeforeValidator(_count)]
+#: The flow parameter v: a number (per ΩR) or ``"momentum"``.
+Flow = Annotated[Union[float, str], BeforeValidator(_flow)]
+
+
+def check_flow(v, *, lo: float = 0.0, hi: float = 10.0):
+    """``freestream``'s range: ``"momentum"`` or a number in (lo, hi] (per ΩR)."""
+    if v is None or v == MOMENTUM:
+        return v
+    if not (lo < v <= hi):
+        raise ValueError(f'freestream: give the flow parameter v in ({lo:g}, {hi:g}] per ΩR, or "{MOMENTUM}" (got {v!r})')
+    return v
 
 
 class FlappingKeys(Strict):
@@ -56,6 +88,34 @@ class FlappingKeys(Strict):
             if extra:
                 raise ValueError(f"flapping: {' and '.join(extra)} given but flapping = false; set flapping = true or remove them")
         return self
+
+
+class BladeKeys(Strict):
+    """Rotor count, blade geometry and section drag of the multi-state kinds (neutral defaults:
+    Chapters 4–7 are unchanged; see :class:`coaxflow.coupling.BladeGeometry`)."""
+
+    rotors: Count = Field(2, ge=1, le=2, description="Rotors: 2 (coaxial pair or tandem turbines) or 1 (an isolated rotor; V_below is the flow at depth spacing below it).")
+    taper: Real = Field(1.0, gt=0, le=10, description="Root/tip chord ratio of a linear taper, in (0, 10]; sigma stays the thrust-weighted solidity.")
+    twist: Real = Field(0.0, ge=-1, le=1, description="Linear twist, tip minus root (rad), in [-1, 1]; the pitch θ is taken at r/R = 0.75.")
+    root_cutout: Real = Field(0.0, ge=0, lt=0.9, description="Root cutout r0/R, in [0, 0.9): no blade inside it.")
+    tip_loss: Real = Field(1.0, gt=0.1, le=1, description="Tip loss factor B, in (0.1, 1]: lift only for r/R < B, drag over the whole blade.")
+    drag: tuple[Real, Real, Real] = Field((0.01, 0.0, 0.0), description="Section drag [d0, d1, d2]: c_d = d0 + d1 α + d2 α² (α in rad); c_d must be >= 0 for every α.")
+
+    @model_validator(mode="after")
+    def _blade(self):
+        if not self.root_cutout < self.tip_loss:
+            raise ValueError(f"root_cutout: must be below tip_loss = {self.tip_loss:g} (got {self.root_cutout:g})")
+        d0, d1, d2 = self.drag
+        if not (0.0 <= d0 <= 1.0 and abs(d1) <= 10.0 and 0.0 <= d2 <= 100.0):
+            raise ValueError(f"drag: need 0 <= d0 <= 1, |d1| <= 10, 0 <= d2 <= 100 (got {list(self.drag)})")
+        if d1 * d1 > 4.0 * d0 * d2:
+            raise ValueError(f"drag: c_d = d0 + d1 α + d2 α² turns negative for some α (d1² > 4 d0 d2, got {list(self.drag)})")
+        return self
+
+    def blade_geometry(self) -> BladeGeometry:
+        """The :class:`~coaxflow.coupling.BladeGeometry` of these keys."""
+        return BladeGeometry(taper=self.taper, twist=self.twist, root_cutout=self.root_cutout, tip_loss=self.tip_loss,
+                             drag=tuple(self.drag))
 
 
 class ModelTable(FlappingKeys):

@@ -18,14 +18,10 @@ from typing import Annotated, Any, Literal, Union
 
 from pydantic import Field, ValidationError, field_validator, model_validator
 
-from coaxflow._schema import Real, Strict as _Strict
+from coaxflow._schema import ConfigError, Real, Strict as _Strict
 from coaxflow.models import MODELS, on_register
 
-__all__ = ["Config", "ConfigError", "as_config", "load_config", "parse_config", "read_toml", "MAX_STATIONS"]
-
-
-class ConfigError(ValueError):
-    """Invalid configuration; ``str(err)`` is a single line naming the field and the allowed values."""
+__all__ = ["Config", "ConfigError", "as_config", "load_config", "parse_config", "read_toml", "MAX_STATIONS", "check_delay"]
 
 
 ModelConfig = Annotated[Union[tuple(cls.config_table for cls in MODELS.values())], Field(discriminator="kind")]
@@ -43,21 +39,28 @@ MAX_TOML_BYTES = 16 * 2**20
 
 
 class TrimConfig(_Strict):
-    """``[trim]``: ``mode = "load-sharing"`` (equal steady lift, App. D), ``"pitch"`` (given) or
-    ``"wind-turbine"`` (both turbines at the optimum induced flow, eqs. 6.1-6.3)."""
+    """``[trim]``: ``mode = "load-sharing"`` (equal steady lift, App. D), ``"pitch"`` (given),
+    ``"wind-turbine"`` (both turbines at the optimum induced flow, eqs. 6.1-6.3) or
+    ``"torque-balance"`` (the rotors' thrusts add to ``C_T`` and their torques are equal: no yaw
+    moment; one rotor: the collective for ``C_T``; coaxflow.performance)."""
 
-    mode: Literal["load-sharing", "pitch", "wind-turbine"] = "load-sharing"
+    mode: Literal["load-sharing", "pitch", "wind-turbine", "torque-balance"] = "load-sharing"
     total_lift: Real | None = Field(None, gt=0, le=1e3, description="Total lift F_total (proof of concept), in (0, 1e3].")
-    C_T: Real | None = Field(None, gt=0, le=0.1, description="Thrust coefficient of each rotor (multi-state models), in (0, 0.1].")
-    theta_U: Real | None = Field(None, ge=-100, le=100, description="Upper-rotor pitch θ_U.")
-    theta_L: Real | None = Field(None, ge=-100, le=100, description="Lower-rotor pitch θ_L.")
+    C_T: Real | None = Field(None, gt=0, le=0.1, description="Thrust coefficient (multi-state models, one disk area), in (0, 0.1]: of each rotor with mode = 'load-sharing', the rotors' total with mode = 'torque-balance'.")
+    theta_U: Real | None = Field(None, ge=-100, le=100, description="Upper-rotor pitch θ_U (at r/R = 0.75 with twist).")
+    theta_L: Real | None = Field(None, ge=-100, le=100, description="Lower-rotor pitch θ_L (at r/R = 0.75 with twist).")
 
     @model_validator(mode="after")
     def _mode_keys(self):
-        if self.mode != "load-sharing":
+        if self.mode == "torque-balance":
+            if self.total_lift is not None:
+                raise ValueError("total_lift: mode = 'torque-balance' takes C_T (the rotors' total), not total_lift")
+            if self.C_T is None:
+                raise ValueError("C_T: mode = 'torque-balance' needs C_T, the rotors' total thrust coefficient")
+        elif self.mode != "load-sharing":
             for key in ("total_lift", "C_T"):
                 if getattr(self, key) is not None:
-                    raise ValueError(f"{key}: {key} is only used with mode = 'load-sharing'")
+                    raise ValueError(f"{key}: {key} is only used with mode = 'load-sharing' or 'torque-balance'")
         if self.mode == "pitch":
             if self.theta_U is None:
                 raise ValueError("theta_U: mode = 'pitch' needs theta_U (and theta_L for two rotors)")
@@ -169,8 +172,9 @@ class Config(_Strict):
     output: OutputConfig = OutputConfig()
 
     @property
-    def delay(self) -> float:
-        """The co-state window d̄ (Ωt) of this configuration."""
+    def delay(self) -> float | None:
+        """The co-state window d̄ (Ωt) of this configuration; None for ``freestream = "momentum"``
+        (d/λ_U, known once the operating point is solved: :func:`check_delay` checks it then)."""
         return self.model.delay_for(self.trim.mode)
 
     @model_validator(mode="after")
@@ -189,7 +193,7 @@ class Config(_Strict):
             raise ValueError("trim.theta_L: a coaxial rotor in mode = 'pitch' needs theta_L")
         if self.trim.mode == "pitch" and m.rotors == 1 and self.trim.theta_L is not None:
             raise ValueError("trim.theta_L: a single rotor has no theta_L")
-        from coaxflow.solvers import SOLVERS, StepSizeError
+        from coaxflow.solvers import SOLVERS
 
         solver = SOLVERS[self.solver.method]
         if solver.needs_closed_form and not m.closed_form:
@@ -199,20 +203,8 @@ class Config(_Strict):
         if self.input.amplitude is not None and len(self.input.amplitude) != m.rotors:
             raise ValueError(f"input.amplitude: give {m.rotors} amplitude(s), one per rotor")
         m.check(self)
-        window = self.delay / self.solver.dt
-        if window > MAX_WINDOW_STEPS:
-            raise ValueError(
-                f"solver.dt: the delay d̄ = {self.delay:.4g} spans {window:.3g} steps of dt = {self.solver.dt:g} "
-                f"(at most {MAX_WINDOW_STEPS:,}); increase dt, or the spacing/flow parameter that sets d̄"
-            )
-        try:
-            solver.check_step(dt=self.solver.dt, delay=self.delay, period=m.period)
-        except StepSizeError as err:
-            hint = ""
-            if err.suggested:  # the grid must still reach t_end in whole steps
-                steps = math.ceil(self.solver.t_end / err.suggested - 1e-9)
-                hint = f"; with it, t_end = {steps * err.suggested:.10g} ({steps} steps)"
-            raise ValueError(f"solver.dt: {err}{hint}") from None
+        if self.delay is not None:
+            _check_window(self, self.delay)
         if self.output.profile_times and max(self.output.profile_times) > self.solver.t_end:
             raise ValueError("output.profile_times: every time must be <= solver.t_end")
         return self
@@ -262,6 +254,36 @@ class Config(_Strict):
         return out
 
 
+
+
+def _check_window(config: "Config", delay: float) -> None:
+    """The co-state window d̄ against the solver's step (``ValueError("solver.dt: …")``)."""
+    from coaxflow.solvers import SOLVERS, StepSizeError
+
+    s = config.solver
+    window = delay / s.dt
+    if window > MAX_WINDOW_STEPS:
+        raise ValueError(
+            f"solver.dt: the delay d̄ = {delay:.4g} spans {window:.3g} steps of dt = {s.dt:g} "
+            f"(at most {MAX_WINDOW_STEPS:,}); increase dt, or the spacing/flow parameter that sets d̄"
+        )
+    try:
+        SOLVERS[s.method].check_step(dt=s.dt, delay=delay, period=config.model.period)
+    except StepSizeError as err:
+        hint = ""
+        if err.suggested:  # the grid must still reach t_end in whole steps
+            steps = math.ceil(s.t_end / err.suggested - 1e-9)
+            hint = f"; with it, t_end = {steps * err.suggested:.10g} ({steps} steps)"
+        raise ValueError(f"solver.dt: {err}{hint}") from None
+
+
+def check_delay(config: "Config", delay: float) -> None:
+    """Check the solver's step against a delay known only after the operating point (``freestream =
+    "momentum"``: d̄ = d/λ_U); raises :class:`ConfigError` naming ``solver.dt``."""
+    try:
+        _check_window(config, delay)
+    except ValueError as err:
+        raise ConfigError(str(err)) from None
 
 
 def _rebuild_model_union() -> None:

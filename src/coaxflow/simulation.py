@@ -30,12 +30,13 @@ from dataclasses import dataclass
 import numpy as np
 import xarray as xr
 
-from coaxflow.config import Config, ConfigError, as_config
+from coaxflow.config import Config, ConfigError, as_config, check_delay
 from coaxflow.inputs import Ramp, Sinusoid, Step, WithFixed
 from coaxflow.models import build_model
+from coaxflow.performance import PERFORMANCE_VARIABLES, has_blade_elements, needs_operating_point, operating_point, trim_model
 from coaxflow.solution import costate_profile, to_dataset
 from coaxflow.solvers import SOLVERS, StepSizeError, solve
-from coaxflow.trim import Trim, operating_point, pitch_for_loads
+from coaxflow.trim import Trim
 
 __all__ = [
     "run", "trim", "pitch_signal", "estimate_result", "ResultSize", "DivergenceError", "UnstableSystemWarning",
@@ -92,7 +93,7 @@ def _pitch_keys(config: Config, labels, too_big) -> list[str]:
         val = getattr(m, key)
         if key == "freestream" and val is None:
             return f"model.freestream (now {m.flow(mode):g}, the default)" if hasattr(m, "flow") else "model.freestream"
-        return f"model.{key} (now {val:g})"
+        return f"model.{key} (now {val:g})" if not isinstance(val, str) else f"model.{key} (now {val!r})"
 
     if mode == "pitch":
         return [f"trim.{lab} (now {getattr(config.trim, lab):g})" for lab, big in zip(labels, too_big) if big]
@@ -182,7 +183,11 @@ def estimate_result(config, model=None, system=None) -> ResultSize:
     up = model.roles[0]
     delayed = len(groups.get(f"alpha_{up}", [])) if len(model.roles) > 1 else 0
     outputs = sum(int(out.C.shape[0]) for out in system.outputs.values())
-    per_step = system.n_states + system.n_costates + delayed + outputs + system.n_inputs + 1
+    perf = 0
+    if has_blade_elements(model):  # torque, power, FM of each rotor and the system
+        per_rotor = sum(1 for k in PERFORMANCE_VARIABLES if "{}" in k)
+        perf = per_rotor * len(model.roles) + len(PERFORMANCE_VARIABLES) - per_rotor
+    per_step = system.n_states + system.n_costates + delayed + outputs + system.n_inputs + 1 + perf
     profile = 0
     if config.output.profile_times:
         span = max(max(config.output.profile_times), system.delay)
@@ -229,25 +234,24 @@ def trim(config, *, model=None, system=None, check_stability: bool = True) -> Tr
     ``mode = "load-sharing"`` solves App. D's steady equations (with steady-state co-states, D.23;
     for periodic systems on the revolution-averaged loads of the periodic steady state) for
     equal lift; ``mode = "pitch"`` takes ``theta_U`` (and ``theta_L``) as given; ``mode =
-    "wind-turbine"`` is the model's own rule (eqs. 6.1-6.3).  The steady state takes steady
-    co-state terminal values (D.23), whatever the run's terminal condition.
+    "wind-turbine"`` is the model's own rule (eqs. 6.1-6.3); ``mode = "torque-balance"`` the
+    nonlinear trim on equal torques (:func:`coaxflow.performance.torque_balance`).  With
+    ``freestream = "momentum"`` (and no ``model`` given) the mass flow is solved with the trim
+    (:func:`coaxflow.performance.operating_point`).  The steady state takes steady co-state terminal
+    values (D.23), whatever the run's terminal condition.
 
     A pitch (rad) beyond :data:`PITCH_MAX_RAD` raises :class:`ConfigError`, beyond
     :data:`PITCH_WARN_RAD` warns (:class:`PitchRangeWarning`); with ``check_stability`` an
     unstable system warns (:class:`UnstableSystemWarning`) that the steady state is never reached.
     """
     config = as_config(config)
-    model = build_model(config) if model is None else model
-    system = model.system() if system is None else system
-    terminal = "steady"
-    if config.trim.mode == "load-sharing":
-        tr = pitch_for_loads(system, model.load_targets(config.trim), terminal=terminal)
+    if model is None and needs_operating_point(config):
+        op = operating_point(config)
+        model, system, tr = op.model, op.system, op.trim
     else:
-        if config.trim.mode == "wind-turbine":
-            pitch = np.asarray(model.wind_turbine_pitch(), dtype=float)
-        else:
-            pitch = np.array([config.trim.theta_U] + ([config.trim.theta_L] if len(model.inputs) == 2 else []), dtype=float)
-        tr = Trim(pitch=pitch, steady=operating_point(system, system.full_input(pitch), terminal=terminal))
+        model = build_model(config) if model is None else model
+        system = model.system() if system is None else system
+        tr, _ = trim_model(config, model, system)
     _check_pitch(config, model, tr.pitch)
     if check_stability:
         msg = _stability(system)
@@ -335,13 +339,22 @@ def run(config, *, progress: bool = False, check_stability: bool = True, max_byt
     called with the :class:`ResultSize` before any work (the command line checks the disk there).
     """
     config = as_config(config)
-    model = build_model(config)
-    system = model.system()
+    op = operating_point(config) if needs_operating_point(config) else None  # the momentum flow: with the trim
+    if op is not None:
+        model, system = op.model, op.system
+        check_delay(config, system.delay)
+    else:
+        model = build_model(config)
+        system = model.system()
     size = estimate_result(config, model, system)
     _check_size(config, size, max_bytes)
     if preflight is not None:
         preflight(size)
-    tr = trim(config, model=model, system=system, check_stability=False)
+    if op is not None:
+        tr = op.trim
+        _check_pitch(config, model, tr.pitch)
+    else:
+        tr = trim(config, model=model, system=system, check_stability=False)
     unstable = _stability(system) if check_stability else None
     if unstable:
         warnings.warn(unstable, UnstableSystemWarning, stacklevel=2)

@@ -15,6 +15,7 @@ import numpy as np
 import xarray as xr
 
 from coaxflow._version import __version__
+from coaxflow.performance import PERFORMANCE_VARIABLES, has_blade_elements, trajectory_performance
 from coaxflow.solvers._history import History
 from coaxflow.solvers.march import BackwardMarch
 from coaxflow.solvers.trajectory import Trajectory
@@ -62,6 +63,11 @@ def _describe(name: str, roles, pitch_units: str = "rad") -> tuple[str, str]:
         return f"{rn(suffix)} pressure coefficients (loads) τ, per ρΩ²R²", "1"
     if name.startswith("C_T_"):
         return f"{rn(name[4:])} thrust coefficient C_T", "1"
+    if name in PERFORMANCE_VARIABLES:  # the system's totals
+        return PERFORMANCE_VARIABLES[name], "1"
+    stem, _, role = name.rpartition("_")
+    if f"{stem}_{{}}" in PERFORMANCE_VARIABLES and role in roles:  # C_Q_X, C_Qi_X, C_Q0_X, FM_X
+        return PERFORMANCE_VARIABLES[f"{stem}_{{}}"].format(rn(role)), "1"
     if base == "F":
         return f"{rn(suffix)} lift F (scaled model units)", "1"
     if base == "b":
@@ -249,6 +255,9 @@ def to_dataset(
                     coords[dim] = (dim, list(labels))
         else:
             data[name] = (("t",), y[:, 0])
+    if has_blade_elements(model):  # torque, power and figure of merit: quadratic, so computed here
+        for name, y in trajectory_performance(model, system, traj).items():
+            data[name] = (("t",), y)
     if stations is not None:
         coords["r"] = ("r", np.asarray(stations.r, dtype=float))
         coords["psi"] = ("psi", np.asarray(stations.psi_deg, dtype=float))

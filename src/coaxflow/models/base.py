@@ -24,9 +24,11 @@ import numpy as np
 from coaxflow.velocity import VelocityMaps
 
 if TYPE_CHECKING:
+    from coaxflow.coupling import BladeGeometry
     from coaxflow.system import DelaySystem
 
-__all__ = ["RotorModel", "ModelBase", "Stations", "VelocityMaps", "DiskFieldUnavailable", "ROLE_NAMES"]
+__all__ = ["RotorModel", "ModelBase", "Stations", "VelocityMaps", "DiskFieldUnavailable", "ROLE_NAMES", "RotorBlades",
+           "BladeElementsUnavailable"]
 
 #: What the role letters of a model's rotors stand for, in figure and CLI text.
 ROLE_NAMES = {"U": "upper rotor", "L": "lower rotor", "F": "front turbine", "T": "trailing turbine"}
@@ -34,6 +36,56 @@ ROLE_NAMES = {"U": "upper rotor", "L": "lower rotor", "F": "front turbine", "T":
 
 class DiskFieldUnavailable(ValueError):
     """The model has no velocity field over (r̄, ψ) (the proof of concept's outputs are scalars)."""
+
+
+class BladeElementsUnavailable(ValueError):
+    """The model has no blade elements (the proof of concept's loads are in scaled model units)."""
+
+
+@dataclass(frozen=True)
+class RotorBlades:
+    """What the blade-element performance integrals need of one rotor (:mod:`coaxflow.performance`).
+
+    Attributes
+    ----------
+    role : str
+        The rotor's role letter (``U``, ``L``, ``F``, ``T``).
+    direction : int
+        +1 or −1: dψ_q/dt of its blades in the fixed frame of the inflow (eqs. 5.10–5.11).
+    blades : int
+        Q; 0 for infinitely many blades (an axisymmetric rotor, Chapter 4).
+    sigma, lift_slope : float
+        Thrust-weighted solidity σ and lift-curve slope a (per rad).
+    geometry : BladeGeometry
+        Chord, twist, cutout, tip loss and section drag.
+    climb, advance_ratio : float
+        η and μ (per ΩR).
+    pitch_input : int
+        Index of the rotor's collective θ (at r̄ = 0.75) in the input vector u.
+    flap : (str, str) or None
+        Names of the per-blade flapping angle and rate signals (state groups or outputs of the
+        system, one column per blade), or None without flapping.
+    harmonics : int
+        The highest azimuthal harmonic of the model's disk velocities (M; 0 for axisymmetric inflow).
+    radial_degree : int
+        The highest radial degree n of the inflow shapes (resolution of the radial rule).
+    spacing : float
+        The rotor spacing d (the radial rule is graded toward the rim on the scale √d).
+    """
+
+    role: str
+    direction: int
+    blades: int
+    sigma: float
+    lift_slope: float
+    geometry: "BladeGeometry"
+    climb: float = 0.0
+    advance_ratio: float = 0.0
+    pitch_input: int = 0
+    flap: tuple[str, str] | None = None
+    harmonics: int = 0
+    radial_degree: int = 1
+    spacing: float = 1.0
 
 
 @dataclass(frozen=True)
@@ -158,6 +210,10 @@ class RotorModel(Protocol):
         """The disk velocities at points (r̄, ψ in deg; arrays that broadcast) as maps of the stored signals."""
         ...
 
+    def rotor_blades(self) -> tuple[RotorBlades, ...]:
+        """Each rotor's blade elements, upstream first (torque, power and figure of merit)."""
+        ...
+
 
 class ModelBase:
     """Defaults of the :class:`RotorModel` members a kind may leave out."""
@@ -178,3 +234,6 @@ class ModelBase:
 
     def velocity_maps(self, r, psi_deg) -> VelocityMaps:
         raise DiskFieldUnavailable(f"velocity fields over (r, psi) need a multi-state model, not kind = {self.kind!r}")
+
+    def rotor_blades(self) -> tuple[RotorBlades, ...]:
+        raise BladeElementsUnavailable(f"torque and power need blade elements (a multi-state model), not kind = {self.kind!r}")

@@ -41,6 +41,15 @@ of Q (checked, then made exact).
 The climb/wind speed η is a fixed input ``eta`` that switches on with the pitch at t = 0 (the
 rotors start from rest).  The delay is d̄ = d/v (docs/errata.md, decision 3).  μ > 0 runs with
 the printed terms but without the wake skew L̃(χ) (a warning says so).
+
+Blade geometry (:class:`~coaxflow.coupling.BladeGeometry`): every coupling integral carries the
+chord and runs over the lifting part of the blade (coupling.py); the flapping constants become the
+moments Sₖ = ∫ s r̄ᵏ dr̄ (1/4 → S₃, 1/3 → S₂, 1/2 → S₁); a twist t is the fixed input ``twist``
+(after ``eta``) with the load t/(1 − r̄₀)[(A4 − ¾A) + 2μsψ(A − ¾A2) + μ²s²ψ(A2 − ¾A3)] and the
+flapping moment t/(1 − r̄₀)[(S₄ − ¾S₃) + 2μsψ(S₃ − ¾S₂) + μ²s²ψ(S₂ − ¾S₁)] (θ is the pitch at
+r̄ = 0.75).  ``rotors = 1``: one rotor, no second disk (its co-states kept, ``V_below`` the flow at
+depth ``spacing``).  ``freestream = "momentum"``: Λ_X = M⁻¹D V_mf,X per rotor
+(:mod:`coaxflow.models.massflow`), d̄ = d/λ_U.
 """
 
 from __future__ import annotations
@@ -53,11 +62,12 @@ from typing import ClassVar, Literal
 import numpy as np
 from pydantic import Field, model_validator
 
-from coaxflow._schema import Count, ModelTable, Real
+from coaxflow._schema import MOMENTUM, BladeKeys, ConfigError, Count, Flow, ModelTable, Real, check_flow
 from coaxflow.basis import InflowBasis
-from coaxflow.coupling import coaxial_velocity_maps, coupling
+from coaxflow.coupling import TWIST_REFERENCE, BladeGeometry, coaxial_velocity_maps, coupling, single_velocity_maps, wake_velocity_maps
 from coaxflow.matrices import galerkin
-from coaxflow.models.base import ModelBase, Stations
+from coaxflow.models.base import ModelBase, RotorBlades, Stations
+from coaxflow.models.massflow import MassFlow, mass_flow_operator
 from coaxflow.models.poc import Flapping
 from coaxflow.system import DelaySystem, LinearForm, SampledForm, SignalSpace
 from coaxflow.velocity import VelocityMaps
@@ -75,21 +85,26 @@ def wind_turbine_flow(climb: float) -> float:
     return climb - climb / 3.0
 
 
-class FiniteBladeModel(ModelTable):
+class FiniteBladeModel(BladeKeys, ModelTable):
     """``kind = "finite-blade"``: Q blades per rotor, M harmonics, N states per harmonic (Ch. 5)."""
 
     kind: Literal["finite-blade"]
     blades: Count = Field(3, ge=1, le=16, description="Blades per rotor Q, in [1, 16].")
     harmonics: Count = Field(3, ge=0, le=40, description="Highest inflow harmonic M, in [0, 40].")
     states: Count = Field(2, ge=1, le=20, description="Inflow states per harmonic N (n = m+1..m+N), in [1, 20]; limited by the conditioning of M.")
-    sigma: Real = Field(0.1, gt=0, le=1, description="Solidity σ, in (0, 1].")
+    sigma: Real = Field(0.1, gt=0, le=1, description="Solidity σ (thrust-weighted, one rotor), in (0, 1].")
     lift_slope: Real = Field(5.73, gt=0, le=10, description="Lift-curve slope a (per rad), in (0, 10].")
-    freestream: Real | None = Field(None, gt=0, le=10, description="Flow through the disks v (per ΩR), in (0, 10]; default 0.1, or η + ν for a wind-turbine trim; delay d̄ = d/v.")
+    freestream: Flow | None = Field(None, description='Flow through the disks v (per ΩR), in (0, 10]; default 0.1, or η + ν for a wind-turbine trim; delay d̄ = d/v. Or "momentum": each rotor\'s Peters–He mass flow from its own mean induced flow (solved with the trim).')
     climb: Real = Field(0.0, ge=-1, le=1, description="Climb (or wind) speed η through the disks (per ΩR), in [-1, 1].")
     advance_ratio: Real = Field(0.0, ge=0, le=1, description="Advance ratio μ (per ΩR), in [0, 1].")
-    spacing: Real = Field(1.0, gt=0, le=100, description="Rotor spacing d (rotor radii), in (0, 100].")
+    spacing: Real = Field(1.0, gt=0, le=100, description="Rotor spacing d, or the isolated rotor's depth for V_below (rotor radii), in (0, 100].")
 
-    trim_modes: ClassVar[tuple[str, ...]] = ("load-sharing", "pitch", "wind-turbine")
+    trim_modes: ClassVar[tuple[str, ...]] = ("load-sharing", "pitch", "wind-turbine", "torque-balance")
+
+    @model_validator(mode="after")
+    def _flow(self):
+        check_flow(self.freestream)
+        return self
 
     @model_validator(mode="after")
     def _conditioning(self):
@@ -103,8 +118,9 @@ class FiniteBladeModel(ModelTable):
             )
         return self
 
-    def flow(self, trim_mode: str) -> float:
-        """v: ``freestream`` if given, else η + ν (eq. 6.1) for a wind-turbine trim, else 0.1."""
+    def flow(self, trim_mode: str) -> float | str:
+        """v: ``freestream`` if given (a number or ``"momentum"``), else η + ν (eq. 6.1) for a
+        wind-turbine trim, else 0.1."""
         if self.freestream is not None:
             return self.freestream
         return wind_turbine_flow(self.climb) if trim_mode == "wind-turbine" else DEFAULT_FREESTREAM
@@ -115,8 +131,10 @@ class FiniteBladeModel(ModelTable):
         Q = self.blades
         return 2.0 * math.pi / (Q // 2 if (self.flapping and Q % 2 == 0) else Q)
 
-    def delay_for(self, trim_mode: str) -> float:
-        return self.spacing / self.flow(trim_mode)
+    def delay_for(self, trim_mode: str) -> float | None:
+        """d̄ = d/v (None for ``"momentum"``: d/λ_U, known once the operating point is solved)."""
+        v = self.flow(trim_mode)
+        return None if v == MOMENTUM else self.spacing / v
 
     def check(self, config) -> None:
         if config.trim.mode == "wind-turbine" and not self.climb > 0:
@@ -182,8 +200,9 @@ class FiniteBladeCoaxial(ModelBase):
         Solidity σ = Qc/(πR) (dimensionless), eq. 4.31.
     lift_slope : float
         Lift-curve slope a (per rad).
-    freestream : float
-        Flow through the disks v (per ΩR); sets the delay d̄ = d/v and the inflow damping vΛ.
+    freestream : float or MassFlow
+        Flow through the disks v (per ΩR); sets the delay d̄ = d/v and the inflow damping vΛ.  A
+        :class:`~coaxflow.models.massflow.MassFlow`: each rotor's Peters–He mass-flow matrix.
     climb : float
         Climb (or wind) speed η = ϑ/ΩR through the disks, positive down the axis (eq. 5.14).
     advance_ratio : float
@@ -194,9 +213,11 @@ class FiniteBladeCoaxial(ModelBase):
         Lock number γ and p² of every blade (eqs. 5.45–5.48).
     stations : Stations
         Fixed-frame points (r̄, ψ) on each disk where velocities are reported.
-    roles : (str, str)
+    roles : tuple of str
         Letters naming the rotors in outputs: ("U", "L") for a coaxial helicopter rotor,
-        ("F", "T") for front and trailing wind turbines (Chapter 6).
+        ("F", "T") for front and trailing wind turbines (Chapter 6); one letter for an isolated rotor.
+    geometry : BladeGeometry
+        Chord, twist, root cutout, tip loss and section drag of every blade.
     """
 
     blades: int = 3
@@ -210,36 +231,65 @@ class FiniteBladeCoaxial(ModelBase):
     spacing: float = 1.0
     flapping: Flapping | None = None
     stations: Stations = field(default_factory=Stations)
-    roles: tuple[str, str] = ("U", "L")
+    roles: tuple[str, ...] = ("U", "L")
+    geometry: BladeGeometry = field(default_factory=BladeGeometry)
 
-    inputs = ("theta_U", "theta_L")
     kind: ClassVar[str] = "finite-blade"
     config_table: ClassVar[type] = FiniteBladeModel
     description: ClassVar[str] = "coaxial rotor or tandem turbines with finite blades"
 
     @property
-    def load_outputs(self) -> tuple[str, str]:
+    def load_outputs(self) -> tuple[str, ...]:
         """The thrust coefficient of each rotor, ``C_T_U``, ``C_T_L`` (``C_T_F``, ``C_T_T`` for turbines)."""
         return tuple(f"C_T_{X}" for X in self.roles)
 
+    @property
+    def inputs(self) -> tuple[str, ...]:
+        """The collective pitch of each rotor, ``theta_U`` (, ``theta_L``)."""
+        return ("theta_U", "theta_L")[: len(self.roles)]
+
+    @property
+    def rotors(self) -> int:
+        return len(self.roles)
+
     @classmethod
-    def from_config(cls, config) -> "FiniteBladeCoaxial":
+    def from_config(cls, config, *, flow: MassFlow | None = None) -> "FiniteBladeCoaxial":
+        """The model of a validated configuration; with ``freestream = "momentum"`` give the solved
+        ``flow`` (:func:`coaxflow.performance.operating_point` does)."""
         m = config.model
         mode = config.trim.mode
+        v = m.flow(mode)
+        if v == MOMENTUM:
+            if flow is None:
+                raise ConfigError(
+                    'model.freestream: "momentum" is solved together with the trim; build the model with '
+                    "coaxflow.performance.operating_point(config) (coaxflow trim, run and performance do)"
+                )
+            v = flow
+        elif flow is not None:
+            raise ValueError("flow: a momentum flow was given but model.freestream is a number")
+        roles = ("F", "T") if mode == "wind-turbine" else ("U", "L")
         return cls(blades=m.blades, harmonics=m.harmonics, states=m.states, sigma=m.sigma, lift_slope=m.lift_slope,
-                   freestream=m.flow(mode), climb=m.climb, advance_ratio=m.advance_ratio, spacing=m.spacing,
+                   freestream=v, climb=m.climb, advance_ratio=m.advance_ratio, spacing=m.spacing,
                    flapping=Flapping.from_config(m), stations=Stations.from_config(config.output),
-                   roles=("F", "T") if mode == "wind-turbine" else ("U", "L"))  # fmt: skip
+                   roles=roles[: m.rotors], geometry=m.blade_geometry())  # fmt: skip
 
     def __post_init__(self):
         for name, lo in (("blades", 1), ("harmonics", 0), ("states", 1)):
             v = getattr(self, name)
             if int(v) != v or v < lo:
                 raise ValueError(f"{name} must be an integer >= {lo}, got {v}")
-        for name in ("sigma", "lift_slope", "freestream", "spacing"):
+        for name in ("sigma", "lift_slope", "spacing"):
             v = getattr(self, name)
             if not (v > 0 and math.isfinite(v)):
                 raise ValueError(f"{name} must be positive and finite, got {v}")
+        if len(self.roles) not in (1, 2):
+            raise ValueError(f"roles: one or two rotors, got {self.roles}")
+        if isinstance(self.freestream, MassFlow):
+            if self.freestream.rotors != len(self.roles):
+                raise ValueError(f"freestream: a mass flow for {self.freestream.rotors} rotor(s) given to a model of {len(self.roles)}")
+        elif not (self.freestream > 0 and math.isfinite(self.freestream)):
+            raise ValueError(f"freestream must be positive and finite, got {self.freestream}")
         for name in ("climb", "advance_ratio"):
             if not math.isfinite(getattr(self, name)):
                 raise ValueError(f"{name} must be finite")
@@ -253,7 +303,9 @@ class FiniteBladeCoaxial(ModelBase):
 
     @property
     def delay(self) -> float:
-        """d̄ = d / v: the time the upper rotor's wake takes to convect over the spacing."""
+        """d̄ = d / v (d/λ_U with the momentum flow): the time the upper rotor's wake takes to convect over the spacing."""
+        if isinstance(self.freestream, MassFlow):
+            return self.spacing / self.freestream.convection
         return self.spacing / self.freestream
 
     @property
@@ -299,10 +351,10 @@ class FiniteBladeCoaxial(ModelBase):
         theta = 6.0 * C_T / (self.sigma * self.lift_slope) + 1.5 * (eta + nu)  # Eq. (6.3)
         return {"nu": nu, "C_T": C_T, "theta": theta}
 
-    def wind_turbine_pitch(self) -> tuple[float, float]:
-        """θ of the front and trailing turbines, eq. 6.3 (the same for both)."""
+    def wind_turbine_pitch(self) -> tuple[float, ...]:
+        """θ of the front and trailing turbines, eq. 6.3 (the same for both; one for a single turbine)."""
         th = self.wind_turbine_operating_point()["theta"]
-        return th, th
+        return (th,) * len(self.roles)
 
     def trim_summary(self, config) -> dict[str, float]:
         """What ``coaxflow trim`` reports beside the pitch: ν and C_T for a wind-turbine trim."""
@@ -315,39 +367,54 @@ class FiniteBladeCoaxial(ModelBase):
         """Equal revolution-averaged thrust: mean τ₁⁰ = (√3/4) C_T on both rotors (D.24, D.35)."""
         i = self.first_pressure_state
         goal = math.sqrt(3.0) / 4.0 * trim.C_T
-        U, L = self.roles
-        return {f"tau_{U}": (i, goal), f"tau_{L}": (i, goal)}
+        return {f"tau_{X}": (i, goal) for X in self.roles}
 
     def state_groups(self):
         S = self.basis.size
-        U, L = self.roles
-        g = {f"alpha_{U}": list(range(S)), f"alpha_{L}": list(range(S, 2 * S))}
+        R = len(self.roles)
+        g = {f"alpha_{X}": list(range(j * S, (j + 1) * S)) for j, X in enumerate(self.roles)}
         if self.flapping:
-            Q = int(self.blades)
-            o = 2 * S
-            g |= {f"flap_{U}": list(range(o, o + Q)), f"flaprate_{U}": list(range(o + Q, o + 2 * Q)),
-                  f"flap_{L}": list(range(o + 2 * Q, o + 3 * Q)), f"flaprate_{L}": list(range(o + 3 * Q, o + 4 * Q))}  # fmt: skip
+            nz = len(self.modes)
+            o = R * S
+            for j, X in enumerate(self.roles):
+                a = o + 2 * j * nz
+                g |= {f"flap_{X}": list(range(a, a + nz)), f"flaprate_{X}": list(range(a + nz, a + 2 * nz))}
         return g
 
     def output_dims(self) -> dict[str, tuple[str, ...]]:
         """Velocities over the stations (r, ψ), loads over the states, flapping over the blades."""
-        U, L = self.roles
-        vel = (f"V_{U}{U}", f"V_{U}{L}", f"V_{L}{U}", f"V_{L}{L}", f"V_{U}", f"V_{L}")
-        out = {name: ("r", "psi") for name in vel} | {f"tau_{U}": ("state",), f"tau_{L}": ("state",)}
+        roles = self.roles
+        if len(roles) == 1:
+            U = roles[0]
+            vel = (f"V_{U}{U}", f"V_{U}", "V_below")
+        else:
+            U, L = roles
+            vel = (f"V_{U}{U}", f"V_{U}{L}", f"V_{L}{U}", f"V_{L}{L}", f"V_{U}", f"V_{L}")
+        out = {name: ("r", "psi") for name in vel} | {f"tau_{X}": ("state",) for X in roles}
         if self.flapping:
-            out |= {f"{b}_{X}": ("blade",) for b in ("b", "bdot") for X in (U, L)}
+            out |= {f"{b}_{X}": ("blade",) for b in ("b", "bdot") for X in roles}
         return out
 
     def state_group_coords(self) -> dict[str, tuple[str, tuple[str, ...]]]:
         """The multiblade flapping coordinates are over ``mode`` (0, 1c, 1s, …, d)."""
-        U, L = self.roles
         if not self.flapping:
             return {}
-        return {f"{g}_{X}": ("mode", self.modes) for g in ("flap", "flaprate") for X in (U, L)}
+        return {f"{g}_{X}": ("mode", self.modes) for g in ("flap", "flaprate") for X in self.roles}
 
     def velocity_maps(self, r, psi_deg) -> VelocityMaps:
         """Disk velocities at fixed-frame points (r̄, ψ in deg), eqs. 5.15-5.16 and 5.27-5.30."""
+        if len(self.roles) == 1:
+            return single_velocity_maps(self.basis, r, psi_deg, self.roles[0])
         return coaxial_velocity_maps(self.basis, self.spacing, r, psi_deg, self.roles)
+
+    def rotor_blades(self) -> tuple[RotorBlades, ...]:
+        """Each rotor's Q blades (the lower rotor counter-rotates, eqs. 5.10-5.11), with its per-blade flapping outputs."""
+        return tuple(RotorBlades(role=X, direction=1 if j == 0 else -1, blades=int(self.blades), sigma=self.sigma,
+                                 lift_slope=self.lift_slope, geometry=self.geometry, climb=float(self.climb),
+                                 advance_ratio=float(self.advance_ratio), pitch_input=j,
+                                 flap=(f"b_{X}", f"bdot_{X}") if self.flapping else None, harmonics=int(self.harmonics),
+                                 radial_degree=self.basis.n_max, spacing=self.spacing)
+                     for j, X in enumerate(self.roles))  # fmt: skip
 
     def harmonic_bound(self) -> int:
         """An upper bound on the harmonic degree of any coefficient (for exact sampling)."""
@@ -368,11 +435,17 @@ class FiniteBladeCoaxial(ModelBase):
         modes = self.modes
         nz = len(modes)
         flap = self.flapping
-        n = 2 * S + (4 * nz if flap else 0)
-        sp = SignalSpace(n=n, p=3, nc=S)
-        Lam = galerkin(basis).inflow_operator()  # Λ = M⁻¹D (axial flow, L̃ = M)
-        cp = coupling(basis, self.spacing)
-        v, mu, eta_in = self.freestream, self.advance_ratio, sp.u(2)
+        roles = tuple(self.roles)
+        R = len(roles)
+        geom = self.geometry
+        twist = geom.twist != 0.0
+        n = R * S + (2 * R * nz if flap else 0)
+        sp = SignalSpace(n=n, p=R + (2 if twist else 1), nc=S)
+        gal = galerkin(basis)
+        Lam = gal.inflow_operator()  # Λ = M⁻¹D (axial flow, L̃ = M)
+        cp = coupling(basis, self.spacing, geometry=geom)
+        v, mu, eta_in = self.freestream, self.advance_ratio, sp.u(R)
+        twist_in = sp.u(R + 1) if twist else None
         si = basis.shape_index  # state -> radial shape
         n_sh = len(basis.shapes)
         msign = np.where(basis.m % 2 == 0, 1.0, -1.0)  # cos/sin(m(ψ + π)) = (−1)^m cos/sin(mψ)
@@ -381,19 +454,26 @@ class FiniteBladeCoaxial(ModelBase):
         kappa = np.where(basis.m == 0, self.sigma * self.lift_slope / 8.0, self.sigma * self.lift_slope / 4.0)
         rowscale = np.diag(P * kappa / Q)  # κ_m/Q on pressure rows only (5.7-5.9, 5.31)
 
-        aU, aL, aUd = sp.x(slice(0, S)), sp.x(slice(S, 2 * S)), sp.xd(slice(0, S))
+        alpha = {X: sp.x(slice(j * S, (j + 1) * S)) for j, X in enumerate(roles)}
+        aUd = sp.xd(slice(0, S))
         c, T = sp.c(), sp.T()
-        U, L = self.roles
-        o = 2 * S
-        z = {U: sp.x(slice(o, o + nz)), L: sp.x(slice(o + 2 * nz, o + 3 * nz))} if flap else {}
-        zd = {U: sp.x(slice(o + nz, o + 2 * nz)), L: sp.x(slice(o + 3 * nz, o + 4 * nz))} if flap else {}
+        U = roles[0]
+        o = R * S
+        z = {X: sp.x(slice(o + 2 * j * nz, o + (2 * j + 1) * nz)) for j, X in enumerate(roles)} if flap else {}
+        zd = {X: sp.x(slice(o + (2 * j + 1) * nz, o + (2 * j + 2) * nz)) for j, X in enumerate(roles)} if flap else {}
         # sources of the velocity each rotor's blades see: on-disk (own) and off-disk (other) states
-        own = {U: aU, L: aL + aUd + adj @ c}  # Eqs. (5.27), (5.28) + (5.30) delayed terms
-        off = {U: aL, L: -(adj @ T)}  # Eqs. (5.29), (5.30) current co-states (ψ*)
-        theta = {U: sp.u(0), L: sp.u(1)}
-        direction = {U: 1, L: -1}  # Eqs. (5.10), (5.11)
+        if R == 2:
+            L = roles[1]
+            own = {U: alpha[U], L: alpha[L] + aUd + adj @ c}  # Eqs. (5.27), (5.28) + (5.30) delayed terms
+            off = {U: alpha[L], L: -(adj @ T)}  # Eqs. (5.29), (5.30) current co-states (ψ*)
+        else:  # an isolated rotor: its own states only (Eq. 5.27)
+            own, off = {U: alpha[U]}, {}
+        theta = {X: sp.u(j) for j, X in enumerate(roles)}
+        direction = {X: (1 if j == 0 else -1) for j, X in enumerate(roles)}  # Eqs. (5.10), (5.11)
         A, A2, A3 = cp.A[:, None], cp.A2[:, None], cp.A3[:, None]
         Bt, Bt2, Ct, Ct2 = cp.Bt[None, :], cp.Bt2[None, :], cp.Ct[None, :], cp.Ct2[None, :]
+        A4 = cp.A4[:, None]
+        tw_scale = 1.0 / (1.0 - geom.root_cutout)
 
         def azimuth(psi: np.ndarray) -> np.ndarray:
             """(L, n_shapes, S): each state's azimuthal factor at blade azimuth ψ, in its shape's row."""
@@ -410,7 +490,7 @@ class FiniteBladeCoaxial(ModelBase):
             """Loads (5.31-5.32), MBC flapping accelerations (5.47-5.48) and per-blade outputs at
             the sample times ``t`` (all at once)."""
             loads, flaps, b_out, bd_out = {}, {}, {}, {}
-            for X in (U, L):
+            for X in roles:
                 tau = sp.zero(S)
                 zdd = sp.zero(nz) if flap else None
                 bq_rows, bdq_rows = [], []
@@ -420,7 +500,8 @@ class FiniteBladeCoaxial(ModelBase):
                     # in-plane flow as the mirror image, s = −sin ψ_{q,L} (Eq. (5.13), errata)
                     s, co = direction[X] * np.sin(psi), np.cos(psi)
                     Az = azimuth(psi)
-                    w_own, w_off = Az @ own[X], Az @ off[X]
+                    w_own = Az @ own[X]
+                    w_off = Az @ off[X] if X in off else None
                     if flap:
                         Tq, Tdq, Tddq, Wq = _mbc(modes, Q, q, psi, direction[X])
                         bq = Tq[:, None, :] @ z[X]
@@ -429,25 +510,25 @@ class FiniteBladeCoaxial(ModelBase):
                         bdq_rows.append(bdq)
                     else:
                         bq = bdq = sp.zero(1)
-                    bracket = (  # Eqs. (5.31), (5.32)
-                        (A + col(2 * mu * s) * A2 + col(mu * mu * s * s) * A3) @ theta[X]
-                        - (A2 + col(mu * s) * A3) @ eta_in
-                        - (cp.B + col(mu * s) * cp.B2) @ w_own
-                        - (cp.C + col(mu * s) * cp.C2) @ w_off
-                        - (A + col(mu * s) * A2) @ bdq
-                        - (col(mu * co) * A2 + col(mu * mu * co * s) * A3) @ bq
-                    )
+                    bracket = (A + col(2 * mu * s) * A2 + col(mu * mu * s * s) * A3) @ theta[X]  # Eqs. (5.31), (5.32)
+                    if twist:  # θ(r̄) − θ = t(r̄ − ¾)/(1 − r̄₀) through the same U_T² weights
+                        tw = (A4 - TWIST_REFERENCE * A) + col(2 * mu * s) * (A - TWIST_REFERENCE * A2) + col(mu * mu * s * s) * (A2 - TWIST_REFERENCE * A3)
+                        bracket = bracket + (tw_scale * tw) @ twist_in
+                    bracket = bracket - (A2 + col(mu * s) * A3) @ eta_in - (cp.B + col(mu * s) * cp.B2) @ w_own
+                    if w_off is not None:
+                        bracket = bracket - (cp.C + col(mu * s) * cp.C2) @ w_off
+                    bracket = bracket - (A + col(mu * s) * A2) @ bdq - (col(mu * co) * A2 + col(mu * mu * co * s) * A3) @ bq
                     tau = tau + rowscale @ (Az.transpose(0, 2, 1) @ bracket)
                     if flap:
                         g2, p2 = flap.lock_number / 2.0, flap.p_squared
-                        rhs = (  # Eqs. (5.47), (5.48) with ψ_{q,L} and b (errata)
-                            (0.25 + 2.0 / 3.0 * mu * s + 0.5 * mu * mu * s * s) * theta[X]
-                            - (1.0 / 3.0 + 0.5 * mu * s) * eta_in
-                            - (Bt + col(mu * s) * Bt2) @ w_own
-                            - (Ct + col(mu * s) * Ct2) @ w_off
-                            - (0.25 + mu * s / 3.0) * bdq
-                            - (mu * co / 3.0 + 0.5 * mu * mu * co * s) * bq
-                        )
+                        k_th, k_eta, k_bd, k_b = _flap_coefficients(cp, mu, s, co)
+                        rhs = k_th * theta[X]  # Eqs. (5.47), (5.48) with ψ_{q,L} and b (errata)
+                        if twist:
+                            rhs = rhs + _twist_moment(cp, mu, s, tw_scale) * twist_in
+                        rhs = rhs - k_eta * eta_in - (Bt + col(mu * s) * Bt2) @ w_own
+                        if w_off is not None:
+                            rhs = rhs - (Ct + col(mu * s) * Ct2) @ w_off
+                        rhs = rhs - k_bd * bdq - k_b * bq
                         bdd = -p2 * bq + g2 * rhs  # Eq. (5.40) in the form (5.47)
                         # MBC: z̈_j = Σ_q W_j b̈_q − 2(Σ_q W_j Ṫ) ż − (Σ_q W_j T̈) z
                         zdd = (zdd + Wq[:, :, None] @ bdd - (2.0 * np.einsum("li,lj->lij", Wq, Tdq)) @ zd[X]
@@ -468,46 +549,74 @@ class FiniteBladeCoaxial(ModelBase):
             form = LinearForm.sampled(SampledForm.lift(pick(sample), L_s))
             return form.keep_multiples(period_harmonic, check=_SYMMETRY_CHECK * _scale(form)) if blade_sum else form
 
-        tau = {X: periodic(lambda smp, X=X: smp[0][X], blade_sum=True) for X in (U, L)}
-        rows = [-v * (Lam @ aU) + Lam @ tau[U], -v * (Lam @ aL) + Lam @ tau[L]]  # Eqs. (5.1)-(5.2), (5.4)-(5.5)
+        tau = {X: periodic(lambda smp, X=X: smp[0][X], blade_sum=True) for X in roles}
+        if isinstance(v, MassFlow):  # Λ_X = M⁻¹ D V_mf,X (Peters & He 1995; models/massflow.py)
+            damp = {X: mass_flow_operator(gal.M, gal.D, v.diagonal(basis, j)) for j, X in enumerate(roles)}
+            rows = [-(damp[X] @ alpha[X]) + Lam @ tau[X] for X in roles]
+            generator = damp[U]
+        else:
+            rows = [-v * (Lam @ alpha[X]) + Lam @ tau[X] for X in roles]  # Eqs. (5.1)-(5.2), (5.4)-(5.5)
+            generator = v * Lam  # Eqs. (5.3), (5.6): −δ* + vΛδ = ΛSτ_U
         outputs = {}
         if flap:
-            for X in (U, L):
+            for X in roles:
                 rows += [zd[X], periodic(lambda smp, X=X: smp[1][X], blade_sum=True)]
                 outputs[f"b_{X}"] = periodic(lambda smp, X=X: smp[2][X], blade_sum=False)
                 outputs[f"bdot_{X}"] = periodic(lambda smp, X=X: smp[3][X], blade_sum=False)
         r, psi_deg = self.stations.grid()
         maps = self.velocity_maps(r, psi_deg)
-        vel = maps.forms({f"alpha_{U}": aU, f"alpha_{L}": aL, f"alpha_{U}_delayed": aUd, f"delta_{U}": c, f"delta_{U}_terminal": T})
+        sel = {f"alpha_{X}": alpha[X] for X in roles} | {f"alpha_{U}_delayed": aUd, f"delta_{U}": c, f"delta_{U}_terminal": T}
+        vel = maps.forms(sel)
+        if R == 1:
+            vel |= wake_velocity_maps(basis, self.spacing, r, psi_deg, U).forms(sel)
         i1 = self.first_pressure_state
         CT = 4.0 / math.sqrt(3.0)  # τ₁⁰ = (√3/4) C_T (D.24)
         outputs |= vel
-        outputs |= {f"tau_{U}": tau[U], f"tau_{L}": tau[L],
-                    f"C_T_{U}": CT * (np.eye(S)[i1 : i1 + 1] @ tau[U]), f"C_T_{L}": CT * (np.eye(S)[i1 : i1 + 1] @ tau[L])}  # fmt: skip
+        outputs |= {f"tau_{X}": tau[X] for X in roles}
+        outputs |= {f"C_T_{X}": CT * (np.eye(S)[i1 : i1 + 1] @ tau[X]) for X in roles}
         pts = tuple(f"r={ri:g},psi={np.rad2deg(pi):g}" for ri, pi in zip(*self.stations.points()))
         coords = {name: pts for name in vel}
-        coords |= {f"tau_{U}": basis.labels, f"tau_{L}": basis.labels, f"C_T_{U}": (f"C_T_{U}",), f"C_T_{L}": (f"C_T_{L}",)}
+        coords |= {f"tau_{X}": basis.labels for X in roles} | {f"C_T_{X}": (f"C_T_{X}",) for X in roles}
         blades = tuple(str(q) for q in range(1, Q + 1))
         if flap:
-            coords |= {f"b_{U}": blades, f"b_{L}": blades, f"bdot_{U}": blades, f"bdot_{L}": blades}
-        labels = [f"alpha_{U}[{s}]" for s in basis.labels] + [f"alpha_{L}[{s}]" for s in basis.labels]
+            coords |= {f"{b}_{X}": blades for X in roles for b in ("b", "bdot")}
+        labels = [f"alpha_{X}[{s}]" for X in roles for s in basis.labels]
         if flap:
-            for X in (U, L):
+            for X in roles:
                 labels += [f"z_{X}[{m}]" for m in modes] + [f"zdot_{X}[{m}]" for m in modes]
+        fixed = {"eta": float(self.climb)} | ({"twist": float(geom.twist)} if twist else {})
         return DelaySystem.from_forms(
             derivatives=LinearForm.stack(rows),
             load=tau[U],
-            generator=v * Lam,  # Eqs. (5.3), (5.6): −δ* + vΛδ = ΛSτ_U
+            generator=generator,
             forcing=Lam @ np.diag(basis.adjoint_diagonal),
             delay=self.delay,
             state_labels=labels,
-            input_labels=("theta_U", "theta_L", "eta"),
+            input_labels=self.inputs + tuple(fixed),
             costate_labels=tuple(f"delta_{U}[{s}]" for s in basis.labels),
             outputs=outputs,
             output_coords=coords,
             period=2.0 * math.pi,
-            fixed_inputs={"eta": float(self.climb)},
+            fixed_inputs=fixed,
         )
+
+
+def _flap_coefficients(cp, mu: float, s: np.ndarray, co: np.ndarray):
+    """Coefficients of θ, η, ḃ_q, b_q in the flapping moment (5.47-5.48): ∫ s(r̄) U_T(…) r̄ dr̄ over the
+    lifting blade, from the moments Sₖ = ∫ s r̄ᵏ dr̄; the default blade keeps the printed constants."""
+    if cp.neutral:
+        return (0.25 + 2.0 / 3.0 * mu * s + 0.5 * mu * mu * s * s, 1.0 / 3.0 + 0.5 * mu * s, 0.25 + mu * s / 3.0,
+                mu * co / 3.0 + 0.5 * mu * mu * co * s)  # fmt: skip
+    S1, S2, S3, _ = cp.moments
+    return (S3 + 2.0 * S2 * mu * s + S1 * mu * mu * s * s, S2 + S1 * mu * s, S3 + S2 * mu * s,
+            S2 * mu * co + S1 * mu * mu * co * s)  # fmt: skip
+
+
+def _twist_moment(cp, mu: float, s: np.ndarray, scale: float) -> np.ndarray:
+    """The flapping moment of a unit twist: ∫ s(r̄) U_T² (r̄ − ¾)/(1 − r̄₀) r̄ dr̄ (Eq. 5.40 with θ(r̄))."""
+    S1, S2, S3, S4 = cp.moments
+    ref = TWIST_REFERENCE
+    return scale * ((S4 - ref * S3) + 2.0 * mu * s * (S3 - ref * S2) + mu * mu * s * s * (S2 - ref * S1))
 
 
 def _scale(form: LinearForm) -> float:
