@@ -21,7 +21,7 @@ import numpy as np
 
 __all__ = [
     "overview", "time_histories", "costate_profiles", "save", "style", "STYLE", "axis_label", "plot_variable",
-    "output_options", "recording", "SavedFigure", "FORMATS",
+    "output_options", "recording", "SavedFigure", "FORMATS", "polar_figure",
 ]
 
 #: The style sheet of every coaxflow figure (applied with ``matplotlib.style.context``).
@@ -280,6 +280,36 @@ def costate_profiles(profiles: dict[float, tuple[np.ndarray, np.ndarray]], *, ti
             ax.plot(tp - s[keep], d[keep], label=f"t = {tp:g}")
         ax.set(title=title, xlabel=r"$\Omega t'$", ylabel=r"$\delta_U(t'\,|\,t)$")
         ax.legend(fontsize=8)
+    return fig
+
+
+def polar_figure(curves: dict, measured: dict | None = None, *, title: str):
+    """Rotor polars: C_T against C_Q (left) and the figure of merit against C_T (right).
+
+    ``curves`` and ``measured`` map a label to ``(C_T, C_Q)`` arrays (lines for the curves, markers
+    for the measurements); FM = C_T^{3/2}/(√2 C_Q).  C_T and C_Q are per one disk area (the axis
+    labels say so).
+    """
+    with style():
+        plt = _plt()
+        fig, (a1, a2) = plt.subplots(1, 2, figsize=(10.0, 4.2), constrained_layout=True)
+        for label, (ct, cq) in curves.items():
+            ct, cq = np.asarray(ct, dtype=float), np.asarray(cq, dtype=float)
+            line = a1.plot(cq, ct, label=label)[0]
+            a2.plot(ct, ct**1.5 / (np.sqrt(2.0) * cq), color=line.get_color(), label=label)
+        for label, (ct, cq) in (measured or {}).items():
+            ct, cq = np.asarray(ct, dtype=float), np.asarray(cq, dtype=float)
+            pts = a1.plot(cq, ct, ls="none", marker="o", ms=4, mfc="none", label=label)[0]
+            ok = (ct > 0) & (cq > 0)
+            a2.plot(ct[ok], ct[ok] ** 1.5 / (np.sqrt(2.0) * cq[ok]), ls="none", marker="o", ms=4, mfc="none",
+                    color=pts.get_color(), label=label)  # fmt: skip
+        fig.suptitle(title)
+        a1.set(xlabel=r"$C_Q$ (one disk area)", ylabel=r"$C_T$ (one disk area)")
+        a2.set(xlabel=r"$C_T$ (one disk area)", ylabel=r"figure of merit $C_T^{3/2}/(\sqrt{2}\,C_Q)$")
+        a1.ticklabel_format(axis="both", style="sci", scilimits=(-3, 3))
+        a2.ticklabel_format(axis="x", style="sci", scilimits=(-3, 3))
+        a1.legend(fontsize=7)
+        a2.legend(fontsize=7)
     return fig
 
 

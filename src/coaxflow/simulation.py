@@ -33,13 +33,14 @@ import xarray as xr
 from coaxflow.config import Config, ConfigError, as_config, check_delay
 from coaxflow.inputs import Ramp, Sinusoid, Step, WithFixed
 from coaxflow.models import build_model
-from coaxflow.performance import PERFORMANCE_VARIABLES, has_blade_elements, needs_operating_point, operating_point, trim_model
+from coaxflow.performance import (PERFORMANCE_VARIABLES, OperatingPoint, has_blade_elements, needs_operating_point,
+                                  operating_point, trim_model)
 from coaxflow.solution import costate_profile, to_dataset
 from coaxflow.solvers import SOLVERS, StepSizeError, solve
 from coaxflow.trim import Trim
 
 __all__ = [
-    "run", "trim", "pitch_signal", "estimate_result", "ResultSize", "DivergenceError", "UnstableSystemWarning",
+    "run", "trim", "trimmed", "pitch_signal", "estimate_result", "ResultSize", "DivergenceError", "UnstableSystemWarning",
     "PitchRangeWarning", "DIVERGENCE_LIMIT", "PITCH_WARN_RAD", "PITCH_MAX_RAD", "MAX_RESULT_BYTES", "pitch_in_radians",
 ]
 
@@ -227,6 +228,26 @@ def _check_size(config: Config, size: ResultSize, limit: float) -> None:
 # ---------------------------------------------------------------------------------------------
 
 
+def trimmed(config, *, check_stability: bool = True) -> OperatingPoint:
+    """The checked operating point of a configuration (:func:`coaxflow.performance.operating_point`):
+    model, system (with the solved mass flow for ``freestream = "momentum"``), trim and performance,
+    with :func:`trim`'s pitch-range and stability checks."""
+    config = as_config(config)
+    op = operating_point(config)
+    _check_pitch(config, op.model, op.trim.pitch)
+    if check_stability:
+        _warn_unstable(op.system)
+    return op
+
+
+def _warn_unstable(system) -> None:
+    msg = _stability(system)
+    if msg:
+        msg = msg.removesuffix("; the run will diverge")
+        warnings.warn(f"{msg}; the trimmed steady state is never reached (any disturbance of it grows)",
+                      UnstableSystemWarning, stacklevel=3)
+
+
 def trim(config, *, model=None, system=None, check_stability: bool = True) -> Trim:
     """Pitch angles and steady state for the config's ``[trim]`` table.
 
@@ -254,11 +275,7 @@ def trim(config, *, model=None, system=None, check_stability: bool = True) -> Tr
         tr, _ = trim_model(config, model, system)
     _check_pitch(config, model, tr.pitch)
     if check_stability:
-        msg = _stability(system)
-        if msg:
-            msg = msg.removesuffix("; the run will diverge")
-            warnings.warn(f"{msg}; the trimmed steady state is never reached (any disturbance of it grows)",
-                          UnstableSystemWarning, stacklevel=2)
+        _warn_unstable(system)
     return tr
 
 

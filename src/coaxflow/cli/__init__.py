@@ -11,5 +11,6 @@ from coaxflow.cli import sweep  # noqa: F401  (registers sweep)
 from coaxflow.cli import analysis  # noqa: F401  (registers stability, response, fmu)
 from coaxflow.cli import surrogate  # noqa: F401  (registers surrogate train, evaluate, models)
 from coaxflow.cli import tools  # noqa: F401  (registers init, schema, export)
+from coaxflow.cli import performance  # noqa: F401  (registers performance)
 
 __all__ = ["app"]

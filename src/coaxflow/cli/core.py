@@ -112,6 +112,22 @@ def _steady_report(cfg, model, system, tr) -> dict:
     return steady
 
 
+def _json_float(v: float):
+    """A float for JSON: NaN (an undefined figure of merit) as null."""
+    return None if v != v else float(v)
+
+
+def _flow_report(op) -> dict[str, float]:
+    """The solved momentum mass flow of each rotor (λ, λ_m, V_T, V), empty for a numeric freestream."""
+    flow = op.flow
+    if flow is None:
+        return {}
+    out = {}
+    for i, X in enumerate(op.model.roles):
+        out |= {f"lambda_{X}": flow.flow[i], f"lambda_m_{X}": flow.own[i], f"V_T_{X}": flow.V_T(i), f"V_mf_{X}": flow.V(i)}
+    return out
+
+
 def _fmt_row(values, width=11) -> str:
     return "".join(f"{v:>{width}.5g}" for v in values)
 
@@ -132,35 +148,45 @@ def trim(
     """Print the trimmed pitch angles and a one-screen summary of the steady state, with units.
 
     For finite blades the steady state is periodic and the summary shows its revolution means.
+    With blade elements (the multi-state kinds) it also gives each rotor's torque and figure of
+    merit (C_T, C_Q per one disk area); with freestream = "momentum" the solved mass flows.
     """
-    from coaxflow.models import build_model
-    from coaxflow.simulation import pitch_in_radians
-    from coaxflow.simulation import trim as trim_sim
+    from coaxflow.simulation import pitch_in_radians, trimmed
 
     cfg = load_config(config)
-    model = build_model(cfg)
-    system = model.system()
-    tr = trim_sim(cfg, model=model, system=system, check_stability=stability)
+    op = trimmed(cfg, check_stability=stability)
+    model, system, tr = op.model, op.system, op.trim
     names = list(model.inputs)
     steady = _steady_report(cfg, model, system, tr)
     extra = dict(model.trim_summary(cfg))
+    perf = op.performance
+    flow = _flow_report(op)
     rad = pitch_in_radians(model)
     pitch_unit = "rad" if rad else "1 (scaled model units)"
     periodic = system.is_periodic
     if as_json:
+        from coaxflow.performance import NORMALISATION
+
         units = {n: pitch_unit for n in names} | {"delay": "1 (Ωt, rad of rotor azimuth)", "r": "1 (r/R)", "psi_deg": "degree",
                                                    "V": "1 (per ΩR)", "alpha": "1", "delta": "1", "C_T": "1", "F": "1 (model units)"}
         body = {**{n: float(v) for n, v in zip(names, tr.pitch)}, "steady": steady, "kind": cfg.model.kind,
                 "mode": cfg.trim.mode, "delay": float(system.delay), "periodic": periodic, "units": units}
+        if perf is not None:
+            body["performance"] = {k: _json_float(v) for k, v in perf.as_dict().items()}
+            units |= {"C_Q": f"1 ({NORMALISATION}; C_P = C_Q)", "C_T": f"1 ({NORMALISATION})", "FM": "1", "lambda": "1 (per ΩR)"}
+        if flow:
+            body["mass_flow"] = flow
+        if op.report:
+            body["convergence"] = {k: float(v) for k, v in op.report.items()}
         body.update({k: float(v) for k, v in extra.items() if k not in body})
         typer.echo(json.dumps(body))
         return
     mode = cfg.trim.mode
     target = ""
-    if mode == "load-sharing":
+    if mode in ("load-sharing", "torque-balance"):
         key = cfg.model.load_sharing_key
         val = getattr(cfg.trim, key)
-        target = f" ({key} = {val if val is not None else 1.0:g}" + (" per rotor)" if key == "C_T" else " in total)")
+        target = f" ({key} = {val if val is not None else 1.0:g}" + (" per rotor)" if key == "C_T" and mode == "load-sharing" else " in total)")
     typer.echo(f"{cfg.model.kind}, {mode} trim{target}; steady state with steady co-state terminal values"
                + ("; finite blades: revolution means of the periodic steady state" if periodic else ""))
     unit = "rad" if rad else "(model units)"
@@ -169,9 +195,15 @@ def trim(
     typer.echo(f"delay    d̄ = {system.delay:g} (Ωt)")
     for k, v in extra.items():
         typer.echo(f"         {k} = {float(v):.6g}")
+    if flow:
+        typer.echo("flow     " + "   ".join(f"{k} = {v:.6g}" for k, v in flow.items()) + " (momentum mass flow, per ΩR)")
     loads = [k for k in steady if k.startswith(("C_T_", "F_"))]
     if loads:
         typer.echo("loads    " + "   ".join(f"{k} = {steady[k]:.6g}" for k in loads) + ("" if loads[0].startswith("C_T") else " (model units)"))
+    if perf is not None:
+        d = perf.as_dict()
+        shown = [f"C_Q_{r.role}" for r in perf.rotors] + [f"FM_{r.role}" for r in perf.rotors] + ["C_T", "C_Q", "FM"]
+        typer.echo("torque   " + "   ".join(f"{k} = {d[k]:.6g}" for k in shown) + " (C_T, C_Q per one disk area; C_P = C_Q)")
     vel = [k for k in steady if k.startswith("V_")]
     if "r" in steady:
         idx = _pick(len(steady["r"]))
