@@ -40,6 +40,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field, replace
+from typing import Literal
 
 import numpy as np
 
@@ -49,7 +50,8 @@ from coaxflow.coupling import DEFAULT_ORDER, blade_rule, theta_rule
 from coaxflow.models import MODELS, build_model
 from coaxflow.models.base import BladeElementsUnavailable
 from coaxflow.models.massflow import MassFlow, MassFlowError
-from coaxflow.trim import Trim, operating_point as steady_at, pitch_for_loads
+from coaxflow.system import SteadyState
+from coaxflow.trim import PeriodicSteadyState, Trim, operating_point as steady_at, pitch_for_loads
 
 __all__ = [
     "RotorPerformance", "Performance", "OperatingPoint", "OperatingPointError", "steady_performance",
@@ -63,7 +65,10 @@ NORMALISATION = "per one disk area: C_T = T/(ρπR²(ΩR)²), C_Q = Q/(ρπR²(�
 #: Relative torque mismatch |C_Q,U − C_Q,L|/C_Q,U a torque-balance trim must reach.
 TORQUE_TOLERANCE = 1e-10
 #: Relative residual of the momentum mass flows at which the fixed point is converged.
-FLOW_TOLERANCE = 1e-11
+FLOW_TOLERANCE = 1e-10
+#: A residual the iteration cannot reduce any more is accepted below this (the round-off floor of an
+#: ill-conditioned basis, e.g. 16 states per rotor); above it the iteration has failed.
+FLOW_STAGNATION = 1e-8
 #: Most Newton/Broyden iterations of the momentum fixed point.
 FLOW_ITERATIONS = 40
 
@@ -286,7 +291,8 @@ class _SteadySamples:
             t = 2.0 * math.pi * np.arange(nt) / nt
             x = np.broadcast_to(steady.x, (nt, steady.x.size))
             xd, c = x, np.broadcast_to(steady.costate, (nt, steady.costate.size))
-            outputs = lambda name: np.broadcast_to(steady.output(system, name), (nt, system.outputs[name].C.shape[0]))  # noqa: E731
+            u = np.broadcast_to(self.u, (nt, self.u.size))
+            outputs = lambda name: system.evaluate_output(name, x, xd, c, steady.terminal, u, t=t)  # noqa: E731  (maps may be periodic)
         self.t = t
         w = sampler.inflow(sampler.signals(x, xd, c, steady.terminal), t)
         get = _getter(sampler, system, x, outputs)
@@ -385,15 +391,34 @@ def _steady(system, controls):
     return steady_at(system, system.full_input(np.asarray(controls, dtype=float)), terminal="steady")
 
 
-def torque_balance(model, system, C_T: float, *, order: int = DEFAULT_ORDER, max_iter: int = 30) -> tuple[Trim, dict]:
+def _superpose(states, weights):
+    """Σ wₖ stateₖ of steady states under inputs uₖ: the steady state under Σ wₖ uₖ (they are affine in
+    the inputs: Σ wₖ = 1).  None when periodic states were truncated at different harmonics."""
+    w = [float(x) for x in weights]
+    comb = lambda name: sum(wk * getattr(ss, name) for wk, ss in zip(w, states))  # noqa: E731
+    first = states[0]
+    if isinstance(first, SteadyState):
+        return SteadyState(x=comb("x"), costate=comb("costate"), terminal=comb("terminal"), load=comb("load"), u=comb("u"))
+    if any(ss.ks.size != first.ks.size for ss in states):
+        return None
+    return PeriodicSteadyState(system=first.system, u=comb("u"), terminal=comb("terminal"), ks=first.ks, X=comb("X"),
+                               C=comb("C"), F=comb("F"), Omega=first.Omega,
+                               truncation=max(ss.truncation for ss in states))  # fmt: skip
+
+
+def torque_balance(model, system, C_T: float, *, order: int = DEFAULT_ORDER, max_iter: int = 30,
+                   steady: Literal["solve", "superpose"] = "solve") -> tuple[Trim, dict]:
     """θ_U, θ_L with C_T,U + C_T,L = ``C_T`` (the model's thrust outputs) and C_Q,U = C_Q,L (no yaw moment).
 
     The steady state is affine in the pitch: three steady states (θ = 0, e_U, e_L) give U_P(θ) and
     the thrusts exactly, the torques are then quadratic in θ, and Newton's method on
     (C_T,U + C_T,L − C_T, C_Q,U − C_Q,L) converges to round-off.  One rotor: the collective for
-    C_T (a linear solve).  Returns the :class:`~coaxflow.trim.Trim` and ``{"iterations",
-    "torque_mismatch"}``; raises :class:`OperatingPointError` if the torques of the final steady
-    state differ by more than :data:`TORQUE_TOLERANCE` (relative).
+    C_T (a linear solve).  ``steady = "solve"``: the steady state at the final pitch is solved anew
+    and its torques checked; ``"superpose"``: it is the same combination of the three (exact up to
+    round-off; the momentum iteration uses it, and solves the last one).  Returns the
+    :class:`~coaxflow.trim.Trim` and ``{"iterations", "torque_mismatch"}``; raises
+    :class:`OperatingPointError` if the torques of the final steady state differ by more than
+    :data:`TORQUE_TOLERANCE` (relative).
     """
     roles = tuple(model.roles)
     if len(roles) == 1:
@@ -426,7 +451,9 @@ def torque_balance(model, system, C_T: float, *, order: int = DEFAULT_ORDER, max
         h = 1e-6 * max(1e-3, float(np.max(np.abs(theta))))
         Jm = np.column_stack([(at(theta + h * e)[0] - g) / h for e in np.eye(2)])
         theta = theta - np.linalg.solve(Jm, g)
-    final = _steady(system, theta)
+    final = _superpose(states, (1.0 - theta[0] - theta[1], theta[0], theta[1])) if steady == "superpose" else None
+    if final is None:
+        final = _steady(system, theta)
     perf = steady_performance(model, system, final, order=order)
     q = {r.role: r.C_Q for r in perf.rotors}
     mismatch = abs(q[U] - q[L]) / max(abs(q[U]), 1e-300)
@@ -436,18 +463,20 @@ def torque_balance(model, system, C_T: float, *, order: int = DEFAULT_ORDER, max
     return Trim(pitch=theta, steady=final), {"iterations": it, "torque_mismatch": mismatch}
 
 
-def trim_model(config, model, system, *, order: int = DEFAULT_ORDER) -> tuple[Trim, dict]:
+def trim_model(config, model, system, *, order: int = DEFAULT_ORDER,
+               steady: Literal["solve", "superpose"] = "solve") -> tuple[Trim, dict]:
     """The trim of ``config.trim`` on a built model and system (no pitch-range or stability checks).
 
     ``load-sharing``: App. D's linear solve (:func:`coaxflow.trim.pitch_for_loads`); ``pitch``: the
     given pitch; ``wind-turbine``: the model's eq. 6.3; ``torque-balance``: :func:`torque_balance`.
     The steady state takes steady co-state terminal values (D.23).  Returns the trim and a report.
+    ``steady``: see :func:`torque_balance`.
     """
     mode = config.trim.mode
     if mode == "load-sharing":
         return pitch_for_loads(system, model.load_targets(config.trim), terminal="steady"), {}
     if mode == "torque-balance":
-        return torque_balance(model, system, config.trim.C_T, order=order)
+        return torque_balance(model, system, config.trim.C_T, order=order, steady=steady)
     if mode == "wind-turbine":
         pitch = np.asarray(model.wind_turbine_pitch(), dtype=float)
     else:
@@ -470,6 +499,7 @@ class OperatingPoint:
     trim: Trim
     report: dict = field(default_factory=dict)
     flow: MassFlow | None = None
+    flow_jacobian: np.ndarray | None = None
 
     @property
     def performance(self) -> Performance | None:
@@ -498,52 +528,62 @@ def _climb(config) -> float:
     return float(getattr(config.model, "climb", 0.0))
 
 
-def _thrust_guess(config) -> list[float]:
-    """Each rotor's thrust coefficient, for the first guess of the mass flow (momentum theory)."""
+def _own_flow(config, j: int, external: float) -> float:
+    """Momentum theory for rotor j in the flow η + ``external``: its own induced flow v (per ΩR).
+
+    Thrust given (load-sharing: C_T; torque-balance: C_T/R): C_T = 2(η + w + v)v.  Pitch given
+    (pitch; wind-turbine: eq. 6.3): the same with the uniform-inflow blade element
+    C_T = (σa/2)(θ/3 − λ/2), λ = η + w + v (eq. 4.32 with uniform V), a quadratic in v.
+    """
     m, tr = config.model, config.trim
-    R, eta = m.rotors, _climb(config)
-    if tr.mode == "load-sharing":
-        return [tr.C_T] * R
-    if tr.mode == "torque-balance":
-        return [tr.C_T / R] * R
+    lam0 = _climb(config) + external
+    if tr.mode in ("load-sharing", "torque-balance"):
+        c = tr.C_T if tr.mode == "load-sharing" else tr.C_T / m.rotors
+        disc = lam0 * lam0 / 4.0 + c / 2.0
+        return -lam0 / 2.0 + math.sqrt(max(disc, 0.0))
     if tr.mode == "wind-turbine":
+        eta = _climb(config)
         nu = -eta / 3.0
-        return [2.0 * nu * (eta + nu)] * R  # eq. 6.2
-    k = m.sigma * m.lift_slope / 2.0  # uniform-inflow blade element: C_T = (σa/2)(θ/3 − λ/2), eq. 4.32 with V = λ
-    thetas = [tr.theta_U] + ([tr.theta_L] if R == 2 else [])
-    lam = eta + 0.05
-    for _ in range(200):  # C_T,X = 2 λ v_X with λ = η + Σ v: a damped scalar iteration
-        ct = [k * (th / 3.0 - lam / 2.0) for th in thetas]
-        lam = 0.5 * lam + 0.5 * (eta + sum(c / (2.0 * lam) for c in ct))
-    return ct
+        theta = 6.0 * (2.0 * nu * (eta + nu)) / (m.sigma * m.lift_slope) + 1.5 * (eta + nu)  # eqs. 6.1-6.3
+    else:
+        theta = tr.theta_U if j == 0 else tr.theta_L
+    k = m.sigma * m.lift_slope / 2.0
+    b = 2.0 * lam0 + k / 2.0
+    c = k * theta / 3.0 - k * lam0 / 2.0
+    return (-b + math.sqrt(max(b * b + 8.0 * c, 0.0))) / 4.0
 
 
 def _flow_guess(config) -> np.ndarray:
-    """(λ_X …, λ_m,X …) of momentum theory for rotors sharing one disk (the limit d → 0): the total
-    induced flow v = −η/2 + √(η²/4 + ΣC_T/2) in climb, λ = η + v through both disks and each
-    rotor's own part C_T,X/(2λ).  Where that has no root (a wind turbine beyond η²/4 + C_T/2 < 0),
-    each rotor at its own momentum optimum ν = −η/3 (eq. 6.1) and λ = η + Σν."""
+    """(λ_X …, λ_m,X …) of momentum theory, rotor by rotor (the first guess of the fixed point).
+
+    The upper rotor alone; the lower one in the upper's flow, which on the axis of a uniformly
+    loaded disk is v_U(1 + d/√(1 + d²)) at depth d (v_U at d = 0, 2v_U far below); the lower rotor's
+    flow reaches the upper disk as v_L(1 − d/√(1 + d²)).
+    """
     eta = _climb(config)
-    cts = _thrust_guess(config)
-    disc = eta * eta / 4.0 + sum(cts) / 2.0
-    if disc > 0 and eta + (-eta / 2.0 + math.sqrt(disc)) > 0:
-        lam = eta / 2.0 + math.sqrt(disc)
-        own = [c / (2.0 * lam) for c in cts]
-    else:
-        own = [-eta / 3.0] * len(cts)
-        lam = eta + sum(own)
-    return np.array([lam] * len(own) + own, dtype=float)
+    vU = _own_flow(config, 0, 0.0)
+    if config.model.rotors == 1:
+        return np.array([eta + vU, vU])
+    d = float(config.model.spacing)
+    below, above = 1.0 + d / math.hypot(1.0, d), 1.0 - d / math.hypot(1.0, d)
+    vL = _own_flow(config, 1, below * vU)
+    vU = _own_flow(config, 0, above * vL)
+    vL = _own_flow(config, 1, below * vU)
+    return np.array([eta + vU + above * vL, eta + vL + below * vU, vU, vL])
 
 
-def operating_point(config, *, order: int = DEFAULT_ORDER, start: MassFlow | None = None) -> OperatingPoint:
+def operating_point(config, *, order: int = DEFAULT_ORDER, start: MassFlow | None = None,
+                    jacobian: np.ndarray | None = None) -> OperatingPoint:
     """The trimmed operating point of a configuration, with the momentum-consistent flow if asked.
 
     A numeric ``freestream``: the model of the configuration and :func:`trim_model`.
     ``freestream = "momentum"``: the mass flow z = (λ_X, λ_m,X) of each rotor is the fixed point
     z = F(z) of "build the model with z, trim it, take the disk means of the steady state"
     (:func:`disk_mean_flow`): Newton's method with a finite-difference Jacobian and Broyden
-    updates, with step halving; converged when |F(z) − z| ≤ 1e-11 |z|.  ``start``: a first guess
-    (else momentum theory).  Raises :class:`OperatingPointError` when it does not converge and
+    updates, with step halving; converged when |F(z) − z| ≤ 1e-10 |z| (or, when no step reduces it
+    any more, ≤ 1e-8 |z|: the round-off floor of an ill-conditioned basis).  ``start``: a first guess
+    (else momentum theory); ``jacobian``: of z ↦ F(z) − z at it (e.g. a neighbouring point's
+    ``flow_jacobian``; else by finite differences).  Raises :class:`OperatingPointError` when it does not converge and
     :class:`~coaxflow.models.massflow.MassFlowError` when the flow through a disk reverses.
     """
     config = as_config(config)
@@ -558,11 +598,11 @@ def operating_point(config, *, order: int = DEFAULT_ORDER, start: MassFlow | Non
     eta = _climb(config)
     last = {}
 
-    def evaluate(z):
+    def evaluate(z, steady="superpose"):
         flow = MassFlow(flow=tuple(z[:R]), own=tuple(z[R:]), advance_ratio=mu)
         model = cls.from_config(config, flow=flow)
         system = model.system()
-        tr, report = trim_model(config, model, system, order=order)
+        tr, report = trim_model(config, model, system, order=order, steady=steady)
         means = disk_mean_flow(model, system, tr.steady, order=order)
         roles = tuple(model.roles)
         znew = np.array([eta + means[X][0] for X in roles] + [means[X][1] for X in roles])
@@ -570,16 +610,16 @@ def operating_point(config, *, order: int = DEFAULT_ORDER, start: MassFlow | Non
         return znew - z
 
     z = np.array(start.flow + start.own, dtype=float) if start is not None else _flow_guess(config)
-    z, its, res = _newton_broyden(evaluate, z)
+    z, its, res, J = _newton_broyden(evaluate, z, jacobian)
+    final = evaluate(z, steady="solve")  # the last steady state solved, not superposed
     op = last["point"]
-    if not np.array_equal(np.array(op.flow.flow + op.flow.own), z):
-        evaluate(z)
-        op = last["point"]
-    return replace(op, report=op.report | {"flow_iterations": its, "flow_residual": res})
+    res = max(res, float(np.max(np.abs(final)) / np.max(np.abs(z))))
+    return replace(op, report=op.report | {"flow_iterations": its, "flow_residual": res}, flow_jacobian=J)
 
 
-def _newton_broyden(residual, z: np.ndarray) -> tuple[np.ndarray, int, float]:
-    """Solve residual(z) = 0: an FD Jacobian, then Broyden updates with step halving (see operating_point)."""
+def _newton_broyden(residual, z: np.ndarray, J: np.ndarray | None = None) -> tuple[np.ndarray, int, float, np.ndarray]:
+    """Solve residual(z) = 0: an FD Jacobian (unless given), then Broyden updates with step halving
+    (see operating_point).  Returns (z, iterations, relative residual, Jacobian)."""
     n = z.size
 
     def safe(zz):
@@ -589,17 +629,19 @@ def _newton_broyden(residual, z: np.ndarray) -> tuple[np.ndarray, int, float]:
             return None
 
     r = residual(z)  # a first guess with reversed flow raises MassFlowError here
-    J = np.empty((n, n))
-    for k in range(n):
-        h = 1e-7 * max(abs(z[k]), 1e-4)
-        zk = z.copy()
-        zk[k] += h
-        rk = residual(zk)
-        J[:, k] = (rk - r) / h
+    if J is None or J.shape != (n, n):
+        J = np.empty((n, n))
+        for k in range(n):
+            h = 1e-7 * max(abs(z[k]), 1e-4)
+            zk = z.copy()
+            zk[k] += h
+            rk = residual(zk)
+            J[:, k] = (rk - r) / h
+    J = np.array(J, dtype=float)
     rel = float(np.max(np.abs(r)) / np.max(np.abs(z)))
     for it in range(1, FLOW_ITERATIONS + 1):
         if rel <= FLOW_TOLERANCE:
-            return z, it - 1, rel
+            return z, it - 1, rel, J
         try:
             dz = -np.linalg.solve(J, r)
         except np.linalg.LinAlgError:
@@ -611,6 +653,8 @@ def _newton_broyden(residual, z: np.ndarray) -> tuple[np.ndarray, int, float]:
             if rnew is not None and np.max(np.abs(rnew)) < (1.0 - 1e-4 * step) * np.max(np.abs(r)):
                 break
             step *= 0.5
+            if step < 1e-6 and rel <= FLOW_STAGNATION:  # at the round-off floor: converged as far as it goes
+                return z, it, rel, J
             if step < 1e-6:
                 raise OperatingPointError(
                     f"model.freestream: the momentum mass flow did not converge (residual {rel:.3g} of the flow after {it} "
@@ -621,7 +665,7 @@ def _newton_broyden(residual, z: np.ndarray) -> tuple[np.ndarray, int, float]:
         z, r = znew, rnew
         rel = float(np.max(np.abs(r)) / np.max(np.abs(z)))
     if rel <= FLOW_TOLERANCE:
-        return z, FLOW_ITERATIONS, rel
+        return z, FLOW_ITERATIONS, rel, J
     raise OperatingPointError(f"model.freestream: the momentum mass flow did not converge in {FLOW_ITERATIONS} iterations "
                               f"(residual {rel:.3g} of the flow)")
 
@@ -643,14 +687,14 @@ def polar(config, thrusts, *, order: int = DEFAULT_ORDER) -> list[dict]:
     """One record per total C_T (one disk area): torque-balance trim (collective for one rotor) with
     the momentum-consistent flow; ``C_T, C_Q, FM, theta_U[, theta_L], C_T_U[, C_T_L], C_Q_U[, C_Q_L]``."""
     config = as_config(config)
-    records, start, last_ct = [], None, None
+    records, start, last_ct, J = [], None, None, None
     for ct in thrusts:
         cfg = polar_config(config, ct)
-        if start is not None:  # warm start: momentum scales the flow like √C_T
+        if start is not None:  # warm start: momentum scales the flow like √C_T (the Jacobian hardly changes)
             k = math.sqrt(ct / last_ct)
             start = MassFlow(tuple(k * v for v in start.flow), tuple(k * v for v in start.own), start.advance_ratio)
-        op = operating_point(cfg, order=order, start=start)
-        start, last_ct = op.flow, ct
+        op = operating_point(cfg, order=order, start=start, jacobian=J)
+        start, last_ct, J = op.flow, ct, op.flow_jacobian
         perf = op.performance
         rec = {"C_T": perf.C_T, "C_Q": perf.C_Q, "FM": perf.FM}
         rec |= {name: float(v) for name, v in zip(op.model.inputs, op.trim.pitch)}

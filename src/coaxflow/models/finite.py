@@ -56,7 +56,8 @@ from __future__ import annotations
 
 import math
 import warnings
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
+from functools import lru_cache
 from typing import ClassVar, Literal
 
 import numpy as np
@@ -429,6 +430,73 @@ class FiniteBladeCoaxial(ModelBase):
                 SkewedWakeWarning,
                 stacklevel=2,
             )
+        # the blade loads and flapping do not depend on the flow parameter: built once per geometry
+        # (a momentum-flow iteration rebuilds only the damping), see _blade_parts
+        bp = _blade_parts(self if self.freestream == _PARTS_FLOW else replace(self, freestream=_PARTS_FLOW))
+        basis, gal, Lam, roles, alpha, lam_tau = bp.basis, bp.gal, bp.Lam, bp.roles, bp.alpha, bp.lam_tau
+        v, U = self.freestream, roles[0]
+        if isinstance(v, MassFlow):  # Λ_X = M⁻¹ D V_mf,X (Peters & He 1995; models/massflow.py)
+            damp = {X: mass_flow_operator(gal.M, gal.D, v.diagonal(basis, j)) for j, X in enumerate(roles)}
+            rows = [-(damp[X] @ alpha[X]) + lam_tau[X] for X in roles]
+            generator = damp[U]
+        else:
+            rows = [-v * (Lam @ alpha[X]) + lam_tau[X] for X in roles]  # Eqs. (5.1)-(5.2), (5.4)-(5.5)
+            generator = v * Lam  # Eqs. (5.3), (5.6): −δ* + vΛδ = ΛSτ_U
+        outputs = {}
+        if self.flapping:
+            for X in roles:
+                rows += list(bp.flap_rows[X])
+                outputs[f"b_{X}"], outputs[f"bdot_{X}"] = bp.flap_outputs[X]
+        return self._assemble(bp, rows, outputs, generator)
+
+    def _assemble(self, bp, rows, outputs, generator) -> DelaySystem:
+        """The outputs, labels and the DelaySystem from the state rows."""
+        basis, Lam, roles, alpha, tau = bp.basis, bp.Lam, bp.roles, bp.alpha, bp.tau
+        U, S, Q, flap, modes = roles[0], basis.size, int(self.blades), self.flapping, self.modes
+        aUd, c, T = bp.aUd, bp.c, bp.T
+        R = len(roles)
+        geom = self.geometry
+        twist = geom.twist != 0.0
+        r, psi_deg = self.stations.grid()
+        maps = self.velocity_maps(r, psi_deg)
+        sel = {f"alpha_{X}": alpha[X] for X in roles} | {f"alpha_{U}_delayed": aUd, f"delta_{U}": c, f"delta_{U}_terminal": T}
+        vel = maps.forms(sel)
+        if R == 1:
+            vel |= wake_velocity_maps(basis, self.spacing, r, psi_deg, U).forms(sel)
+        i1 = self.first_pressure_state
+        CT = 4.0 / math.sqrt(3.0)  # τ₁⁰ = (√3/4) C_T (D.24)
+        outputs |= vel
+        outputs |= {f"tau_{X}": tau[X] for X in roles}
+        outputs |= {f"C_T_{X}": CT * (np.eye(S)[i1 : i1 + 1] @ tau[X]) for X in roles}
+        pts = tuple(f"r={ri:g},psi={np.rad2deg(pi):g}" for ri, pi in zip(*self.stations.points()))
+        coords = {name: pts for name in vel}
+        coords |= {f"tau_{X}": basis.labels for X in roles} | {f"C_T_{X}": (f"C_T_{X}",) for X in roles}
+        blades = tuple(str(q) for q in range(1, Q + 1))
+        if flap:
+            coords |= {f"{b}_{X}": blades for X in roles for b in ("b", "bdot")}
+        labels = [f"alpha_{X}[{s}]" for X in roles for s in basis.labels]
+        if flap:
+            for X in roles:
+                labels += [f"z_{X}[{m}]" for m in modes] + [f"zdot_{X}[{m}]" for m in modes]
+        fixed = {"eta": float(self.climb)} | ({"twist": float(geom.twist)} if twist else {})
+        return DelaySystem.from_forms(
+            derivatives=LinearForm.stack(rows),
+            load=tau[U],
+            generator=generator,
+            forcing=Lam @ np.diag(basis.adjoint_diagonal),
+            delay=self.delay,
+            state_labels=labels,
+            input_labels=self.inputs + tuple(fixed),
+            costate_labels=tuple(f"delta_{U}[{s}]" for s in basis.labels),
+            outputs=outputs,
+            output_coords=coords,
+            period=2.0 * math.pi,
+            fixed_inputs=fixed,
+        )
+
+    def blade_parts(self) -> "_BladeParts":
+        """The flow-independent blocks of :meth:`system`: loads (5.31-5.32), Λτ, the multiblade flapping
+        rows (5.47-5.48) and the per-blade flapping outputs (uncached; :meth:`system` caches them)."""
         basis = self.basis
         S = basis.size
         Q = int(self.blades)
@@ -444,7 +512,7 @@ class FiniteBladeCoaxial(ModelBase):
         gal = galerkin(basis)
         Lam = gal.inflow_operator()  # Λ = M⁻¹D (axial flow, L̃ = M)
         cp = coupling(basis, self.spacing, geometry=geom)
-        v, mu, eta_in = self.freestream, self.advance_ratio, sp.u(R)
+        mu, eta_in = self.advance_ratio, sp.u(R)
         twist_in = sp.u(R + 1) if twist else None
         si = basis.shape_index  # state -> radial shape
         n_sh = len(basis.shapes)
@@ -550,55 +618,42 @@ class FiniteBladeCoaxial(ModelBase):
             return form.keep_multiples(period_harmonic, check=_SYMMETRY_CHECK * _scale(form)) if blade_sum else form
 
         tau = {X: periodic(lambda smp, X=X: smp[0][X], blade_sum=True) for X in roles}
-        if isinstance(v, MassFlow):  # Λ_X = M⁻¹ D V_mf,X (Peters & He 1995; models/massflow.py)
-            damp = {X: mass_flow_operator(gal.M, gal.D, v.diagonal(basis, j)) for j, X in enumerate(roles)}
-            rows = [-(damp[X] @ alpha[X]) + Lam @ tau[X] for X in roles]
-            generator = damp[U]
-        else:
-            rows = [-v * (Lam @ alpha[X]) + Lam @ tau[X] for X in roles]  # Eqs. (5.1)-(5.2), (5.4)-(5.5)
-            generator = v * Lam  # Eqs. (5.3), (5.6): −δ* + vΛδ = ΛSτ_U
-        outputs = {}
+        flap_rows, flap_outputs = {}, {}
         if flap:
             for X in roles:
-                rows += [zd[X], periodic(lambda smp, X=X: smp[1][X], blade_sum=True)]
-                outputs[f"b_{X}"] = periodic(lambda smp, X=X: smp[2][X], blade_sum=False)
-                outputs[f"bdot_{X}"] = periodic(lambda smp, X=X: smp[3][X], blade_sum=False)
-        r, psi_deg = self.stations.grid()
-        maps = self.velocity_maps(r, psi_deg)
-        sel = {f"alpha_{X}": alpha[X] for X in roles} | {f"alpha_{U}_delayed": aUd, f"delta_{U}": c, f"delta_{U}_terminal": T}
-        vel = maps.forms(sel)
-        if R == 1:
-            vel |= wake_velocity_maps(basis, self.spacing, r, psi_deg, U).forms(sel)
-        i1 = self.first_pressure_state
-        CT = 4.0 / math.sqrt(3.0)  # τ₁⁰ = (√3/4) C_T (D.24)
-        outputs |= vel
-        outputs |= {f"tau_{X}": tau[X] for X in roles}
-        outputs |= {f"C_T_{X}": CT * (np.eye(S)[i1 : i1 + 1] @ tau[X]) for X in roles}
-        pts = tuple(f"r={ri:g},psi={np.rad2deg(pi):g}" for ri, pi in zip(*self.stations.points()))
-        coords = {name: pts for name in vel}
-        coords |= {f"tau_{X}": basis.labels for X in roles} | {f"C_T_{X}": (f"C_T_{X}",) for X in roles}
-        blades = tuple(str(q) for q in range(1, Q + 1))
-        if flap:
-            coords |= {f"{b}_{X}": blades for X in roles for b in ("b", "bdot")}
-        labels = [f"alpha_{X}[{s}]" for X in roles for s in basis.labels]
-        if flap:
-            for X in roles:
-                labels += [f"z_{X}[{m}]" for m in modes] + [f"zdot_{X}[{m}]" for m in modes]
-        fixed = {"eta": float(self.climb)} | ({"twist": float(geom.twist)} if twist else {})
-        return DelaySystem.from_forms(
-            derivatives=LinearForm.stack(rows),
-            load=tau[U],
-            generator=generator,
-            forcing=Lam @ np.diag(basis.adjoint_diagonal),
-            delay=self.delay,
-            state_labels=labels,
-            input_labels=self.inputs + tuple(fixed),
-            costate_labels=tuple(f"delta_{U}[{s}]" for s in basis.labels),
-            outputs=outputs,
-            output_coords=coords,
-            period=2.0 * math.pi,
-            fixed_inputs=fixed,
-        )
+                flap_rows[X] = (zd[X], periodic(lambda smp, X=X: smp[1][X], blade_sum=True))
+                flap_outputs[X] = (periodic(lambda smp, X=X: smp[2][X], blade_sum=False),
+                                   periodic(lambda smp, X=X: smp[3][X], blade_sum=False))  # fmt: skip
+        return _BladeParts(sp=sp, basis=basis, gal=gal, Lam=Lam, roles=roles, alpha=alpha, aUd=aUd, c=c, T=T, tau=tau,
+                           lam_tau={X: Lam @ tau[X] for X in roles}, flap_rows=flap_rows, flap_outputs=flap_outputs)
+
+
+#: The placeholder flow of the cached flow-independent blocks (any positive number serves).
+_PARTS_FLOW = 1.0
+
+
+@dataclass(frozen=True, eq=False)
+class _BladeParts:
+    """The flow-independent blocks of a finite-blade system (see FiniteBladeCoaxial.blade_parts)."""
+
+    sp: SignalSpace
+    basis: InflowBasis
+    gal: object
+    Lam: np.ndarray
+    roles: tuple
+    alpha: dict
+    aUd: LinearForm
+    c: LinearForm
+    T: LinearForm
+    tau: dict
+    lam_tau: dict
+    flap_rows: dict
+    flap_outputs: dict
+
+
+@lru_cache(maxsize=4)
+def _blade_parts(model: "FiniteBladeCoaxial") -> _BladeParts:
+    return model.blade_parts()
 
 
 def _flap_coefficients(cp, mu: float, s: np.ndarray, co: np.ndarray):

@@ -9,9 +9,12 @@ from coaxflow.studies.chapter4 import reproduce_chapter4
 from coaxflow.studies.chapter5 import reproduce_chapter5
 from coaxflow.studies.chapter6 import reproduce_chapter6
 from coaxflow.studies.chapter7 import chapter7_study, reproduce_chapter7
+from coaxflow.studies.harrington import reproduce_harrington
 
 STUDIES = {"chapter3": reproduce_chapter3, "chapter4": reproduce_chapter4, "chapter5": reproduce_chapter5}
 STUDIES["chapter6"] = reproduce_chapter6
 STUDIES["chapter7"] = chapter7_study
+STUDIES["harrington"] = reproduce_harrington
 
-__all__ = ["STUDIES", "reproduce_chapter3", "reproduce_chapter4", "reproduce_chapter5", "reproduce_chapter6", "reproduce_chapter7", "chapter7_study"]
+__all__ = ["STUDIES", "reproduce_chapter3", "reproduce_chapter4", "reproduce_chapter5", "reproduce_chapter6", "reproduce_chapter7", "chapter7_study",
+           "reproduce_harrington"]
