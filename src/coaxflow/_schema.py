@@ -90,11 +90,23 @@ class FlappingKeys(Strict):
         return self
 
 
+class _RotorCount:
+    """``table.rotors``: the ``rotors`` key of an instance, 2 on the class (as :class:`ModelTable`'s)."""
+
+    def __get__(self, obj, cls=None) -> int:
+        return 2 if obj is None else obj.rotor_count
+
+
 class BladeKeys(Strict):
     """Rotor count, blade geometry and section drag of the multi-state kinds (neutral defaults:
-    Chapters 4–7 are unchanged; see :class:`coaxflow.coupling.BladeGeometry`)."""
+    Chapters 4–7 are unchanged; see :class:`coaxflow.coupling.BladeGeometry`).
 
-    rotors: Count = Field(2, ge=1, le=2, description="Rotors: 2 (coaxial pair or tandem turbines) or 1 (an isolated rotor; V_below is the flow at depth spacing below it).")
+    The TOML key ``rotors`` is the field ``rotor_count`` (a field may not shadow
+    :class:`ModelTable`'s class attribute ``rotors``, which every kind answers); ``table.rotors`` reads it.
+    """
+
+    rotor_count: Count = Field(2, alias="rotors", ge=1, le=2, description="Rotors: 2 (coaxial pair or tandem turbines) or 1 (an isolated rotor; V_below is the flow at depth spacing below it).")
+    rotors: ClassVar[_RotorCount] = _RotorCount()
     taper: Real = Field(1.0, gt=0, le=10, description="Root/tip chord ratio of a linear taper, in (0, 10]; sigma stays the thrust-weighted solidity.")
     twist: Real = Field(0.0, ge=-1, le=1, description="Linear twist, tip minus root (rad), in [-1, 1]; the pitch θ is taken at r/R = 0.75.")
     root_cutout: Real = Field(0.0, ge=0, lt=0.9, description="Root cutout r0/R, in [0, 0.9): no blade inside it.")

@@ -286,6 +286,9 @@ def to_dataset(
             ds[name].attrs["units"] = units
     ds.attrs.update(_global_attrs(config, model, traj.method, float(t[-1])))
     ds.attrs["delay"] = float(system.delay)
+    flow = getattr(model, "freestream", None)
+    if hasattr(flow, "report"):  # freestream = "momentum": the solved mass flow of each rotor (per ΩR)
+        ds.attrs["mass_flow"] = json.dumps(flow.report(roles))
     ds.attrs["method"] = traj.method
     ds.attrs["terminal"] = config.solver.terminal
     ds.attrs["kind"] = config.model.kind

@@ -119,13 +119,7 @@ def _json_float(v: float):
 
 def _flow_report(op) -> dict[str, float]:
     """The solved momentum mass flow of each rotor (λ, λ_m, V_T, V), empty for a numeric freestream."""
-    flow = op.flow
-    if flow is None:
-        return {}
-    out = {}
-    for i, X in enumerate(op.model.roles):
-        out |= {f"lambda_{X}": flow.flow[i], f"lambda_m_{X}": flow.own[i], f"V_T_{X}": flow.V_T(i), f"V_mf_{X}": flow.V(i)}
-    return out
+    return {} if op.flow is None else op.flow.report(op.model.roles)
 
 
 def _fmt_row(values, width=11) -> str:

@@ -12,7 +12,7 @@ from typing import Annotated
 import typer
 
 from coaxflow.cli._app import _InputError, _guard, _out, app
-from coaxflow.config import load_config
+from coaxflow.config import parse_config, read_toml
 
 #: The columns of the text table, in order (``theta_L``, ``C_T_L``, ``C_Q_L`` only for two rotors).
 COLUMNS = ("C_T", "C_Q", "FM", "theta_U", "theta_L", "C_T_U", "C_T_L", "C_Q_U", "C_Q_L")
@@ -76,7 +76,13 @@ def performance(
     measured = read_polar_csv(data) if data is not None else None
     if plot is not None:
         plot = _out(plot, "--plot", suffixes=(".png", ".pdf", ".svg"))
-    cfg = load_config(config)
+    data_ = read_toml(config)
+    if not isinstance(data_.get("model"), dict):
+        raise _InputError(f"CONFIG: {config} has no [model] table")
+    # the polar sets the trim and the flow: validate the file with them (its own [trim] may not fit)
+    data_["trim"] = {"mode": "torque-balance", "C_T": thrusts[0]}
+    data_["model"] = {**data_["model"], "freestream": "momentum"}
+    cfg = parse_config(data_)
     records = polar(cfg, thrusts)
     if as_json:
         typer.echo(json.dumps([{k: (None if v != v else v) for k, v in rec.items()} for rec in records]))

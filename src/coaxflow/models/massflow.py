@@ -99,6 +99,13 @@ class MassFlow:
         out[basis.index(0, 1, "c")] = self.V_T(i)
         return out
 
+    def report(self, roles) -> dict[str, float]:
+        """``lambda_X``, ``lambda_m_X``, ``V_T_X``, ``V_mf_X`` of each rotor (role letters ``roles``), per ΩR."""
+        out = {}
+        for i, X in enumerate(roles):
+            out |= {f"lambda_{X}": self.flow[i], f"lambda_m_{X}": self.own[i], f"V_T_{X}": self.V_T(i), f"V_mf_{X}": self.V(i)}
+        return out
+
     @property
     def convection(self) -> float:
         """λ_U: the normal flow that carries the upper rotor's wake (the delay is d̄ = d/λ_U)."""

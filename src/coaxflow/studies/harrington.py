@@ -176,7 +176,7 @@ def _ratio_figure(rows_eq, rows_tb):
 def reproduce_harrington(out: Path, *, progress: bool = False, quick: bool = False) -> list[Path]:
     """Write the rotor 1 figures, the C_Q error table and ``harrington_summary.json`` into ``out``.
 
-    ``quick`` (smoke tests): the infinite-blade kind only, at three measured C_T per configuration,
+    ``quick`` (smoke tests): the infinite-blade kind only, at two measured C_T per configuration,
     and the interference ratio at two spacings.
     """
     start = time.perf_counter()
@@ -190,7 +190,7 @@ def reproduce_harrington(out: Path, *, progress: bool = False, quick: bool = Fal
     for configuration in ("coaxial", "single"):
         ct500 = measured(configuration, 500)[0]
         ct_all = np.unique(np.concatenate([measured(configuration, None)[0], [0.0001]]))
-        thrusts = ct500[[2, len(ct500) // 2, -1]] if quick else ct_all
+        thrusts = ct500[[len(ct500) // 2, -1]] if quick else ct_all
         res: dict = {}
         curves = {}
         for kind in kinds:
