@@ -128,8 +128,8 @@ def test_the_default_geometry_takes_the_unweighted_code_path():
 def test_examples_systems_are_unchanged_by_the_default_blade_keys(path):
     """The examples with every new [model] key at its default give identical matrices (and no new input)."""
     cfg = load_config(EXAMPLES / path)
-    if cfg.model.kind.startswith("poc"):
-        pytest.skip("the proof of concept has no blade geometry")
+    if cfg.model.kind.startswith("poc") or cfg.model.freestream == "momentum":
+        pytest.skip("no blade geometry (proof of concept), or a model built with its operating point")
     keys = {"taper": 1.0, "twist": 0.0, "root_cutout": 0.0, "tip_loss": 1.0, "rotors": 2, "drag": [0.01, 0.0, 0.0]}
     a, b = build_model(cfg).system(), build_model(cfg.replace(model=keys)).system()
     assert a.input_labels == b.input_labels and "twist" not in a.input_labels
