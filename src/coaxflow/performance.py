@@ -319,11 +319,13 @@ def steady_performance(model, system, steady, *, order: int = DEFAULT_ORDER) -> 
     return _performance_of(sampler, smp.UT, smp.UP, smp.u)
 
 
-def trajectory_performance(model, system, traj, *, order: int = DEFAULT_ORDER, chunk: int = 4096) -> dict[str, np.ndarray]:
+def trajectory_performance(model, system, traj, *, order: int = DEFAULT_ORDER, values: int = 2_000_000) -> dict[str, np.ndarray]:
     """The performance variables of a run (:data:`PERFORMANCE_VARIABLES`) at every time node: the blade
-    sums at that instant (no averaging), per one disk area."""
+    sums at that instant (no averaging), per one disk area.  The time nodes are taken in chunks of
+    about ``values`` disk-velocity values each (memory)."""
     sampler = _Sampler(model, system, order)
     nt = traj.t.size
+    chunk = max(16, values // (sampler.r.size * sampler.psi_grid.size))
     names = [k.format(b.role) for k in PERFORMANCE_VARIABLES if "{}" in k for b in sampler.blades]
     out = {name: np.empty(nt) for name in names} | {f"C_T_{b.role}": np.empty(nt) for b in sampler.blades}
     flap_names = {n for b in sampler.blades if b.flap for n in b.flap}
@@ -454,7 +456,8 @@ def torque_balance(model, system, C_T: float, *, order: int = DEFAULT_ORDER, max
     final = _superpose(states, (1.0 - theta[0] - theta[1], theta[0], theta[1])) if steady == "superpose" else None
     if final is None:
         final = _steady(system, theta)
-    perf = steady_performance(model, system, final, order=order)
+    fs = _SteadySamples(sampler, final)
+    perf = _performance_of(sampler, fs.UT, fs.UP, fs.u)
     q = {r.role: r.C_Q for r in perf.rotors}
     mismatch = abs(q[U] - q[L]) / max(abs(q[U]), 1e-300)
     if not mismatch <= TORQUE_TOLERANCE:
