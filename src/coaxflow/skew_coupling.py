@@ -59,7 +59,7 @@ from coaxflow.matrices import galerkin
 from coaxflow.skew import adjoint_points, field_shapes
 from coaxflow.velocity import VelocityMaps
 
-__all__ = ["SkewedCoupling", "skewed_coupling", "skewed_velocity_maps", "KINDS", "SIGNALS"]
+__all__ = ["SkewedCoupling", "skewed_coupling", "skewed_velocity_maps", "skewed_wake_velocity_maps", "KINDS", "SIGNALS"]
 
 #: The projections (see the module table).
 KINDS = ("load", "load_mu", "flap", "flap_mu")
@@ -220,3 +220,23 @@ def skewed_velocity_maps(basis: InflowBasis, spacing: float, chi_upper: float, r
     }
     totals = {f"V_{X}": (f"V_{X}{X}", f"V_{X}{Y}"), f"V_{Y}": (f"V_{Y}{Y}", f"V_{Y}{X}")}  # Eqs. (5.15)-(5.16)
     return VelocityMaps(r=r, psi_deg=psi_deg, components=comps, totals=totals)
+
+
+def skewed_wake_velocity_maps(basis: InflowBasis, spacing: float, chi: float, r, psi_deg, role: str = "U") -> VelocityMaps:
+    """``V_below`` of an isolated rotor in skewed flow: its field at depth d = ``spacing`` below the
+    disk by the adjoint theorem through the points b, c, d of eq. (2.44), as the lower-disk component
+    of :func:`skewed_velocity_maps` (at χ = 0: :func:`coaxflow.coupling.wake_velocity_maps`' reading
+    with the continuous derived-potential fields)."""
+    r, psi_deg = np.broadcast_arrays(np.asarray(r, dtype=float), np.asarray(psi_deg, dtype=float))
+    r, psi_deg = r.ravel(), psi_deg.ravel()
+    if np.any((r < 0) | (r > 1)):
+        raise ValueError("r: radial stations must be in [0, 1]")
+    psi = np.deg2rad(psi_deg)
+    below = np.stack([r * np.cos(psi), r * np.sin(psi), np.full(r.size, -float(spacing))], axis=-1)
+    b, c, dd = adjoint_points(below, chi)  # Eq. (2.44)
+    g = galerkin(basis, chi, warn=False)
+    hat = np.linalg.solve(g.L, g.M)  # â = L̃⁻¹M a (Eq. 2.40)
+    comps = {"V_below": {f"alpha_{role}_delayed": field_shapes(basis, chi, b) @ hat, f"delta_{role}": field_shapes(basis, chi, c) @ hat,
+                         f"delta_{role}_terminal": -(field_shapes(basis, chi, dd) @ hat)}}  # fmt: skip
+    return VelocityMaps(r=r, psi_deg=psi_deg, components=comps)
+
