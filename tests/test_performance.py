@@ -188,12 +188,14 @@ _COAX_INF = {"kind": "infinite-blade", "states": 4, "spacing": 0.3, "taper": 2.0
              "tip_loss": 0.96, "flapping": True, "lock_number": 5.0, "p_squared": 1.1}  # fmt: skip
 _FIN = {"kind": "finite-blade", "blades": 3, "harmonics": 2, "states": 2, "spacing": 0.3, "taper": 2.0, "twist": -0.2,
         "root_cutout": 0.1, "tip_loss": 0.96, "flapping": True, "lock_number": 5.0, "p_squared": 1.1, "advance_ratio": 0.1,
-        "climb": 0.02}  # fmt: skip
+        "climb": 0.02, "skew": "off"}  # fmt: skip
+_FIN_SKEW = {"kind": "finite-blade", "blades": 3, "harmonics": 2, "states": 1, "spacing": 0.3, "twist": -0.2, "flapping": True,
+             "lock_number": 5.0, "p_squared": 1.1, "advance_ratio": 0.1, "climb": 0.02}  # fmt: skip
 _FIN_SOLVER = {"dt": 2 * math.pi / 3 / 40, "t_end": 2 * math.pi / 3 * 6}
 
 
-@pytest.mark.parametrize("table", [_COAX_INF, _COAX_INF | {"rotors": 1}, _FIN, _FIN | {"rotors": 1}],
-                         ids=["infinite", "infinite-isolated", "finite-mu", "finite-isolated"])
+@pytest.mark.parametrize("table", [_COAX_INF, _COAX_INF | {"rotors": 1}, _FIN, _FIN | {"rotors": 1}, _FIN_SKEW, _FIN_SKEW | {"rotors": 1}],
+                         ids=["infinite", "infinite-isolated", "finite-mu", "finite-isolated", "finite-skewed", "finite-skewed-isolated"])
 def test_blade_element_thrust_is_the_models_thrust_in_steady_state_and_over_a_run(table):
     """The performance integrals rebuild U_P from the velocity maps, the flapping, the climb, μ and the
     counter-rotation; their thrust equals the model's own C_T output (eq. D.24) to round-off."""
@@ -211,12 +213,16 @@ def test_blade_element_thrust_is_the_models_thrust_in_steady_state_and_over_a_ru
                    method="fast", dt=0.05 if table["kind"] == "infinite-blade" else _FIN_SOLVER["dt"],
                    t_end=3.0 if table["kind"] == "infinite-blade" else _FIN_SOLVER["t_end"])
         run = trajectory_performance(op.model, s, tr)
+    # coaxial rotors in skewed flow: the model's loads see the other rotor's field as a Fourier series in
+    # the blade azimuth cut at M (coaxflow.skew_coupling), the blade elements the continuous field; at
+    # M = 2, μ = 0.1, d = 0.3 they differ by 1.7e-4 (upper) and 1.2e-2 (lower) relative, measured
+    rel = 2e-2 if (table.get("skew", "auto") == "auto" and rot == 2) else 1e-11
     for r in perf.rotors:
         model_ct = float(np.ravel(op.trim.steady.output(s, f"C_T_{r.role}"))[0])
-        assert r.C_T == pytest.approx(model_ct, rel=1e-11)
+        assert r.C_T == pytest.approx(model_ct, rel=rel)
         assert r.C_Qi > 0 and r.C_Q0 > 0
     blade_ct = sum(tr.output(s, f"C_T_{X}")[:, 0] for X in op.model.roles)
-    np.testing.assert_allclose(run["C_T"], blade_ct, rtol=0, atol=1e-12 * np.abs(blade_ct).max())
+    np.testing.assert_allclose(run["C_T"], blade_ct, rtol=0, atol=(rel if rel > 1e-11 else 1e-12) * np.abs(blade_ct).max())
     assert set(run) == {f"{q}_{X}" for q in ("C_Q", "C_Qi", "C_Q0", "FM") for X in op.model.roles} | {"C_T", "C_Q", "FM"}
 
 
