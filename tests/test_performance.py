@@ -214,15 +214,19 @@ def test_blade_element_thrust_is_the_models_thrust_in_steady_state_and_over_a_ru
                    t_end=3.0 if table["kind"] == "infinite-blade" else _FIN_SOLVER["t_end"])
         run = trajectory_performance(op.model, s, tr)
     # coaxial rotors in skewed flow: the model's loads see the other rotor's field as a Fourier series in
-    # the blade azimuth cut at M (coaxflow.skew_coupling), the blade elements the continuous field; at
-    # M = 2, μ = 0.1, d = 0.3 they differ by 1.7e-4 (upper) and 1.2e-2 (lower) relative, measured
-    rel = 2e-2 if (table.get("skew", "auto") == "auto" and rot == 2) else 1e-11
+    # the blade azimuth cut at M + Q harmonics (coaxflow.skew_coupling), the blade elements the field
+    # resolved to 16 harmonics (models.finite.SKEWED_VELOCITY_HARMONICS); at M = 2, μ = 0.1, d = 0.3 they
+    # differ by 4e-9 (upper) and 1.7e-4 (lower) in steady state and by 1.1e-3 of the peak over the run,
+    # measured (1.2e-2 and 1.4e-2 when the blade elements interpolated the field from its first M
+    # harmonics and the coupling was cut at M)
+    skewed_pair = table.get("skew", "auto") == "auto" and rot == 2
+    rel, rel_run = (5e-4, 3e-3) if skewed_pair else (1e-11, 1e-12)
     for r in perf.rotors:
         model_ct = float(np.ravel(op.trim.steady.output(s, f"C_T_{r.role}"))[0])
         assert r.C_T == pytest.approx(model_ct, rel=rel)
         assert r.C_Qi > 0 and r.C_Q0 > 0
     blade_ct = sum(tr.output(s, f"C_T_{X}")[:, 0] for X in op.model.roles)
-    np.testing.assert_allclose(run["C_T"], blade_ct, rtol=0, atol=(rel if rel > 1e-11 else 1e-12) * np.abs(blade_ct).max())
+    np.testing.assert_allclose(run["C_T"], blade_ct, rtol=0, atol=rel_run * np.abs(blade_ct).max())
     assert set(run) == {f"{q}_{X}" for q in ("C_Q", "C_Qi", "C_Q0", "FM") for X in op.model.roles} | {"C_T", "C_Q", "FM"}
 
 

@@ -36,11 +36,13 @@ flap_mu    ν                                    B̃2, C̃2      (5.42, 5.44)
 
 Truncation: the projected fields are smooth in ψ except where the receiving blade crosses the
 boundary of the upper wake (the exact field has a square-root cusp there, integrated over the
-radius: harmonics decay like k⁻², measured).  The series is cut at ``harmonics`` K, by default the
-model's own M: the other rotor's field is expanded in the receiving rotor's azimuthal harmonics
-0..M, the resolution the finite-state model has of its own inflow, so that forward flight adds no
-harmonics to the dynamics' coefficients (in axial flow the coupling has exactly harmonics ≤ M).
-The largest neglected harmonic, relative to the largest kept, is :attr:`SkewedCoupling.tail`.
+radius: harmonics decay like k⁻², measured).  The series is cut at ``harmonics`` K (default the
+basis' M).  The finite-blade model asks for K = M + Q: a field harmonic k loads, through the blade
+sum over Q blades, the states of harmonic m with k ≡ ±m (mod Q), so K = M + Q keeps for every
+loaded m ≤ M its first blade-passage alias Q + m.  Measured at M = 2, Q = 3, μ = 0.1, d = 0.3 against
+the blade elements on the field resolved to 16 harmonics: the thrust over a transient run differs by
+1.4 % with K = M, 0.11 % with K = M + Q and 0.10 % with K = 8.  The largest neglected harmonic,
+relative to the largest kept, is :attr:`SkewedCoupling.tail`.
 """
 
 from __future__ import annotations

@@ -88,6 +88,9 @@ __all__ = ["FiniteBladeCoaxial", "FiniteBladeModel", "SkewedWakeWarning", "mbc_m
 
 #: The cyclic pitch inputs, rad: θ_q = θ + θ_1c cos ψ'_q + θ_1s sin ψ'_q in each rotor's own azimuth ψ'.
 CYCLIC_KEYS = ("theta_1c_U", "theta_1s_U", "theta_1c_L", "theta_1s_L")
+#: Azimuthal harmonics to which the disk velocities of a coaxial pair in skewed flow are resolved when
+#: sampled on the blades (coaxflow.performance): the tail beyond falls like k⁻² (skew_coupling).
+SKEWED_VELOCITY_HARMONICS = 16
 #: Flow through the disks v (per ΩR) when ``freestream`` is not given (helicopter runs, §5.3).
 DEFAULT_FREESTREAM = 0.1
 #: Largest cond₂(M) of the Galerkin mass matrix a configuration may ask for (docs/matrices.md).
@@ -498,9 +501,16 @@ class FiniteBladeCoaxial(ModelBase):
         return tuple(RotorBlades(role=X, direction=1 if j == 0 else -1, blades=int(self.blades), sigma=self.sigma,
                                  lift_slope=self.lift_slope, geometry=self.geometry, climb=float(self.climb),
                                  advance_ratio=float(self.advance_ratio), pitch_input=j,
-                                 flap=(f"b_{X}", f"bdot_{X}") if self.flapping else None, harmonics=int(self.harmonics),
+                                 flap=(f"b_{X}", f"bdot_{X}") if self.flapping else None, harmonics=self.velocity_harmonics,
                                  radial_degree=self.basis.n_max, spacing=self.spacing)
                      for j, X in enumerate(self.roles))  # fmt: skip
+
+    @property
+    def velocity_harmonics(self) -> int:
+        """The azimuthal harmonics of the disk velocities: M in axial flow; in skewed flow the other rotor's
+        field has every harmonic (a k⁻² tail from the wake boundary), resolved to :data:`SKEWED_VELOCITY_HARMONICS`."""
+        M = int(self.harmonics)
+        return M if (self.chi == 0.0 or len(self.roles) == 1) else max(M, SKEWED_VELOCITY_HARMONICS)
 
     def harmonic_bound(self) -> int:
         """An upper bound on the harmonic degree of any coefficient (for exact sampling)."""
@@ -566,7 +576,10 @@ class _Assembly:
         self.gal = galerkin(basis)
         self.Lam = self.gal.inflow_operator()  # M⁻¹D: Λ in axial flow (L̃ = M)
         self.chi = m.chi
-        self.skewed = skewed_coupling(basis, float(m.spacing), self.chi) if (self.chi != 0.0 and R == 2) else None
+        # the other rotor's field cut at M + Q harmonics of the blade azimuth (the model's own M and, for each
+        # loaded harmonic m ≤ M, its first blade-passage alias Q + m; docs/forward-flight.md)
+        self.skewed = skewed_coupling(basis, float(m.spacing), self.chi, harmonics=int(m.harmonics) + self.Q) \
+            if (self.chi != 0.0 and R == 2) else None  # fmt: skip
         self.cp = coupling(basis, m.spacing, geometry=geom)
         self.alpha = {X: sp.x(slice(j * S, (j + 1) * S)) for j, X in enumerate(roles)}
         self.aUd = sp.xd(slice(0, S))
