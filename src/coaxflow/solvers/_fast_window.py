@@ -20,6 +20,7 @@ from typing import TYPE_CHECKING, NamedTuple
 import numpy as np
 import scipy.linalg
 
+from coaxflow.costate import CostateModes, decay_matrices
 from coaxflow.solvers import _fast_kernel as K
 from coaxflow.solvers._fast_moments import STENCILS, chain_moments, decay_moments, lagrange
 
@@ -162,19 +163,15 @@ class WindowQuadrature:
         entire).
         """
         memo: dict[float, np.ndarray] = {}  # e^{−Λ·arg}; the same lags recur from one m to the next
-        return np.stack([self._kink_window(m, memo) for m in range(m_first, m_last + 1)])
+        modes = CostateModes.of(self.Lam)  # the co-state window's modal rule; None: expm per lag
+        return np.stack([self._kink_window(m, memo, modes) for m in range(m_first, m_last + 1)])
 
-    def _kink_window(self, m: int, memo: dict) -> np.ndarray:
+    def _kink_window(self, m: int, memo: dict, modes: CostateModes | None) -> np.ndarray:
         N, e, h, phi = self.N, self.e, self.grid.h, self.grid.phi
         db = (N + phi) * h
         tw = m * h - db  # window start
         out = np.zeros((self.nc, self.nc))
-
-        def decay(arg):
-            key = round(arg / h, 11)
-            if key not in memo:
-                memo[key] = scipy.linalg.expm(-self.Lam * arg)
-            return memo[key]
+        lags, wts = [], []
 
         q = lambda t: 0.5 * np.maximum(t - db, 0.0) ** 2  # noqa: E731
         for j in range(max(m - N - 1, N - 5), min(m - 1, N + 5) + 1):
@@ -198,7 +195,15 @@ class WindowQuadrature:
                 err = q(tg) - qk @ lag
                 for tt, ww, ee in zip(tg, wg, err):
                     if ee != 0.0:
-                        out += ww * ee * decay(tt - tw)
+                        lags.append(tt - tw)
+                        wts.append(ww * ee)
+        keys = [round(a / h, 11) for a in lags]
+        missing = {k: a for k, a in zip(keys, lags) if k not in memo}
+        if missing:  # all new lags at once (in modal form when Λ's modes pass the rule)
+            for k, E in zip(missing, decay_matrices(self.Lam, list(missing.values()), modes)):
+                memo[k] = E
+        for k, w in zip(keys, wts):
+            out += w * memo[k]
         return out @ self.Kf
 
 
