@@ -89,6 +89,7 @@ __all__ = [
     "coupling",
     "on_disk_shapes",
     "off_disk_shapes",
+    "shape_values_on",
     "theta_rule",
     "coaxial_velocity_maps",
     "single_velocity_maps",
@@ -232,7 +233,7 @@ def theta_rule(spacing: float | None = None, order: int = DEFAULT_ORDER, n_max: 
     return np.sin(th), np.cos(th), wt * np.cos(th)  # dν = cos θ dθ
 
 
-def _shape_values_on(basis: InflowBasis, nu) -> np.ndarray:
+def shape_values_on(basis: InflowBasis, nu) -> np.ndarray:
     """P̄ₙᵐ(ν) for every shape of ``basis``: shape (n_shapes,) + shape(nu)."""
     nu = np.asarray(nu, dtype=float)
     N = basis.states_per_harmonic
@@ -294,11 +295,11 @@ def on_disk_integrals(basis: InflowBasis, order: int = DEFAULT_ORDER, lift: tupl
     """
     if lift is None:
         nu, s, w = theta_rule(None, order, basis.n_max)  # s = √(1−ν²) = r̄
-        return OnDiskIntegrals(basis=basis, **_on_disk_arrays(_shape_values_on(basis, nu), nu, s, w))
+        return OnDiskIntegrals(basis=basis, **_on_disk_arrays(shape_values_on(basis, nu), nu, s, w))
     geom = _lift_geometry(lift)
     lo, hi = geom.theta_limits
     nu, s, w = theta_rule(None, order, basis.n_max, lower=lo, upper=hi)
-    return OnDiskIntegrals(basis=basis, **_on_disk_arrays(_shape_values_on(basis, nu), nu, s, w * geom.chord(s)))
+    return OnDiskIntegrals(basis=basis, **_on_disk_arrays(shape_values_on(basis, nu), nu, s, w * geom.chord(s)))
 
 
 def _lift_geometry(lift: tuple) -> BladeGeometry:
@@ -359,7 +360,7 @@ def _off_disk(basis: InflowBasis, spacing: float, order: int, lift: tuple | None
         nu, r, w = theta_rule(spacing, order, basis.n_max, lower=lo, upper=hi)
         w = w * geom.chord(r)
     nu_off, eta_off = off_disk_coordinates(r, spacing)
-    P = _shape_values_on(basis, nu)
+    P = shape_values_on(basis, nu)
     F = _shape_values_off(basis, nu_off, eta_off)
     Pw = P * w
     Fw = F * w
@@ -419,7 +420,7 @@ def on_disk_shapes(basis: InflowBasis, r, psi, *, adjoint: bool = False) -> np.n
     r, psi = np.broadcast_arrays(np.asarray(r, dtype=float), np.asarray(psi, dtype=float))
     if adjoint:
         psi = psi + math.pi
-    P = _shape_values_on(basis, nu_on_disk(r))  # (n_shapes, ...)
+    P = shape_values_on(basis, nu_on_disk(r))  # (n_shapes, ...)
     P = np.moveaxis(P, 0, -1)[..., basis.shape_index]
     return P * _azimuth_factors(basis, psi)
 

@@ -56,7 +56,7 @@ from typing import Mapping
 import numpy as np
 
 from coaxflow.basis import InflowBasis
-from coaxflow.coupling import _shape_values_on, coaxial_velocity_maps, on_disk_shapes, theta_rule
+from coaxflow.coupling import shape_values_on, coaxial_velocity_maps, on_disk_shapes, theta_rule
 from coaxflow.matrices import galerkin
 from coaxflow.skew import adjoint_points, field_shapes
 from coaxflow.velocity import VelocityMaps
@@ -107,7 +107,7 @@ class SkewedCoupling:
 def _projections(basis: InflowBasis, shapes: np.ndarray, nu, r, w, n_r: int, n_psi: int) -> dict[str, np.ndarray]:
     """Radial projections (module table) of fields given on the (n_r × n_psi) grid: (n_psi, rows, size)."""
     G = shapes.reshape(n_r, n_psi, -1)
-    P = _shape_values_on(basis, nu)  # (n_shapes, n_r)
+    P = shape_values_on(basis, nu)  # (n_shapes, n_r)
     weights = {
         "load": P * w,  # Eqs. (5.36), (5.38)
         "load_mu": P * (w / r),  # Eqs. (5.37), (5.39)

@@ -183,7 +183,7 @@ def state_derivatives(system: DelaySystem, traj: Trajectory, chunk: int = 2048) 
     for a in range(0, traj.t.size, chunk):
         sl = slice(a, a + chunk)
         t = traj.t[sl]
-        mv = lambda name, v: np.einsum("tij,tj->ti", system.block(name, t), v) if system.periodic.get(name) else v @ system._block_mean(name).T  # noqa: E731
+        mv = lambda name, v: np.einsum("tij,tj->ti", system.block(name, t), v) if system.periodic.get(name) else v @ system.block_mean(name).T  # noqa: E731
         out[sl] = (mv("A", traj.x[sl]) + mv("A_delay", traj.x_delay[sl]) + mv("E_costate", traj.costate[sl])
                    + mv("E_terminal", np.broadcast_to(traj.terminal, (t.size, traj.terminal.size))) + mv("B", traj.u[sl]))  # fmt: skip
     return out

@@ -425,9 +425,6 @@ class DelaySystem:
             return getattr(self.outputs[out], part)
         return getattr(self, name)
 
-    # alias for modules being migrated (solution.py, solvers/_fast_plan.py); remove at merge
-    _block_mean = block_mean
-
     def fourier_blocks(self, name: str, period: float) -> dict[int, np.ndarray]:
         """Complex coefficients ``{j: X_j}`` of block ``name`` in harmonics of ``Ω = 2π/period``.
 
