@@ -147,3 +147,20 @@ def test_config_keys_for_forward_flight():
     for patch, field in bad:
         with pytest.raises(ConfigError, match=field.replace(".", r"\.")):
             coaxflow.parse_config(base | patch)
+
+
+def test_cyclic_pitch_in_hover_tilts_each_rotor_by_the_classical_closed_form():
+    """p² = 1 in hover: a cyclic pitch tilts the tip-path plane by exactly the cyclic, 90° later in the
+    rotor's own rotation (θ − ḃ cancels: no load, no inflow change), β_1c' = −θ_1s, β_1s' = θ_1c in
+    each rotor's own azimuth ψ'.  The fixed-frame coordinates of the lower rotor (ψ' = −ψ) are then
+    b_1c,L = −θ_1s,L and b_1s,L = −θ_1c,L; the upper rotor's are its own."""
+    from coaxflow.system import steady_state
+
+    th = {"theta_1c_U": 0.013, "theta_1s_U": 0.021, "theta_1c_L": -0.017, "theta_1s_L": 0.011}
+    m = _model(harmonics=1, states=1, advance_ratio=0.0, flapping=Flapping(5.0, 1.0), cyclic=tuple(th.values()))
+    s = m.system()
+    ss = steady_state(s, s.full_input((0.1, 0.12)))
+    b = {k: float(np.ravel(ss.output(s, k))[0]) for k in ("b_1c_U", "b_1s_U", "b_1c_L", "b_1s_L")}
+    expect = {"b_1c_U": -th["theta_1s_U"], "b_1s_U": th["theta_1c_U"], "b_1c_L": -th["theta_1s_L"], "b_1s_L": -th["theta_1c_L"]}
+    for k, v in expect.items():
+        assert b[k] == pytest.approx(v, abs=1e-13), (k, b)
