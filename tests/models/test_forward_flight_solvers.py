@@ -61,15 +61,18 @@ def test_fast_matches_march_in_forward_flight(skewed_system):
 
 @pytest.mark.slow
 def test_fast_matches_march_in_forward_flight_at_six_harmonics():
-    """The issue's case: μ = 0.2, Q = 3, M = 6, N = 2 with flapping, 80 steps per blade period, three
-    blade periods; bound 1e-6 relative on V_U and V_L (measured figures in docs/forward-flight.md)."""
+    """The issue's case: μ = 0.2, Q = 3, M = 6, N = 2 with flapping, ``fast`` at 80 steps per blade
+    period over three periods.  Its coefficients reach harmonic 28, and at 80 steps ``march`` (RK4)
+    itself errs by 1.2e-6 (V_U) and 6.5e-6 (V_L) against ``march`` at 320 steps (measured), so the
+    reference is ``march`` at 160 steps (3.7e-8 and 3.3e-8 from the 320-step run); bound 1e-6."""
     m = _skewed(harmonics=6, states=2)
     s = m.system()
     u = WithFixed(Step((0.1, 0.12)), tuple(s.fixed_values))
     zero = np.zeros(s.n_costates)
-    runs = {k: solve(s, inputs=u, terminal=zero, method=k, dt=T3 / 80, t_end=3 * T3) for k in ("fast", "march")}
+    fast = solve(s, inputs=u, terminal=zero, method="fast", dt=T3 / 80, t_end=3 * T3)
+    ref = solve(s, inputs=u, terminal=zero, method="march", dt=T3 / 160, t_end=3 * T3)
     for X in ("U", "L"):
-        assert _rel(runs["fast"].output(s, f"V_{X}"), runs["march"].output(s, f"V_{X}")) <= 1e-6
+        assert _rel(fast.output(s, f"V_{X}"), ref.output(s, f"V_{X}")[::2]) <= 1e-6
 
 
 def test_periodic_steady_state_is_the_long_run_in_forward_flight(skewed_system):
