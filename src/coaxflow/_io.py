@@ -1,8 +1,8 @@
 """Atomic file output and interrupts: nothing half-written is ever left at the target path.
 
-* :func:`check_writable` validates an output path before any work is done;
-* :func:`atomic_path` yields a temporary beside the target and moves it into place only if the
-  block succeeds (the temporary is removed otherwise, and an old file at the target is kept);
+* :func:`check_writable`, :func:`atomic_path` (a temporary beside the target, moved into place only
+  if the block succeeds) and :class:`OutputError` live in :mod:`coaxflow.paths`, which owns every
+  path the program writes, and are re-exported here;
 * :func:`write_bytes_atomic` and :func:`write_netcdf` write a whole file that way, with SIGINT,
   SIGTERM and SIGHUP *deferred* while the file is serialized, so that an interrupt never lands
   inside h5py/HDF5 (where it was swallowed, or left HDF5 half-closed); the interrupt is raised as
@@ -22,9 +22,10 @@ import os
 import shutil
 import signal
 import sys
-import tempfile
 import threading
 from pathlib import Path
+
+from coaxflow.paths import OutputError, atomic_path, check_directory, check_writable, final_mode, sibling_temporary
 
 __all__ = [
     "atomic_path", "check_writable", "check_directory", "check_free_space", "write_bytes_atomic", "write_netcdf", "netcdf_bytes",
@@ -54,58 +55,8 @@ class Interrupted(KeyboardInterrupt):
         return 128 + self.signum
 
 
-class OutputError(ValueError):
-    """An output file could not be written (disk full, file too large, name too long, ...)."""
-
-
 def _describe_os_error(err: OSError) -> str:
     return err.strerror or str(err) or type(err).__name__
-
-
-def check_writable(path: Path, option: str, *, suffixes: tuple[str, ...] | None = None) -> Path:
-    """Validate an output path before any work is done; raise ``ValueError`` naming ``option``.
-
-    The directory must exist and accept a new file (probed by creating and removing one), the
-    path must not be a directory, its name must be short enough for the file system (with room for
-    the temporary's prefix and suffix), and its suffix must be one of ``suffixes`` when given.
-    """
-    path = Path(path)
-    parent = path.parent if str(path.parent) else Path(".")
-    if suffixes is not None and path.suffix.lower() not in suffixes:
-        raise ValueError(f"{option}: file name must end in {' or '.join(suffixes)}, got {_short_name(path.name)!r}")
-    try:
-        limit = os.pathconf(parent, "PC_NAME_MAX") if parent.is_dir() else 255
-    except (OSError, ValueError):
-        limit = 255
-    if len(os.fsencode(path.name)) + 10 + len(path.suffix) > limit:  # the temporary is ".NAME.XXXXXXXX" + suffix
-        raise ValueError(f"{option}: file name {_short_name(path.name)!r} is too long ({len(os.fsencode(path.name))} bytes; "
-                         f"at most {limit - 10 - len(path.suffix)} here)")
-    try:
-        if not parent.is_dir():
-            raise ValueError(f"{option}: directory {str(parent)!r} does not exist")
-        if path.is_dir():
-            raise ValueError(f"{option}: {str(path)!r} is a directory")
-        fd, probe = tempfile.mkstemp(prefix=f".{path.name}.", dir=parent)
-        os.close(fd)
-        os.unlink(probe)
-    except OSError as err:
-        raise ValueError(f"{option}: cannot write in {str(parent)!r} ({_describe_os_error(err)})") from None
-    return path
-
-
-def check_directory(path: Path, option: str) -> Path:
-    """An output directory: created if missing (with its parents), and probed for writing."""
-    path = Path(path)
-    try:
-        if path.exists() and not path.is_dir():
-            raise ValueError(f"{option}: {str(path)!r} exists and is not a directory")
-        path.mkdir(parents=True, exist_ok=True)
-        fd, probe = tempfile.mkstemp(prefix=".coaxflow-probe.", dir=path)
-        os.close(fd)
-        os.unlink(probe)
-    except OSError as err:
-        raise ValueError(f"{option}: cannot write in {str(path)!r} ({_describe_os_error(err)})") from None
-    return path
 
 
 def check_free_space(path: Path, nbytes: float, option: str) -> None:
@@ -128,31 +79,6 @@ def _size(n: float) -> str:
             return f"{n / scale:.3g} {unit}"
     return f"{int(n)} bytes"
 
-
-def _short_name(name: str, width: int = 60) -> str:
-    return name if len(name) <= width else name[: width - 1] + "…"
-
-
-@contextlib.contextmanager
-def atomic_path(path: Path):
-    """Yield a temporary path beside ``path``; move it into place only if the block succeeds.
-
-    The final file gets the usual permissions for a new file (0666 less the umask), not the
-    0600 of the temporary.  On any exception (interrupts included) the temporary is removed and
-    an existing file at ``path`` is left as it was.
-    """
-    path = Path(path)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=path.suffix, dir=path.parent or ".")
-    os.close(fd)
-    try:
-        yield Path(tmp)
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)
-        os.replace(tmp, path)
-    finally:
-        with contextlib.suppress(FileNotFoundError):
-            os.unlink(tmp)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -272,12 +198,6 @@ def is_command_process() -> bool:
 # ---------------------------------------------------------------------------------------------
 
 
-def _final_mode() -> int:
-    umask = os.umask(0)
-    os.umask(umask)
-    return 0o666 & ~umask
-
-
 def write_bytes_atomic(path: Path, data, *, flag: _Deferred | None = None) -> Path:
     """Write ``data`` (bytes-like) to ``path`` atomically: a temporary beside it, written in chunks
     of :data:`CHUNK_BYTES` (an interrupt deferred by ``flag`` is raised between chunks), flushed
@@ -288,7 +208,7 @@ def write_bytes_atomic(path: Path, data, *, flag: _Deferred | None = None) -> Pa
     view = memoryview(data).cast("B")
     tmp = None
     try:
-        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=path.suffix, dir=path.parent or ".")
+        fd, tmp = sibling_temporary(path)
         try:
             for a in range(0, len(view), CHUNK_BYTES):
                 chunk = view[a : a + CHUNK_BYTES]
@@ -302,7 +222,7 @@ def write_bytes_atomic(path: Path, data, *, flag: _Deferred | None = None) -> Pa
             os.close(fd)
         if flag is not None:
             flag.check()
-        os.chmod(tmp, _final_mode())
+        os.chmod(tmp, final_mode(path))
         os.replace(tmp, path)
         tmp = None
     except OSError as err:

@@ -39,7 +39,6 @@ import json
 import math
 import re
 import sys
-import tempfile
 import zipfile
 from pathlib import Path
 from xml.etree import ElementTree as ET
@@ -385,10 +384,15 @@ def _layout(config) -> dict:
     }
 
 
-def _model_name(out: Path) -> str:
-    name = re.sub(r"\W", "_", out.stem) or "coaxflow_rotor"
+def _model_name(text: str) -> str:
+    """The model name made from ``text`` (``name=`` or the file's stem): a Python identifier of at
+    most :data:`~coaxflow.paths.NAME_LIMIT` characters, since it names the slave's class and,
+    as a path component, the script and the archive built in the private directory."""
+    from coaxflow.paths import NAME_LIMIT
+
+    name = re.sub(r"\W", "_", str(text))[:NAME_LIMIT] or "coaxflow_rotor"
     if not re.match(r"[A-Za-z_]", name[0]):
-        name = "fmu_" + name
+        name = "fmu_" + name[: NAME_LIMIT - 4]
     return name
 
 
@@ -415,17 +419,18 @@ def build_fmu(config, out, *, name: str | None = None) -> Path:
 
     The archive holds the slave script, the configuration and layout as JSON, pythonfmu's
     Python part and its binary; the host needs Python with coaxflow installed (module doc).
+    ``name`` (default: the stem of ``out``) becomes the model name with every character that is
+    not a letter, digit or ``_`` replaced by ``_`` (at most 80 characters).
     """
     from pythonfmu import FmuBuilder
 
     from coaxflow import __version__
-    from coaxflow._io import atomic_path
+    from coaxflow.paths import atomic_path, private_directory
 
     out = Path(out)
-    name = name or _model_name(out)
+    name = _model_name(name or out.stem)
     meta = {"config": config.model_dump(by_alias=True, mode="json"), "layout": _layout(config), "coaxflow_version": __version__}
-    with tempfile.TemporaryDirectory(prefix="coaxflow_fmu_") as tmp:
-        tmp = Path(tmp)
+    with private_directory(prefix="coaxflow_fmu_") as tmp:
         src = tmp / "src"
         src.mkdir()
         script = src / f"{name.lower()}_slave.py"

@@ -17,6 +17,7 @@ from coaxflow._io import atomic_path, check_directory, check_free_space, write_b
 from coaxflow._version import __version__
 from coaxflow.cli._app import _InputError, _guard, _out, app
 from coaxflow.config import ConfigError, load_config
+from coaxflow.paths import safe_name
 
 _FIGS = (".png", ".pdf", ".svg")
 
@@ -330,7 +331,7 @@ def plot(
         _check_config_json(ds, result)
     elif var not in ds.data_vars:
         raise _InputError(f"--var: no variable {var!r} in the result; choose one of {', '.join(ds.data_vars)}")
-    out, fmt = _figure_path(out, f"{result.stem}_{var or 'overview'}", format)
+    out, fmt = _figure_path(out, f"{result.stem}_{safe_name(var, '--var') if var else 'overview'}", format)  # var: from the file
     import matplotlib
 
     matplotlib.use("Agg")  # this process only writes files

@@ -3,7 +3,6 @@
 
 from __future__ import annotations
 
-import shutil
 from pathlib import Path
 from typing import Annotated
 
@@ -12,6 +11,7 @@ import typer
 from coaxflow._io import atomic_path
 from coaxflow.cli._app import _InputError, _guard, _out, app
 from coaxflow.config import ConfigError
+from coaxflow.paths import remove_directory
 
 #: Failed cases listed by name in the summary; the rest are counted.
 _LISTED = 10
@@ -66,7 +66,7 @@ def sweep(
         ds.to_netcdf(tmp, engine="h5netcdf")
     n_failed = int(ds.attrs["n_failed"])
     if not n_failed:
-        shutil.rmtree(parts, ignore_errors=True)
+        remove_directory(parts)
         typer.echo(f"wrote {out} ({len(plan)} cases, all ok)")
         return
     status = ds.status.values.reshape(-1)
@@ -140,5 +140,5 @@ def dataset(
         typer.echo(f"{parts} keeps the finished cases: --resume runs only the failed ones again", err=True)
         raise typer.Exit(1)
     write_parquet(rows, out, provenance(recipe, result))
-    shutil.rmtree(parts, ignore_errors=True)
+    remove_directory(parts)
     typer.echo(f"wrote {out} ({len(rows)} rows from {int(result.attrs['n_cases'])} runs)")

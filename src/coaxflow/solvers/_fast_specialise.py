@@ -18,7 +18,9 @@ in the generated module's directory, so later processes load it at once.
 The generated modules live in :func:`cache_dir` (``$COAXFLOW_KERNEL_CACHE``, else
 ``$XDG_CACHE_HOME/coaxflow/kernels``, else ``~/.cache/coaxflow/kernels``), named by a hash of the
 kernel's source, its layout's source (:mod:`coaxflow.solvers._fast_layout`) and the header, so a
-changed kernel or plan layout never meets a stale file.
+changed kernel or plan layout never meets a stale file.  The directory is created 0700 and
+refused when it is a symbolic link; a module there that is not a regular file owned by this user
+is not imported but written again (:func:`coaxflow.paths.cache_directory`, docs/security.md).
 """
 
 from __future__ import annotations
@@ -29,13 +31,13 @@ import importlib.util
 import os
 import re
 import sys
-import tempfile
 import threading
 from pathlib import Path
 from types import ModuleType
 
 import numpy as np
 
+from coaxflow.paths import atomic_path, cache_directory, trusted_entry
 from coaxflow.solvers import _fast_kernel as K
 from coaxflow.solvers import _fast_layout as L
 
@@ -90,17 +92,14 @@ def _source(header: np.ndarray) -> str:
     return note + head + sep + _HEADER_READ.sub(value, body)
 
 
-def _writable(path: Path) -> Path:
-    try:
-        path.mkdir(parents=True, exist_ok=True)
-        probe = path / f".probe-{os.getpid()}"
-        probe.write_text("")
-        probe.unlink()
-        return path
-    except OSError:
-        fallback = Path(tempfile.gettempdir()) / "coaxflow-kernels"
-        fallback.mkdir(parents=True, exist_ok=True)
-        return fallback
+def module_file(header: np.ndarray, key: str) -> Path:
+    """The generated module for ``header`` (hash ``key``) in the cache, written unless a trusted
+    one is there: a symbolic link, or a file of another user, is replaced, never imported."""
+    path = cache_directory(cache_dir(), "kernel cache") / f"fastk_{key}.py"
+    if not trusted_entry(path):
+        with atomic_path(path) as tmp:  # atomic: a concurrent process sees all of it or nothing
+            tmp.write_text(_source(header), encoding="utf-8")
+    return path
 
 
 def specialised_kernel(plan) -> ModuleType:
@@ -115,12 +114,7 @@ def specialised_kernel(plan) -> ModuleType:
     with _LOCK:
         if key in _LOADED:
             return _LOADED[key]
-        folder = _writable(cache_dir())
-        path = folder / f"fastk_{key}.py"
-        if not path.exists():
-            tmp = folder / f".fastk_{key}.{os.getpid()}.tmp"
-            tmp.write_text(_source(header), encoding="utf-8")
-            os.replace(tmp, path)  # atomic: a concurrent process sees all of it or nothing
+        path = module_file(header, key)
         name = f"coaxflow_fastk_{key}"
         spec = importlib.util.spec_from_file_location(name, path)
         module = importlib.util.module_from_spec(spec)

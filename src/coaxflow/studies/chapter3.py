@@ -14,6 +14,7 @@ from tqdm.auto import tqdm
 
 from coaxflow.inputs import Step
 from coaxflow.models.poc import Flapping, PocCoaxialRotor, PocSingleRotor
+from coaxflow.paths import owned_directory, write_text_atomic
 from coaxflow.plots import costate_profiles, save, time_histories
 from coaxflow.solution import costate_profile
 from coaxflow.solvers import solve
@@ -40,8 +41,7 @@ def coaxial_case(d: float, *, flapping: Flapping | None, terminal: str, dt: floa
 def reproduce_chapter3(out: Path, *, progress: bool = False, dt: float = 0.02, quick: bool = False) -> list[Path]:
     """Write Figs. 3-2 to 3-22 and ``chapter3_summary.json``; ``quick`` (smoke tests) uses
     dt = 0.05 and shorter flapping runs (t = 10 instead of 40)."""
-    out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
+    out = owned_directory(out, "study folder")
     if quick:
         dt = max(dt, 0.05)
     written: list[Path] = []
@@ -112,7 +112,7 @@ def reproduce_chapter3(out: Path, *, progress: bool = False, dt: float = 0.02, q
             written.append(save(fig, out / f"fig3_{first + i:02d}_{name}{tag}.png"))
         bar.update()
     path = out / "chapter3_summary.json"
-    path.write_text(json.dumps(summary, indent=2))
+    write_text_atomic(path, json.dumps(summary, indent=2))
     written.append(path)
     bar.update(bar.total - bar.n)
     bar.close()

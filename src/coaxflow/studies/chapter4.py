@@ -32,6 +32,7 @@ from coaxflow.inputs import Step
 from coaxflow.matrices import IllConditionedBasisWarning
 from coaxflow.models.infinite import InfiniteBladeCoaxial, Stations
 from coaxflow.models.poc import Flapping
+from coaxflow.paths import owned_directory, write_text_atomic
 from coaxflow.plots import save, time_histories
 from coaxflow.solution import costate_profile
 from coaxflow.solvers import SOLVERS, solve
@@ -222,8 +223,7 @@ def reproduce_chapter4(out: Path, *, progress: bool = False, quick: bool = False
     sweep) for smoke tests; ``method`` overrides the solver (default ``"fast"`` if available).
     Returns the paths written.
     """
-    out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
+    out = owned_directory(out, "study folder")
     plan = QUICK if quick else FULL
     st = _Study(plan, method or _method())
     written: list[Path] = []
@@ -245,7 +245,7 @@ def reproduce_chapter4(out: Path, *, progress: bool = False, quick: bool = False
             fn(st, out, written, summary)
     summary["grids"] = st.grids
     path = out / "chapter4_summary.json"
-    path.write_text(json.dumps(summary, indent=2))
+    write_text_atomic(path, json.dumps(summary, indent=2))
     written.append(path)
     return written
 

@@ -29,6 +29,7 @@ from coaxflow.inputs import Step, WithFixed
 from coaxflow.models.finite import FiniteBladeCoaxial
 from coaxflow.models.infinite import Stations
 from coaxflow.models.poc import Flapping
+from coaxflow.paths import owned_directory, write_text_atomic
 from coaxflow.plots import save, time_histories
 from coaxflow.solvers import solve
 
@@ -116,8 +117,7 @@ def reproduce_chapter5(out: Path, *, progress: bool = False, quick: bool = False
     from coaxflow.contours import disk_contour, disk_field
     from coaxflow.solution import to_dataset
 
-    out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
+    out = owned_directory(out, "study folder")
     written: list[Path] = []
     summary: dict = {"parameters": PARAMETERS, "figures": {}}
     sp_U = (0.1, 0.3) if quick else (0.1, 0.2, 0.3, 0.4, 0.5)
@@ -305,6 +305,6 @@ def reproduce_chapter5(out: Path, *, progress: bool = False, quick: bool = False
     key["delay_d_bar"] = {f"d={d:g}": case(3, 3, d).system.delay for d in sp_L1}
     summary["key_numbers"] = key
     path = out / "chapter5_summary.json"
-    path.write_text(json.dumps(summary, indent=2, default=float))
+    write_text_atomic(path, json.dumps(summary, indent=2, default=float))
     written.append(path)
     return written

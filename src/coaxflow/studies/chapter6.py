@@ -51,6 +51,7 @@ from coaxflow.coupling import theta_rule
 from coaxflow.inputs import Step, WithFixed
 from coaxflow.models.base import ROLE_NAMES
 from coaxflow.models.finite import FiniteBladeCoaxial
+from coaxflow.paths import owned_directory, write_text_atomic
 from coaxflow.plots import save, time_histories
 from coaxflow.solvers import solve
 from coaxflow.trim import operating_point
@@ -458,8 +459,7 @@ def reproduce_chapter6(out: Path, *, progress: bool = False, quick: bool = False
     import time
 
     start = time.perf_counter()
-    out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
+    out = owned_directory(out, "study folder")
     plan = QUICK if quick else FULL
     written: list[Path] = []
     cache: dict = {}
@@ -667,6 +667,6 @@ def reproduce_chapter6(out: Path, *, progress: bool = False, quick: bool = False
     summary["physical_checks"] = phys
     summary["runtime_s"] = {"runs": runs_timing, "total": time.perf_counter() - start}
     path = out / "chapter6_summary.json"
-    path.write_text(json.dumps(summary, indent=2, default=float))
+    write_text_atomic(path, json.dumps(summary, indent=2, default=float))
     written.append(path)
     return written

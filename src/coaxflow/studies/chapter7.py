@@ -29,6 +29,7 @@ from pathlib import Path
 
 import numpy as np
 
+from coaxflow.paths import owned_directory, write_text_atomic
 from coaxflow.surrogate import FEATURES, TARGET, MODELS, check_frame, create, metrics, parse_split
 from coaxflow.surrogate.boosted import TABLE_7_1
 
@@ -142,8 +143,7 @@ def reproduce_chapter7(out_dir, *, data=None, progress: bool = False, quick: boo
     from coaxflow.surrogate.data import read_table
     from coaxflow.surrogate.standin import QUICK_GRID, standin_dataset
 
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
+    out = owned_directory(out_dir, "study folder")
     plan = QUICK if quick else FULL
     t_start = time.perf_counter()
     standin = data is None
@@ -178,7 +178,7 @@ def reproduce_chapter7(out_dir, *, data=None, progress: bool = False, quick: boo
         group(st, out, written, summary, off_grid=off_grid)
     summary["timings_s"] = {"total": time.perf_counter() - t_start, **{k: round(v, 3) for k, v in st.timings.items()}}
     path = out / "chapter7_summary.json"
-    path.write_text(json.dumps(_jsonable(summary), indent=2))
+    write_text_atomic(path, json.dumps(_jsonable(summary), indent=2))
     written.append(path)
     return written
 
@@ -243,8 +243,7 @@ def chapter7_study(out_dir, *, progress: bool = False, quick: bool = False, data
     """
     from coaxflow.dataset import build, chapter7_recipe, provenance, sample_cases, write_parquet
 
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
+    out = owned_directory(out_dir, "study folder")
     if quick:
         return reproduce_chapter7(out, progress=progress, quick=True)
     recipe = chapter7_recipe()

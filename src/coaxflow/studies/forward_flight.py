@@ -27,6 +27,7 @@ from coaxflow.flowfield import induced_velocity
 from coaxflow.models.finite import FiniteBladeCoaxial
 from coaxflow.models.poc import Flapping
 from coaxflow.models.base import Stations
+from coaxflow.paths import owned_directory, write_text_atomic
 from coaxflow.plots import save
 from coaxflow.skew import skew_angle, wake_share
 from coaxflow.skew_coupling import skewed_coupling
@@ -100,8 +101,7 @@ def reproduce_forward_flight(out: Path, *, progress: bool = False, quick: bool =
     """Write the forward-flight figures, ``forward_flight_summary.json``; ``quick``: M = 2, N = 1, three μ."""
     import matplotlib.pyplot as plt
 
-    out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
+    out = owned_directory(out, "study folder")
     harmonics, states = (2, 1) if quick else (4, 2)
     mus = (0.0, 0.1, 0.3) if quick else ADVANCE_RATIOS
     written: list[Path] = []
@@ -185,7 +185,7 @@ def reproduce_forward_flight(out: Path, *, progress: bool = False, quick: bool =
     bar.update()
 
     path = out / "forward_flight_summary.json"
-    path.write_text(json.dumps(summary, indent=2))
+    write_text_atomic(path, json.dumps(summary, indent=2))
     written.append(path)
     bar.close()
     return written

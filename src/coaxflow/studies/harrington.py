@@ -38,6 +38,7 @@ import numpy as np
 
 from coaxflow.config import parse_config
 from coaxflow.coupling import BladeGeometry
+from coaxflow.paths import owned_directory, write_text_atomic
 from coaxflow.performance import operating_point, polar
 from coaxflow.plots import polar_figure, save, style
 
@@ -180,8 +181,7 @@ def reproduce_harrington(out: Path, *, progress: bool = False, quick: bool = Fal
     and the interference ratio at two spacings.
     """
     start = time.perf_counter()
-    out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
+    out = owned_directory(out, "study folder")
     written: list[Path] = []
     kinds = ["infinite-blade"] if quick else list(KINDS)
     summary: dict = {"geometry": GEOMETRY, "drag_polar": drag_polar(), "printed": PRINTED, "kinds": {k: KINDS[k] for k in kinds},
@@ -218,11 +218,11 @@ def reproduce_harrington(out: Path, *, progress: bool = False, quick: bool = Fal
                                "momentum_theory": MOMENTUM_RATIOS}  # fmt: skip
     written.append(save(_ratio_figure(rows_eq, rows_tb), out / "figV_3_interference_vs_spacing.png"))
     table = out / "harrington_errors.md"
-    table.write_text(_error_table(summary), encoding="utf-8")
+    write_text_atomic(table, _error_table(summary))
     written.append(table)
     summary["seconds"] = time.perf_counter() - start
     path = out / "harrington_summary.json"
-    path.write_text(json.dumps(summary, indent=1, default=float), encoding="utf-8")
+    write_text_atomic(path, json.dumps(summary, indent=1, default=float))
     written.append(path)
     return written
 

@@ -9,28 +9,31 @@ Layout (format :data:`~coaxflow.sweep.plan.CHECKPOINT_FORMAT`, part of every fin
   and the record's arrays ``v0``, ``v1``, ... (:mod:`coaxflow.sweep.case`).
 
 Every file is written to a temporary name beside it (``.case-...``, ``.sweep.json...``) and
-renamed, so a file there is always whole; a case file that cannot be read, or belongs to another
-sweep, is run again.
+renamed, so a file there is always whole; a case file that cannot be read, is not a regular
+file (a symbolic link, say), or belongs to another sweep, is run again.  The directory itself is
+refused (:class:`~coaxflow.paths.UnsafePathError`) when it is a symbolic link (:mod:`coaxflow.paths`).
 """
 
 from __future__ import annotations
 
 import contextlib
 import json
+import os
 import re
 from pathlib import Path
 
 import numpy as np
 
-from coaxflow._io import atomic_path
 from coaxflow._version import __version__
 from coaxflow.config import ConfigError
+from coaxflow.paths import atomic_path, existing_directory, owned_directory, regular_file
 from coaxflow.sweep.plan import CHECKPOINT_FORMAT, SweepPlan, short_repr
 
 __all__ = ["CheckpointError", "case_path", "write_case", "read_case", "manifest", "load_checkpoint", "prepare_checkpoint"]
 
 _CASE_FILE = re.compile(r"^case-(\d+)\.npz$")
 _MANIFEST = "sweep.json"
+_WHAT = "checkpoint directory"
 
 
 class CheckpointError(ConfigError):
@@ -43,14 +46,19 @@ def case_path(checkpoint: Path, k: int) -> Path:
 
 
 def write_case(checkpoint: Path, rec: dict, fingerprint: str) -> None:
-    """Save an ``ok`` record of the sweep ``fingerprint`` atomically."""
+    """Save an ``ok`` record of the sweep ``fingerprint`` atomically (refused if ``checkpoint`` has
+    become a symbolic link)."""
+    existing_directory(checkpoint, _WHAT)
     head = json.dumps({"fingerprint": fingerprint, "index": rec["index"], "scalars": rec["scalars"], "seconds": rec["seconds"]})
     with atomic_path(case_path(checkpoint, rec["index"])) as tmp:
         np.savez(tmp, __head__=np.array(head), __meta__=np.array(rec["meta"]), **rec["arrays"])
 
 
 def read_case(path: Path, fingerprint: str, k: int) -> dict | None:
-    """A checkpointed case, or ``None`` if the file is unreadable or belongs to another sweep."""
+    """A checkpointed case, or ``None`` if the file is unreadable, not a regular file (a symbolic
+    link is not followed) or belongs to another sweep."""
+    if not regular_file(path):
+        return None
     try:
         with np.load(path, allow_pickle=False) as f:
             head = json.loads(str(f["__head__"]))
@@ -112,18 +120,21 @@ def load_checkpoint(checkpoint: Path, plan: SweepPlan, resume: bool) -> dict[int
     """Check the checkpoint directory against this sweep (nothing is written); return its finished cases.
 
     An absent or empty directory gives no cases.  One that holds a sweep is refused without
-    ``resume`` and when it belongs to another sweep (:class:`CheckpointError` saying what differs).
+    ``resume`` and when it belongs to another sweep (:class:`CheckpointError` saying what differs);
+    a symbolic link or a file at ``checkpoint`` is refused (:class:`~coaxflow.paths.UnsafePathError`).
     """
     checkpoint = Path(checkpoint)
     manifest_path = checkpoint / _MANIFEST
-    if checkpoint.exists() and not checkpoint.is_dir():
+    if os.path.lexists(checkpoint) and not checkpoint.is_symlink() and not checkpoint.is_dir():
         raise CheckpointError(f"checkpoint: {str(checkpoint)!r} exists and is not a directory")
-    existing = checkpoint.is_dir() and (manifest_path.exists() or any(_CASE_FILE.match(p.name) for p in checkpoint.iterdir()))
+    existing = existing_directory(checkpoint, _WHAT) and (os.path.lexists(manifest_path) or any(_CASE_FILE.match(p.name) for p in checkpoint.iterdir()))
     if not existing:
         return {}
     if not resume:
         raise CheckpointError(f"checkpoint: {str(checkpoint)!r} holds finished cases of an earlier run; resume that sweep (resume=True, or --resume) or remove the directory")
     try:
+        if not regular_file(manifest_path):
+            raise OSError(f"{manifest_path} is not a regular file")
         old = json.loads(manifest_path.read_text(encoding="utf-8"))
     except (OSError, ValueError):
         raise CheckpointError(f"checkpoint: {str(manifest_path)!r} is missing or unreadable; remove {str(checkpoint)!r} to start again") from None
@@ -143,14 +154,14 @@ def load_checkpoint(checkpoint: Path, plan: SweepPlan, resume: bool) -> dict[int
 
 
 def prepare_checkpoint(checkpoint: Path, plan: SweepPlan) -> None:
-    """Create the directory and its ``sweep.json``; drop temporaries of writes cut short by a kill."""
-    checkpoint = Path(checkpoint)
-    checkpoint.mkdir(parents=True, exist_ok=True)
+    """Create the directory (never through a symbolic link) and its ``sweep.json``; drop
+    temporaries of writes cut short by a kill."""
+    checkpoint = owned_directory(checkpoint, _WHAT)
     for p in checkpoint.iterdir():
         if p.name.startswith((".case-", f".{_MANIFEST}.")):
             with contextlib.suppress(OSError):
                 p.unlink()
     manifest_path = checkpoint / _MANIFEST
-    if not manifest_path.exists():
+    if not regular_file(manifest_path):
         with atomic_path(manifest_path) as tmp:
             tmp.write_text(json.dumps(manifest(plan), indent=1, default=str), encoding="utf-8")
