@@ -124,7 +124,7 @@ def owned_directory(path, what: str, *, mode: int = 0o777) -> Path:
     except FileExistsError:
         pass  # created meanwhile: looked at below
     except OSError as err:
-        raise UnsafePathError(f"{what}: cannot create {str(path)!r} ({_describe_os_error(err)})") from None
+        raise UnsafePathError(f"{what}: cannot write in {str(path)!r} ({_describe_os_error(err)})") from None
     if not existing_directory(path, what):  # pragma: no cover - removed again at once
         raise UnsafePathError(f"{what}: {str(path)!r} disappeared while it was being created")
     return path

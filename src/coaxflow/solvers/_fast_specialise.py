@@ -41,7 +41,7 @@ from coaxflow.paths import atomic_path, cache_directory, trusted_entry
 from coaxflow.solvers import _fast_kernel as K
 from coaxflow.solvers import _fast_layout as L
 
-__all__ = ["specialised_kernel", "kernel_for", "cache_dir", "KERNELS"]
+__all__ = ["specialised_kernel", "kernel_for", "cache_dir", "module_file", "KERNELS"]
 
 #: The kernel choices of :func:`coaxflow.solvers.fast.fast_trajectory` and the stepper.
 KERNELS = ("generic", "specialised")
