@@ -56,7 +56,6 @@ from dataclasses import dataclass
 from functools import cached_property
 
 import numpy as np
-import scipy.linalg
 
 __all__ = ["CostateWindow", "CostateModes", "decay_matrices", "MODAL_CONDITION_MAX", "REAL_SPECTRUM_TOL"]
 
@@ -171,7 +170,9 @@ def decay_matrices(generator, spans, modes: CostateModes | None = None) -> np.nd
     if modes is not None:
         return modes.decay(s)
     G = np.asarray(generator, dtype=float)
-    return np.stack([scipy.linalg.expm(-G * si) for si in s])
+    from scipy.linalg import expm  # on first use: importing coaxflow.config must not load scipy
+
+    return np.stack([expm(-G * si) for si in s])
 
 
 @dataclass(frozen=True)
@@ -243,7 +244,9 @@ class CostateWindow:
         blk = np.zeros((2 * n, 2 * n))
         blk[:n, :n] = -self.generator
         blk[:n, n:] = self.forcing
-        return scipy.linalg.expm(blk * s)[:n, n:]
+        from scipy.linalg import expm
+
+        return expm(blk * s)[:n, n:]
 
     # ---- the window transform W(s) (docs/analysis.md §1) -----------------------------------
     def block_transform(self, s: complex, delay: float) -> tuple[np.ndarray, np.ndarray]:
@@ -258,7 +261,9 @@ class CostateWindow:
         F[m : 2 * m, m : 2 * m] = -s * I
         F[m : 2 * m, 2 * m :] = I
         F[2 * m :, 2 * m :] = -s * I
-        X = scipy.linalg.expm(F * float(delay))
+        from scipy.linalg import expm
+
+        X = expm(F * float(delay))
         return X[:m, m : 2 * m], -X[:m, 2 * m :]
 
     def transform(self, s: complex, delay: float) -> np.ndarray:
