@@ -6,6 +6,7 @@ import stat
 import subprocess
 import sys
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 import pytest
@@ -14,8 +15,39 @@ import xarray as xr
 EXAMPLES = Path(__file__).parents[1] / "examples"
 
 
-def _cli(*args, cwd=None):
-    return subprocess.run([sys.executable, "-m", "coaxflow.cli", *map(str, args)], capture_output=True, text=True, cwd=cwd)
+class _Result(NamedTuple):
+    returncode: int
+    stdout: str
+    stderr: str
+
+
+def _cli(*args):
+    """``coaxflow ARGS`` in this process, as the installed command runs it: ``app()`` with
+    ``sys.argv`` set (the result's ``history`` quotes it), stdout and stderr captured apart, the
+    exit status from ``SystemExit``.  A subprocess per call paid the start-up every time; the few
+    checks that need a real process (signals, ``python -m``) use :func:`_subprocess_cli`."""
+    from typer.testing import CliRunner
+
+    from coaxflow.cli import app
+
+    argv = ["coaxflow", *map(str, args)]
+    saved = sys.argv
+    with CliRunner().isolation() as (out, err, _):
+        sys.argv = argv
+        try:
+            app(argv[1:])
+            code = 0
+        except SystemExit as exc:
+            code = exc.code if isinstance(exc.code, int) else (0 if exc.code is None else 1)
+        finally:
+            sys.argv = saved
+            sys.stdout.flush()
+            sys.stderr.flush()
+        return _Result(code, out.getvalue().decode(), err.getvalue().decode())
+
+
+def _subprocess_cli(*args):
+    return subprocess.run([sys.executable, "-m", "coaxflow.cli", *map(str, args)], capture_output=True, text=True)
 
 
 def _write(tmp_path, text):
@@ -126,7 +158,7 @@ def test_examples_run(tmp_path):
 
 
 def test_version():
-    res = _cli("--version")
+    res = _subprocess_cli("--version")  # a real process: the exit status and the output of the installed command
     assert res.returncode == 0 and res.stdout.startswith("coaxflow ")
 
 
