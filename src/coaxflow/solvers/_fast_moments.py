@@ -6,7 +6,9 @@
   load interpolants);
 * :func:`step_moments_constant`, :func:`step_moments_periodic`: the transition over a step
   against a held signal (a polynomial in time times a block), for constant coefficients in
-  closed form, for periodic ones by the variational equations (DOP853 at 1e-13);
+  closed form, for periodic ones by Gauss–Legendre collocation of the adjoint transition
+  (below); :func:`step_moments_periodic_ivp` is the former way, the variational equations by
+  DOP853 at rtol 1e-13 with a Python right-hand side, kept as the reference the tests compare with;
 * the interpolation bases: :data:`STENCILS` (the load's Lagrange stencils, in the kernel's
   ``stencil_type`` order), :func:`lagrange`, :data:`HERMITE`.
 
@@ -20,11 +22,10 @@ from __future__ import annotations
 import math
 
 import numpy as np
-import scipy.integrate
 import scipy.linalg
 
 __all__ = ["STENCILS", "HERMITE", "lagrange", "chain_moments", "decay_moments", "step_moments_constant",
-           "TrigMatrix", "step_moments_periodic"]
+           "TrigMatrix", "step_moments_periodic", "step_moments_periodic_ivp"]
 
 #: The load stencils ``(offset, degree)``: nodes ``j+offset … j+offset+degree`` for interval
 #: ``[t_j, t_{j+1}]``, indexed as the kernel's ``stencil_type(offset, degree)``.
@@ -105,15 +106,138 @@ class TrigMatrix:
         w = np.concatenate([np.cos(arg), np.sin(arg)])
         return self.mean + np.tensordot(w, self.cs, axes=1)
 
+    def at(self, times) -> np.ndarray:
+        """The matrix at each of a 1-D array of times: shape (len(times), rows, cols)."""
+        times = np.asarray(times, dtype=float)
+        out = np.broadcast_to(self.mean, (times.size, *self.mean.shape)).copy()
+        if self.cs is not None:
+            arg = self.omega * times[:, None] * self.ks[None, :]
+            w = np.concatenate([np.cos(arg), np.sin(arg)], axis=1)
+            out += np.tensordot(w, self.cs, axes=1)
+        return out
+
+    def bound(self) -> float:
+        """An upper bound of ``max_t ‖M(t)‖_∞`` (the row sums of |M̄| + Σ_k (|C_k| + |S_k|))."""
+        total = np.abs(self.mean)
+        if self.cs is not None:
+            total = total + np.abs(self.cs).sum(axis=0)
+        return float(total.sum(axis=1).max()) if total.size else 0.0
+
+    @property
+    def top_frequency(self) -> float:
+        """The highest angular frequency ``k ω`` present (0 for a constant)."""
+        return float(self.omega * self.ks.max()) if self.cs is not None else 0.0
+
+
+#: Gauss–Legendre nodes per collocation interval.  The adjoint transition over an interval of
+#: "width" ρ = L·max(‖A‖_∞, kω) ≤ RHO_MAX is interpolated to ~(ρ/2)^G/G! ≤ 5e-16 by G = 16 nodes.
+COLLOCATION_NODES = 16
+#: Widest interval (in the sense above) taken in one piece; wider steps are cut into pieces.
+RHO_MAX = 1.5
+#: Picard sweeps allowed per piece (each contracts by ρ/k at sweep k; ~20 suffice at ρ = 1.5).
+MAX_SWEEPS = 60
+
+
+def _collocation_rule(G: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Nodes ``c`` and weights ``b`` of G-point Gauss–Legendre on [0, 1] and the backward
+    integration matrix ``R[i, j] = ∫_{c_i}^1 ℓ_j(s) ds`` of its Lagrange basis ℓ_j.
+
+    From the Legendre expansion ``ℓ_j(x) = w_j Σ_k (k + ½) P_k(x_j) P_k(x)`` on [−1, 1] (exact,
+    since the rule integrates degree 2G − 2) and ``∫_{−1}^x P_k = (P_{k+1} − P_{k−1})/(2k + 1)``:
+    no Vandermonde matrix, so R is accurate to round-off at any G.
+    """
+    x, w = np.polynomial.legendre.leggauss(G)
+    Pk = np.stack([np.polynomial.legendre.legval(x, np.eye(G + 1)[k]) for k in range(G + 1)])  # (G+1, G) P_k(x_i)
+    Ik = np.empty((G, G))  # ∫_{-1}^{x_i} P_k, k = 0..G-1
+    Ik[0] = x + 1.0
+    for k in range(1, G):
+        Ik[k] = (Pk[k + 1] - Pk[k - 1]) / (2 * k + 1)
+    coef = w[None, :] * ((np.arange(G) + 0.5)[:, None] * Pk[:G])  # coef[k, j] = w_j (k+½) P_k(x_j)
+    fwd = 0.5 * (Ik.T @ coef)  # ∫_0^{c_i} ℓ_j on [0, 1]
+    b = 0.5 * w
+    return 0.5 * (x + 1.0), b, b[None, :] - fwd
+
+
+_RULE: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
+
+
+def _adjoint_at_nodes(A: TrigMatrix, t0: float, L: float, G: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """``Ψ(τ_g) = Φ(t0 + L, τ_g)`` at the G Gauss nodes of [t0, t0 + L] and ``Φ(t0 + L, t0)``.
+
+    Gauss–Legendre collocation of ``dΨ/dτ = −Ψ A(τ)``, ``Ψ(t0 + L) = I`` (the adjoint of the
+    variational equation ``Ẇ = A W``), solved by Picard sweeps
+    ``Ψ_i ← I + L Σ_j R_ij Ψ_j A(τ_j)``, each two batched products, until a sweep changes
+    nothing above round-off.  Returns ``(τ, L b, Ψ, Φ)``: the nodes, the quadrature weights, Ψ
+    of shape (G, n, n) and ``Φ(t0 + L, t0) = I + L Σ_j b_j Ψ_j A(τ_j)``.
+    """
+    if G not in _RULE:
+        _RULE[G] = _collocation_rule(G)
+    c, b, R = _RULE[G]
+    tau = t0 + L * c
+    Ag = A.at(tau)
+    n = Ag.shape[1]
+    eye = np.eye(n)
+    Psi = np.broadcast_to(eye, Ag.shape).copy()
+    LR = L * R
+    flat = (G, n * n)
+    tol = 4.0 * np.finfo(float).eps
+    for _ in range(MAX_SWEEPS):
+        new = (LR @ (Psi @ Ag).reshape(flat)).reshape(Ag.shape)
+        new += eye
+        change = float(np.max(np.abs(new - Psi)))
+        Psi = new
+        if change <= tol * max(1.0, float(np.max(np.abs(Psi)))):
+            break
+    else:
+        raise ArithmeticError(f"fast: the step matrices did not converge over [{t0:.6g}, {t0 + L:.6g}] (collocation)")
+    Phi = eye + L * (b @ (Psi @ Ag).reshape(flat)).reshape(n, n)
+    return tau, L * b, Psi, Phi
+
 
 def step_moments_periodic(n: int, t0: float, L: float, h: float, blocks, cache) -> tuple[np.ndarray, list[np.ndarray]]:
     """Transition ``Φ(t0+L, t0)`` and ``∫_{t0}^{t0+L} Φ(t0+L, τ) F_i(τ) ℓ_i((τ−t0)/h) dτ``.
 
-    ``n``: the number of states; ``cache["A"]``: the state matrix ``A(τ)``.  ``blocks`` lists ``(F, poly)``: a key of ``cache`` (a :class:`TrigMatrix` of a block at the
-    needed columns) and a polynomial ℓ in powers of ``(τ − t0)/h``.  The variational equations
-    ``Ẇ = A(τ)W + [0, F(τ)ℓ(τ)]``, ``W(t0) = [I, 0]`` are integrated with DOP853 (rtol 1e-13): the
-    moments are exact to ~1e-13.
+    ``n``: the number of states; ``cache["A"]``: the state matrix ``A(τ)`` (a :class:`TrigMatrix`).
+    ``blocks`` lists ``(F, poly)``: a key of ``cache`` (a :class:`TrigMatrix` of a block at the
+    needed columns) and a polynomial ℓ in powers of ``(τ − t0)/h``.
+
+    The step is cut into pieces of width ρ ≤ :data:`RHO_MAX` (usually one); on each the adjoint
+    transition is found at Gauss nodes by :func:`_adjoint_at_nodes` and the moments are the
+    Gauss quadrature of ``Ψ(τ) F(τ) ℓ(τ)`` (exact to round-off: the integrand is entire and the
+    rule of degree 31), carried to ``t0 + L`` by the transitions of the pieces after it.  The
+    same integrals as :func:`step_moments_periodic_ivp` (there by DOP853 at rtol 1e-13): the
+    tests hold them within 1e-12 of each other.
     """
+    A = cache["A"]
+    rho = L * max(A.bound(), A.top_frequency, *(cache[key].top_frequency for key, _ in blocks))
+    pieces = max(1, math.ceil(rho / RHO_MAX))
+    polys = [np.asarray(pl, dtype=float) for _, pl in blocks]
+    keys = list(dict.fromkeys(key for key, _ in blocks))
+    total = [np.zeros((n, cache[key].mean.shape[1])) for key, _ in blocks]
+    Phi = np.eye(n)
+    span = L / pieces
+    for k in reversed(range(pieces)):  # from the last piece back: Phi = Φ(t0 + L, start of piece k)
+        a = t0 + k * span
+        tau, wq, Psi, Phik = _adjoint_at_nodes(A, a, span, COLLOCATION_NODES)
+        s = (k * span + span * _RULE[COLLOCATION_NODES][0]) / h  # not (τ − t0)/h: t0 ≫ L would cost digits
+        pw = np.stack([np.ones_like(s), s, s * s, s * s * s])  # (4, G)
+        PsiF = {key: Psi @ cache[key].at(tau) for key in keys}  # (G, n, cols)
+        for i, ((key, _), pl) in enumerate(zip(blocks, polys)):
+            weights = wq * (pl @ pw)
+            if np.any(weights != 0.0):
+                total[i] += Phi @ np.tensordot(weights, PsiF[key], axes=1)
+        Phi = Phi @ Phik
+    return Phi, total
+
+
+def step_moments_periodic_ivp(n: int, t0: float, L: float, h: float, blocks, cache) -> tuple[np.ndarray, list[np.ndarray]]:
+    """The reference for :func:`step_moments_periodic` (its former implementation, kept for the tests).
+
+    The variational equations ``Ẇ = A(τ)W + [0, F(τ)ℓ(τ)]``, ``W(t0) = [I, 0]`` are integrated
+    with DOP853 (rtol 1e-13) and a Python right-hand side: the moments are exact to ~1e-13.
+    """
+    import scipy.integrate
+
     A = cache["A"]
     Fs = [cache[key] for key, _ in blocks]
     widths = [F.mean.shape[1] for F in Fs]

@@ -9,8 +9,8 @@ See :mod:`coaxflow.solvers.fast` for the scheme.  This module computes, once per
 * per phase ``p``: the transition ``Φ_p`` over the step and the exact integrals of the transition
   against each held signal — the delayed states, the co-state (cubic Hermite in value and
   slope), the inputs (Lagrange cubics), ``E_T δ_T`` — by one Van Loan block exponential for
-  constant coefficients, or by integrating the variational equations (DOP853 at 1e-13) over the
-  step for periodic ones;
+  constant coefficients, or by Gauss–Legendre collocation of the adjoint transition over the
+  step for periodic ones (:func:`~coaxflow.solvers._fast_moments.step_moments_periodic`);
 * the window: moments ``h ∫ e^{−Λhσ} σ^q dσ`` over full and partial intervals, propagators
   ``e^{−Λ a h}`` (contracting), the standard weight of every stored load node, the interior
   pattern ``W_k = e^{−Λ(k−k_lo)h} X`` that the sliding block sums use, the transient variants of
@@ -31,6 +31,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from threadpoolctl import threadpool_limits
 
 from coaxflow.periodic import Harmonics
 from coaxflow.solvers import _fast_layout as layout
@@ -261,7 +262,16 @@ def build_plan(system: DelaySystem, dt: float, delta_T, outputs=(), *, window: s
     ``modal``: take the co-states in Λ's eigenvector coordinates (default: when Λ is
     diagonalizable with real eigenvalues and well-conditioned eigenvectors; see
     :func:`modal_transform`).  Trajectories and outputs are always in the original coordinates.
+
+    BLAS runs on one thread here: the plan multiplies many small matrices, for which threads
+    only cost (on a shared 2-core machine the build took 10-20× the CPU time with OpenBLAS's
+    two threads, measured in one process).
     """
+    with threadpool_limits(1):
+        return _build(system, dt, delta_T, tuple(outputs), window, modal)
+
+
+def _build(system: DelaySystem, dt: float, delta_T, outputs: tuple, window: str, modal: bool | None) -> FastPlan:
     original = system
     system, delta_T, tm = _coordinates(system, delta_T, modal)
     grid = step_grid(system.delay, dt, system.dynamics_period)
@@ -277,7 +287,7 @@ def build_plan(system: DelaySystem, dt: float, delta_T, outputs=(), *, window: s
     win = window_mode(quad, window)
     cpl = _coupling(system, quad, phases)
     brk = _breakpoints(system, dcols, quad, cache)
-    outs = _stepper_outputs(system, tuple(outputs), grid.h, delta_T, dcols)
+    outs = _stepper_outputs(system, outputs, grid.h, delta_T, dcols)
     F, I, state_len, blocks = _pack(system, dcols, delta_T, tm is not None, phases, quad, win, cpl, brk, outs)
     return FastPlan(
         F=F, I=I, state_len=state_len, blocks=blocks, grid=grid, n=system.n_states, p=system.n_inputs, nc=nc,

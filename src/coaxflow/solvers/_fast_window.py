@@ -160,46 +160,83 @@ class WindowQuadrature:
         Ξ_m = Σ_j ∫_j e^{−Λ(t − t_m + d̄)} [q(t) − Σ_k ℓ_k(t) q(t_k)] dt K over the intervals j whose
         stencils reach across d̄ (16-point Gauss–Legendre on each smooth piece; the integrands are
         entire).
+
+        On a piece [a, b] the kernel is factored, ``e^{−Λ(t − t_w)} = e^{−Λ(a − t_w)} e^{−Λ(t − a)}``:
+        the first factor takes one value per lag a − t_w (whole steps plus one of a few fractions)
+        and the second one set per piece length, so a few hundred exponentials serve all the
+        windows where one per Gauss node and window (thousands) were taken before
+        (:meth:`kink_windows_reference`, kept for the tests; the two agree to round-off).
         """
-        memo: dict[float, np.ndarray] = {}  # e^{−Λ·arg}; the same lags recur from one m to the next
+        memo: dict[tuple, np.ndarray] = {}  # the exponentials and the pieces' errors, shared by the windows
         return np.stack([self._kink_window(m, memo) for m in range(m_first, m_last + 1)])
 
-    def _kink_window(self, m: int, memo: dict) -> np.ndarray:
+    def _kink_pieces(self, m: int):
+        """The smooth pieces of window m's kink integrand: ``(j, a, b, stencil nodes)``."""
         N, e, h, phi = self.N, self.e, self.grid.h, self.grid.phi
         db = (N + phi) * h
         tw = m * h - db  # window start
-        out = np.zeros((self.nc, self.nc))
-
-        def decay(arg):
-            key = round(arg / h, 11)
-            if key not in memo:
-                memo[key] = scipy.linalg.expm(-self.Lam * arg)
-            return memo[key]
-
-        q = lambda t: 0.5 * np.maximum(t - db, 0.0) ** 2  # noqa: E731
         for j in range(max(m - N - 1, N - 5), min(m - 1, N + 5) + 1):
             start, deg = K.load_stencil_general(j, m, N, e, 0)
             if deg < 0:
                 continue
             lo = max(j * h, tw)
             hi = (j + 1) * h
-            nodes = start + np.arange(deg + 1)
-            qk = q(nodes * h)
             cuts = [lo] + ([db] if lo < db < hi else []) + [hi]
             for a, b in zip(cuts[:-1], cuts[1:]):
-                tg = 0.5 * (b - a) * _GL_X + 0.5 * (b + a)
-                wg = 0.5 * (b - a) * _GL_W
-                sig = (tg - j * h) / h  # interval coordinate
-                lag = np.ones((deg + 1, tg.size))
-                for kk in range(deg + 1):  # Lagrange basis on the stencil nodes (in units of h)
-                    for ii in range(deg + 1):
-                        if ii != kk:
-                            lag[kk] *= (sig + j - nodes[ii]) / (nodes[kk] - nodes[ii])
-                err = q(tg) - qk @ lag
-                for tt, ww, ee in zip(tg, wg, err):
-                    if ee != 0.0:
-                        out += ww * ee * decay(tt - tw)
+                yield j, a, b, start + np.arange(deg + 1)
+
+    def _kink_error(self, j: int, a: float, b: float, nodes: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Gauss nodes on [a, b], and weight × (q − its stencil interpolant) there."""
+        h, db = self.grid.h, (self.N + self.grid.phi) * self.grid.h
+        q = lambda t: 0.5 * np.maximum(t - db, 0.0) ** 2  # noqa: E731
+        tg = 0.5 * (b - a) * _GL_X + 0.5 * (b + a)
+        wg = 0.5 * (b - a) * _GL_W
+        sig = (tg - j * h) / h  # interval coordinate
+        deg = nodes.size - 1
+        lag = np.ones((deg + 1, tg.size))
+        for kk in range(deg + 1):  # Lagrange basis on the stencil nodes (in units of h)
+            for ii in range(deg + 1):
+                if ii != kk:
+                    lag[kk] *= (sig + j - nodes[ii]) / (nodes[kk] - nodes[ii])
+        return tg, wg * (q(tg) - q(nodes * h) @ lag)
+
+    def _kink_window(self, m: int, memo: dict) -> np.ndarray:
+        h = self.grid.h
+        tw = m * h - (self.N + self.grid.phi) * h
+        out = np.zeros((self.nc, self.nc))
+        for j, a, b, nodes in self._kink_pieces(m):
+            piece = ("piece", j, round(a / h, 11), round(b / h, 11), int(nodes[0]), nodes.size)
+            if piece not in memo:  # ∫_a^b e^{−Λ(t − a)} err(t) dt by the Gauss rule
+                tg, werr = self._kink_error(j, a, b, nodes)
+                length = ("nodes", round((b - a) / h, 11))
+                if length not in memo:
+                    memo[length] = scipy.linalg.expm(-self.Lam[None] * (tg - a)[:, None, None])
+                memo[piece] = np.tensordot(werr, memo[length], axes=1) if np.any(werr != 0.0) else None
+            if memo[piece] is None:
+                continue
+            lag = ("lag", round((a - tw) / h, 11))
+            if lag not in memo:
+                memo[lag] = scipy.linalg.expm(-self.Lam * (a - tw))
+            out += memo[lag] @ memo[piece]
         return out @ self.Kf
+
+    def kink_windows_reference(self, m_first: int, m_last: int) -> np.ndarray:
+        """:meth:`kink_windows` as it was: one ``e^{−Λ(t_g − t_w)}`` per Gauss node and lag (tests only)."""
+        memo: dict[float, np.ndarray] = {}
+        out = []
+        for m in range(m_first, m_last + 1):
+            tw = m * self.grid.h - (self.N + self.grid.phi) * self.grid.h
+            acc = np.zeros((self.nc, self.nc))
+            for j, a, b, nodes in self._kink_pieces(m):
+                tg, werr = self._kink_error(j, a, b, nodes)
+                for tt, we in zip(tg, werr):
+                    if we != 0.0:
+                        key = round((tt - tw) / self.grid.h, 11)
+                        if key not in memo:
+                            memo[key] = scipy.linalg.expm(-self.Lam * (tt - tw))
+                        acc += we * memo[key]
+            out.append(acc @ self.Kf)
+        return np.stack(out)
 
 
 def _standard_weights(N, e, frac, prop, mom_k, mom_p, core_k, core_p, modal):
