@@ -3,9 +3,13 @@ multipliers of a periodic system, and the one-line pre-run warning (docs/analysi
 
 from __future__ import annotations
 
+import hashlib
 import math
 import warnings
+from collections import OrderedDict
 from dataclasses import dataclass
+
+import numpy as np
 
 from coaxflow.analysis.base import AnalysisError, as_system, one_thread, system_of
 from coaxflow.analysis.characteristic_roots import roots
@@ -14,7 +18,7 @@ from coaxflow.analysis.floquet_multipliers import FLOQUET_DEGREE, WARNING_MAX_EN
 from coaxflow.analysis.monodromy import monodromy_entries
 from coaxflow.analysis.spectrum import Root, Spectrum, pair_multiplicity
 
-__all__ = ["Stability", "stability", "FloquetStability", "floquet_stability", "stability_warning", "StabilityNotCheckedWarning"]
+__all__ = ["Stability", "stability", "FloquetStability", "floquet_stability", "stability_warning", "system_digest", "StabilityNotCheckedWarning"]
 
 
 @dataclass(frozen=True)
@@ -147,19 +151,73 @@ def floquet_stability(config_or_system, *, n: int = 3, points: int | None = None
     )
 
 
-
 def stability_warning(config_or_system) -> str | None:
     """One line for the ``run`` command to warn with when the system is unstable (else None).
 
-    Constant coefficients: the argument-principle count and the rightmost root (:func:`stability`).
-    Periodic coefficients (finite blades): the dominant Floquet multiplier from one collocation
-    level, polished on Hill's matrix (:func:`floquet` with ``n=1, verify=False``, about 0.3 s
-    for ``examples/finite_blade.toml``); a system whose discretisation would exceed
+    Constant coefficients: the argument-principle count (:func:`count_roots`) first, a certificate
+    on its own (a root on the axis raises): no root right of the axis means no warning, without
+    the discretised generator's roots; otherwise the rightmost root from :func:`stability` names
+    the growth.  Periodic coefficients (finite blades): the dominant Floquet multiplier from one
+    collocation level, polished on Hill's matrix (:func:`floquet` with ``n=1, verify=False``,
+    about 0.3 s for ``examples/finite_blade.toml``); a system whose discretisation would exceed
     :data:`WARNING_MAX_ENTRIES` is not checked and a :class:`StabilityNotCheckedWarning` says so
     (``coaxflow stability`` still analyses it up to :data:`FLOQUET_MAX_ENTRIES`).  Numerical
     trouble of the analysis itself is reported in the line rather than raised.
+
+    The verdict is kept per system content (:func:`system_digest`; the last
+    :data:`VERDICT_CACHE_SIZE` systems): a sweep over the pitch, or a trim and a run of one
+    configuration in one process, analyse the system once.  A verdict whose analysis warned is
+    not kept, so its warnings are seen every time.
     """
     system, _ = system_of(config_or_system)
+    key = system_digest(system)
+    if key in _VERDICTS:
+        _VERDICTS.move_to_end(key)
+        return _VERDICTS[key]
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        verdict = _stability_warning(system)
+    for w in caught:  # shown as they would have been, under the caller's filters
+        warnings.warn_explicit(w.message, w.category, w.filename, w.lineno, source=w.source)
+    if not caught:
+        _VERDICTS[key] = verdict
+        while len(_VERDICTS) > VERDICT_CACHE_SIZE:
+            _VERDICTS.popitem(last=False)
+    return verdict
+
+
+#: Systems whose pre-run verdict :func:`stability_warning` keeps.
+VERDICT_CACHE_SIZE = 32
+_VERDICTS: OrderedDict[bytes, str | None] = OrderedDict()
+
+
+def system_digest(system) -> bytes:
+    """A digest of everything of a :class:`~coaxflow.system.DelaySystem` its stability and the
+    warning's wording depend on: the blocks, the co-state window, the delay, the period, the
+    harmonics and the labels (not the outputs, which do not feed back)."""
+    h = hashlib.blake2b(digest_size=20)
+
+    def add(*items):
+        for item in items:
+            if isinstance(item, np.ndarray):
+                a = np.ascontiguousarray(item)
+                h.update(f"{a.dtype.str}{a.shape}".encode())
+                h.update(a.tobytes())
+            else:
+                h.update(repr(item).encode())
+            h.update(b"|")
+
+    add(system.A, system.A_delay, system.B, system.E_costate, system.E_terminal, float(system.delay), system.period)
+    w = system.window
+    add(w.generator, w.forcing, w.state_map, w.input_map)
+    add(system.state_labels, system.input_labels, system.costate_labels, sorted(system.fixed_inputs.items()))
+    for name in sorted(system.periodic):
+        hm = system.periodic[name]
+        add(name, tuple(hm.ks), hm.cos, hm.sin)
+    return h.digest()
+
+
+def _stability_warning(system) -> str | None:
     periodic = system.is_periodic
     if periodic:
         T = system.dynamics_period
@@ -170,7 +228,7 @@ def stability_warning(config_or_system) -> str | None:
                 f"states, delay d̄ = {system.delay:g}) needs {need:.3g} entries, more than the pre-run limit "
                 f"{WARNING_MAX_ENTRIES:.3g}; `coaxflow stability CONFIG` analyses it",
                 StabilityNotCheckedWarning,
-                stacklevel=3,
+                stacklevel=4,  # the caller of stability_warning's caller (as before the verdict cache)
             )
             return None
     try:
@@ -179,6 +237,9 @@ def stability_warning(config_or_system) -> str | None:
             if r.modulus < 1.0:
                 return None
         else:
+            with one_thread():
+                if count_roots(system, 0.0).count == 0:  # the certificate: no root right of the axis
+                    return None
             st = stability(system, n=1)
             if st.stable:
                 return None
