@@ -23,12 +23,14 @@ path of a TOML file, and guard against results that mean nothing:
 
 from __future__ import annotations
 
+import functools
 import math
 import warnings
 from dataclasses import dataclass
 
 import numpy as np
 import xarray as xr
+from threadpoolctl import threadpool_limits
 
 from coaxflow.config import Config, ConfigError, as_config, check_delay
 from coaxflow.inputs import Ramp, Sinusoid, Step, WithFixed
@@ -228,6 +230,21 @@ def _check_size(config: Config, size: ResultSize, limit: float) -> None:
 # ---------------------------------------------------------------------------------------------
 
 
+def _one_blas_thread(fn):
+    """Run ``fn`` with BLAS on one thread: a run multiplies and factors small matrices, for which
+    threads only cost (issue 25: the finite-blade Q = 3, M = 6 run took 11.3 s of CPU with
+    OpenBLAS's two threads on a loaded 2-core machine, 1.4 s on one), and a case then gives the
+    same numbers to the last bit as in a sweep's workers (:func:`coaxflow.sweep.one_blas_thread`)."""
+
+    @functools.wraps(fn)
+    def wrapper(*args, **kwargs):
+        with threadpool_limits(1):
+            return fn(*args, **kwargs)
+
+    return wrapper
+
+
+@_one_blas_thread
 def trimmed(config, *, check_stability: bool = True) -> OperatingPoint:
     """The checked operating point of a configuration (:func:`coaxflow.performance.operating_point`):
     model, system (with the solved mass flow for ``freestream = "momentum"``), trim and performance,
@@ -248,6 +265,7 @@ def _warn_unstable(system) -> None:
                       UnstableSystemWarning, stacklevel=3)
 
 
+@_one_blas_thread
 def trim(config, *, model=None, system=None, check_stability: bool = True) -> Trim:
     """Pitch angles and steady state for the config's ``[trim]`` table.
 
@@ -344,6 +362,7 @@ def _solver_time(msg: str) -> float | None:
         return None
 
 
+@_one_blas_thread
 def run(config, *, progress: bool = False, check_stability: bool = True, max_bytes: float = MAX_RESULT_BYTES,
         preflight=None) -> xr.Dataset:
     """Run one simulation from rest with the pitch of ``[input]`` about the trim; return the result Dataset.
