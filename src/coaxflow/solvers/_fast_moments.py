@@ -130,11 +130,11 @@ class TrigMatrix:
 
 
 #: Gauss–Legendre nodes per collocation interval.  The adjoint transition over an interval of
-#: "width" ρ = L·max(‖A‖_∞, kω) ≤ RHO_MAX is interpolated to ~(ρ/2)^G/G! ≤ 5e-16 by G = 16 nodes.
+#: "width" ρ = L·max(‖A‖₂, kω) ≤ RHO_MAX is interpolated to ~(ρ/2)^G/G! ≤ 1e-15 by G = 16 nodes.
 COLLOCATION_NODES = 16
 #: Widest interval (in the sense above) taken in one piece; wider steps are cut into pieces.
-RHO_MAX = 1.5
-#: Picard sweeps allowed per piece (each contracts by ρ/k at sweep k; ~20 suffice at ρ = 1.5).
+RHO_MAX = 1.6
+#: Picard sweeps allowed per piece (each contracts by ρ/k at sweep k; ~20 suffice at ρ = 1.6).
 MAX_SWEEPS = 60
 
 
@@ -170,9 +170,7 @@ def _adjoint_at_nodes(A: TrigMatrix, t0: float, L: float, G: int) -> tuple[np.nd
     nothing above round-off.  Returns ``(τ, L b, Ψ, Φ)``: the nodes, the quadrature weights, Ψ
     of shape (G, n, n) and ``Φ(t0 + L, t0) = I + L Σ_j b_j Ψ_j A(τ_j)``.
     """
-    if G not in _RULE:
-        _RULE[G] = _collocation_rule(G)
-    c, b, R = _RULE[G]
+    c, b, R = _rule(G)
     tau = t0 + L * c
     Ag = A.at(tau)
     n = Ag.shape[1]
@@ -194,6 +192,29 @@ def _adjoint_at_nodes(A: TrigMatrix, t0: float, L: float, G: int) -> tuple[np.nd
     return tau, L * b, Psi, Phi
 
 
+def _norm_estimate(A: TrigMatrix, t0: float, L: float) -> float:
+    """About ``max_τ ‖A(τ)‖₂`` over [t0, t0 + L]: power iterations on ``AᵀA`` at the Gauss nodes,
+    with a margin of 25 % (never above the bound :meth:`TrigMatrix.bound`)."""
+    c = _rule(COLLOCATION_NODES)[0]
+    Ag = A.at(t0 + L * c)
+    v = np.ones((Ag.shape[0], Ag.shape[2], 1))
+    est = 0.0
+    for _ in range(12):
+        w = np.swapaxes(Ag, 1, 2) @ (Ag @ v)
+        norm = np.sqrt(np.sum(w * w, axis=(1, 2)))
+        if not np.all(norm > 0.0):
+            return A.bound()
+        est = float(np.sqrt(np.max(norm / np.sqrt(np.sum(v * v, axis=(1, 2))))))
+        v = w / norm[:, None, None]
+    return min(1.25 * est, A.bound())
+
+
+def _rule(G: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    if G not in _RULE:
+        _RULE[G] = _collocation_rule(G)
+    return _RULE[G]
+
+
 def step_moments_periodic(n: int, t0: float, L: float, h: float, blocks, cache) -> tuple[np.ndarray, list[np.ndarray]]:
     """Transition ``Φ(t0+L, t0)`` and ``∫_{t0}^{t0+L} Φ(t0+L, τ) F_i(τ) ℓ_i((τ−t0)/h) dτ``.
 
@@ -201,7 +222,8 @@ def step_moments_periodic(n: int, t0: float, L: float, h: float, blocks, cache) 
     ``blocks`` lists ``(F, poly)``: a key of ``cache`` (a :class:`TrigMatrix` of a block at the
     needed columns) and a polynomial ℓ in powers of ``(τ − t0)/h``.
 
-    The step is cut into pieces of width ρ ≤ :data:`RHO_MAX` (usually one); on each the adjoint
+    The step is cut into pieces of width ρ ≤ :data:`RHO_MAX` (ρ from :func:`_norm_estimate` and the
+    highest frequency; one piece at Q = 3, M = 6, two at Q = 4, M = 16); on each the adjoint
     transition is found at Gauss nodes by :func:`_adjoint_at_nodes` and the moments are the
     Gauss quadrature of ``Ψ(τ) F(τ) ℓ(τ)`` (exact to round-off: the integrand is entire and the
     rule of degree 31), carried to ``t0 + L`` by the transitions of the pieces after it.  The
@@ -209,7 +231,7 @@ def step_moments_periodic(n: int, t0: float, L: float, h: float, blocks, cache) 
     tests hold them within 1e-12 of each other.
     """
     A = cache["A"]
-    rho = L * max(A.bound(), A.top_frequency, *(cache[key].top_frequency for key, _ in blocks))
+    rho = L * max(_norm_estimate(A, t0, L), A.top_frequency, *(cache[key].top_frequency for key, _ in blocks))
     pieces = max(1, math.ceil(rho / RHO_MAX))
     polys = [np.asarray(pl, dtype=float) for _, pl in blocks]
     keys = list(dict.fromkeys(key for key, _ in blocks))
@@ -219,7 +241,7 @@ def step_moments_periodic(n: int, t0: float, L: float, h: float, blocks, cache) 
     for k in reversed(range(pieces)):  # from the last piece back: Phi = Φ(t0 + L, start of piece k)
         a = t0 + k * span
         tau, wq, Psi, Phik = _adjoint_at_nodes(A, a, span, COLLOCATION_NODES)
-        s = (k * span + span * _RULE[COLLOCATION_NODES][0]) / h  # not (τ − t0)/h: t0 ≫ L would cost digits
+        s = (k * span + span * _rule(COLLOCATION_NODES)[0]) / h  # not (τ − t0)/h: t0 ≫ L would cost digits
         pw = np.stack([np.ones_like(s), s, s * s, s * s * s])  # (4, G)
         PsiF = {key: Psi @ cache[key].at(tau) for key in keys}  # (G, n, cols)
         for i, ((key, _), pl) in enumerate(zip(blocks, polys)):
