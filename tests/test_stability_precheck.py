@@ -71,6 +71,9 @@ def test_the_verdict_is_kept_per_system_content(monkeypatch):
     other = {**STABLE, "model": {**STABLE["model"], "spacing": 0.5}}
     ss.stability_warning(_system(other))
     assert len(calls) == 2
+    for _ in range(2):  # an unstable verdict is not kept: each run warns anew
+        assert "unstable" in ss.stability_warning(_system(UNSTABLE))
+    assert len(calls) == 4
 
 
 def test_the_digest_sees_every_entry_and_the_harmonics():

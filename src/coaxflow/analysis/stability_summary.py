@@ -166,8 +166,10 @@ def stability_warning(config_or_system) -> str | None:
 
     The verdict is kept per system content (:func:`system_digest`; the last
     :data:`VERDICT_CACHE_SIZE` systems): a sweep over the pitch, or a trim and a run of one
-    configuration in one process, analyse the system once.  A verdict whose analysis warned is
-    not kept, so its warnings are seen every time.
+    configuration in one process, analyse the system once.  Only "stable" is kept, and only when
+    the analysis did not warn: an unstable or unchecked system is analysed, and warns, every time
+    (Python shows a repeated warning again only after the warning filters change, which the
+    analysis does).
     """
     system, _ = system_of(config_or_system)
     key = system_digest(system)
@@ -179,7 +181,7 @@ def stability_warning(config_or_system) -> str | None:
         verdict = _stability_warning(system)
     for w in caught:  # shown as they would have been, under the caller's filters
         warnings.warn_explicit(w.message, w.category, w.filename, w.lineno, source=w.source)
-    if not caught:
+    if verdict is None and not caught:  # an unstable or inconclusive system is analysed (and warns) each time
         _VERDICTS[key] = verdict
         while len(_VERDICTS) > VERDICT_CACHE_SIZE:
             _VERDICTS.popitem(last=False)
@@ -188,7 +190,7 @@ def stability_warning(config_or_system) -> str | None:
 
 #: Systems whose pre-run verdict :func:`stability_warning` keeps.
 VERDICT_CACHE_SIZE = 32
-_VERDICTS: OrderedDict[bytes, str | None] = OrderedDict()
+_VERDICTS: OrderedDict[bytes, None] = OrderedDict()
 
 
 def system_digest(system) -> bytes:
