@@ -143,6 +143,18 @@ def default_cases(*, quick: bool = False) -> tuple[list[BenchCase], list[str]]:
             t_reference=10.0 + (5 * dt if quick else 2.0), pitch=(0.1605, 0.1605),
             methods=None if (refs and not quick) else ("fast",), terminal="zero",
         ))  # fmt: skip
+    # forward flight (issue 22): Q = 3, M = 6, N = 2, μ = 0.2 (χ = 63°), flapping, d = 0.25, 80 steps
+    # per blade period; the stepper's real-time factor is the figure of merit (goal ≥ 100 at Ω = 40 rad/s)
+
+    def build_forward():
+        return FiniteBladeCoaxial(blades=3, harmonics=6, states=2, spacing=0.25, freestream=0.1, advance_ratio=0.2,
+                                  flapping=Flapping(5.0, 1.08)).system()  # fmt: skip
+
+    dt = (2 * math.pi / 3) / 80
+    cases.append(BenchCase(
+        "forward flight Q=3 M=6 N=2 mu=0.2 flapping d=0.25", build_forward, dt=dt, t_fast=max(20 * dt, 2000.0 * scale),
+        t_reference=0.0, pitch=(0.1, 0.12), methods=("fast",), terminal="zero", stepper_dt=dt,
+    ))  # fmt: skip
     return cases, notes
 
 
