@@ -70,6 +70,23 @@ def _controls(u, labels, when) -> np.ndarray:
     return arr
 
 
+def _out_buffer(out, ny: int) -> np.ndarray:
+    """Check a caller's output array before the compiled step writes into it: a writable,
+    C-contiguous float64 ``numpy.ndarray`` of shape ``(ny,)`` (the kernel writes ``ny`` values
+    with no bounds check, so anything else is refused here, never passed on)."""
+    if not isinstance(out, np.ndarray):
+        raise TypeError(f"out must be a numpy array of float64, shape ({ny},); got {type(out).__name__}")
+    if out.dtype != np.float64:
+        raise TypeError(f"out must have dtype float64, got {out.dtype} (shape ({ny},) needed)")
+    if out.shape != (ny,):
+        raise ValueError(f"out must have shape ({ny},) (one entry per output label), got {out.shape}")
+    if not out.flags.c_contiguous:
+        raise ValueError("out must be C-contiguous (a view with strides is not accepted; pass a plain array)")
+    if not out.flags.writeable:
+        raise ValueError("out is read-only; pass a writable array")
+    return out
+
+
 def default_outputs(system: DelaySystem) -> tuple[str, ...]:
     """The total disk velocities (``V_U``, ``V_L``, or ``V_F``, ``V_T``) and the flapping angles
     (``b_U``, ``b_L``; per blade for finite blades) if the model flaps."""
@@ -240,7 +257,13 @@ class Stepper:
         self._started = True
 
     def step_into(self, u, out: np.ndarray) -> np.ndarray:
-        """Advance one step with input sample ``u`` (at the new time); write the outputs into ``out``."""
+        """Advance one step with input sample ``u`` (at the new time); write the outputs into ``out``.
+
+        ``out`` must be a writable, C-contiguous float64 array of shape ``(len(labels),)``
+        (``TypeError`` for another type or dtype, ``ValueError`` for another shape, layout or a
+        read-only array; checked before the compiled step runs, and the step is then not taken).
+        """
+        _out_buffer(out, self.plan.ny)
         uu = self._u
         uu[: self._nctrl] = _controls(u, self._labels_in, self._next_t)
         if not self._started:
@@ -306,11 +329,18 @@ class Stepper:
             raise ValueError("snapshot holds non-finite values; it cannot be restored")
         if not (isinstance(snap.step_index, int) and snap.step_index >= 0):
             raise ValueError(f"snapshot step index must be a non-negative integer, got {snap.step_index!r}")
+        if np.shape(snap.inputs) != self._U.shape:
+            raise ValueError(f"snapshot inputs must have shape {self._U.shape}, got {np.shape(snap.inputs)}")
+        u0 = None
+        if snap.u0 is not None:
+            u0 = np.array(snap.u0, dtype=float).reshape(-1)
+            if u0.shape != self._u.shape or not np.all(np.isfinite(u0)):
+                raise ValueError(f"snapshot u0 must hold {self._u.size} finite values, got {snap.u0!r}")
         self._S[:] = snap.state
         self._U[:] = snap.inputs
         self._n = snap.step_index
         self._started = snap.started
-        self._u0 = None if snap.u0 is None else snap.u0.copy()
+        self._u0 = u0
 
     def __repr__(self) -> str:
         return f"Stepper(n_states={self.plan.n}, dt={self.dt:g}, N={self.plan.N}, t={self.t:g}, outputs={self.outputs})"
