@@ -144,44 +144,54 @@ def test_fmu_do_step_refuses_bad_steps_and_survives_them(tmp_path):
     path = build_fmu(cfg, tmp_path / "rotor.fmu")
     body = f"""
         import fmpy
-        from fmpy import calloc, free
-        from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
-                               fmi2CallbackFunctions, fmi2CallbackLoggerTYPE)
+        from fmpy.fmi2 import FMU2Slave
         path = {str(path)!r}
         md = fmpy.read_model_description(path)
         vr = {{v.name: v.valueReference for v in md.modelVariables}}
-        log = []
-        fmu = FMU2Slave(guid=md.guid, unzipDirectory=fmpy.extract(path),
-                        modelIdentifier=md.coSimulation.modelIdentifier, instanceName="host")
-        cb = fmi2CallbackFunctions()
-        cb.logger = fmi2CallbackLoggerTYPE(lambda env, name, status, cat, msg: log.append(msg.decode()))
-        cb.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
-        cb.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
-        fmu.instantiate(callbacks=cb, loggingOn=True)
-        fmu.setupExperiment(startTime=0.0)
-        fmu.enterInitializationMode()
-        fmu.exitInitializationMode()
-        t = 0.0
+
+        def instance(log):
+            fmu = FMU2Slave(guid=md.guid, unzipDirectory=fmpy.extract(path),
+                            modelIdentifier=md.coSimulation.modelIdentifier, instanceName="host")
+            fmu.instantiate(loggingOn=True)
+            fmu.setupExperiment(startTime=0.0)
+            fmu.enterInitializationMode()
+            fmu.exitInitializationMode()
+            return fmu
+
+        def logged(fmu):
+            return " ".join(str(m) for m in getattr(fmu, "_log", []))
+
         for name, H in (("nan", float("nan")), ("negative", -0.1), ("zero", 0.0), ("inf", float("inf")),
-                        ("huge", 1e300)):
+                        ("huge", 1e300), ("nan-input", None)):
+            fmu = instance([])
             try:
-                fmu.doStep(currentCommunicationPoint=t, communicationStepSize=H)
+                if H is None:
+                    fmu.setReal([vr["theta_U"]], [float("nan")])
+                    fmu.doStep(currentCommunicationPoint=0.0, communicationStepSize=0.1)
+                else:
+                    fmu.doStep(currentCommunicationPoint=0.0, communicationStepSize=H)
                 got[name] = "accepted"
             except Exception as exc:
-                got[name] = "refused: " + " | ".join(log[-1:])
-        try:
-            fmu.setReal([vr["theta_U"]], [float("nan")])
-            got["nan-input"] = "accepted"
-        except Exception:
-            got["nan-input"] = "refused: " + " | ".join(log[-1:])
+                got[name] = "refused: " + str(exc)
+            fmu.freeInstance()
+        fmu = instance([])
         fmu.doStep(currentCommunicationPoint=0.0, communicationStepSize=0.1)
         got["V_U"] = fmu.getReal([vr["V_U"]])[0]
         fmu.terminate()
         fmu.freeInstance()
     """
     got = _run(body)
-    for name in ("nan", "negative", "zero", "inf", "huge"):
-        assert got[name].startswith("refused: communication step"), (name, got[name])
-    assert "must be positive and finite" in got["nan"] and "at most" in got["huge"]
-    assert got["nan-input"].startswith("refused: theta_U")
-    assert got["V_U"] != 0.0  # the instance still steps after the refusals
+    for name in ("nan", "negative", "zero", "inf", "huge", "nan-input"):
+        assert got[name].startswith("refused: fmi2DoStep failed with status 2 (discard)"), (name, got[name])
+    assert got["V_U"] != 0.0  # a fresh instance in the same process still steps
+
+
+def test_fmu_refusals_name_the_communication_step():
+    from coaxflow import fmu as F
+
+    with pytest.raises(ValueError, match=r"^communication step nan: must be positive and finite$"):
+        F.grid_step(float("nan"), 0.05, 1.0)
+    with pytest.raises(ValueError, match=r"^communication step -0.1: must be positive and finite$"):
+        F.grid_step(-0.1, 0.05, 1.0)
+    assert F.grid_step(1e300, 0.05, 1.0) <= 0.05 * (1 + 1e-12)  # the grid of a huge first step is still ≤ dt
+    assert F.MAX_SUBSTEPS == 10_000_000

@@ -135,11 +135,12 @@ def test_pitch_step_reproduces_the_stepper(multi_fmu):
 
 
 def _failure(path, output_interval=0.1, **kw):
+    """simulate_fmu of a failing instance: the run ends at the start (fmi2Discard with fmi2Terminated
+    at the first step; no exception reaches pythonfmu, coaxflow.fmu) with the error in the log."""
     log = []
-    with pytest.raises(Exception) as exc:
-        fmpy.simulate_fmu(str(path), stop_time=0.4, output_interval=output_interval,
-                          logger=lambda *a: log.append(a[-1]), debug_logging=True, **kw)
-    return str(exc.value), " ".join(m.decode() if isinstance(m, bytes) else str(m) for m in log)
+    res = fmpy.simulate_fmu(str(path), stop_time=0.4, output_interval=output_interval,
+                            logger=lambda *a: log.append(a[-1]), debug_logging=True, **kw)
+    return res["time"], " ".join(m.decode() if isinstance(m, bytes) else str(m) for m in log)
 
 
 @pytest.mark.parametrize(
@@ -154,8 +155,8 @@ def _failure(path, output_interval=0.1, **kw):
     ],
 )
 def test_bad_parameter_fails_initialization_naming_it(multi_fmu, values, field):
-    status, log = _failure(multi_fmu[1], start_values=values)
-    assert "failed" in status
+    times, log = _failure(multi_fmu[1], start_values=values)
+    assert times[-1] == 0.0  # no step was taken
     assert f"parameter {field}:" in log, log
 
 
@@ -174,14 +175,26 @@ def test_substeps_follow_the_steppers_rule():
     assert substeps(0.02, 0.02, 2.0) == 1  # the suggestion works
 
 
-def test_communication_step_that_breaks_the_sub_step_fails_naming_it(poc_fmu):
-    log = []
-    fmu, vr = _slave(poc_fmu[1], log)
-    fmu.doStep(currentCommunicationPoint=0.0, communicationStepSize=0.1)  # 5 sub-steps of 0.02
-    fmu.doStep(currentCommunicationPoint=0.1, communicationStepSize=0.2)  # a whole multiple: fine
-    with pytest.raises(Exception, match="fmi2DoStep"):
-        fmu.doStep(currentCommunicationPoint=0.3, communicationStepSize=0.15)
-    assert any("communication step 0.15" in m for m in log), log
+def test_communication_steps_off_the_sub_step_grid_interpolate(poc_fmu):
+    """Any communication step: the grid (5 sub-steps of 0.02 from the first step) stays; a point
+    between two nodes is the linear interpolation of the node before and the node after it."""
+    cfg, path = poc_fmu
+    fmu, vr = _slave(path)
+    got = []
+    t = 0.0
+    for H in (0.1, 0.2, 0.15, 0.013, 0.237):  # the last three end between grid nodes
+        fmu.doStep(currentCommunicationPoint=t, communicationStepSize=H)
+        t += H
+        got.append((t, fmu.getReal([vr["V_U"], vr["V_L"]])))
+    fmu.terminate()
+    fmu.freeInstance()
+    ds = coaxflow.run(cfg)
+    worst = 0.0
+    for t, (vu, vl) in got:
+        for var, val in (("V_U", vu), ("V_L", vl)):
+            ref = np.interp(t, ds.t.values, ds[var].values.reshape(ds.sizes["t"], -1)[:, 0])
+            worst = max(worst, abs(val - ref) / np.max(np.abs(ds[var].values)))
+    assert worst <= 1e-9  # measured 7e-15: the same nodes as `coaxflow run`, interpolated as np.interp
 
 
 def test_cli_fmu_writes_a_valid_fmu(tmp_path):
@@ -271,11 +284,18 @@ def test_finite_blade_pitch_steps_reproduce_the_stepper(finite_fmu):
     assert np.max(np.abs(ref[10] - ref[7])) > 1e-4  # the step did something
 
 
-def test_finite_blade_communication_step_must_divide_the_period(finite_fmu):
-    log = []
-    fmu, vr = _slave(finite_fmu[1], log)
-    with pytest.raises(Exception, match="fmi2DoStep"):
-        fmu.doStep(currentCommunicationPoint=0.0, communicationStepSize=0.2)  # T/0.2 is not rational
-    assert any("communication step 0.2" in m and "divides the period" in m for m in log), log
+def test_finite_blade_any_communication_step(finite_fmu):
+    """A communication step with no split that divides the period (0.2 for T = 2π/3): the grid is
+    the largest sub-step ≤ solver.dt that divides T (here solver.dt = T/40 itself)."""
+    from coaxflow.fmu import grid_step
+
+    cfg, path = finite_fmu
+    assert grid_step(0.2, DT3, 5.0, period=T3) == pytest.approx(DT3, rel=1e-15)
+    res = fmpy.simulate_fmu(str(path), stop_time=4.0, output_interval=0.2)
+    assert res["time"][-1] == pytest.approx(4.0)
+    ds = coaxflow.run(cfg)
+    for fmu_name, var, row in _finite_names():
+        ref = np.interp(res["time"], ds.t.values, ds[var].values.reshape(ds.sizes["t"], -1)[:, row])
+        assert np.max(np.abs(res[fmu_name] - ref)) <= 1e-9 * np.max(np.abs(ref))  # measured ≤ 4e-15
     assert substeps(5 * DT3, DT3, 5.0, period=T3) == 5
     assert substeps(2 * T3, 0.1, 5.0, period=T3) == 42  # 2T/42 = T/21 ≤ 0.1 divides T

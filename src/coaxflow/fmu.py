@@ -19,14 +19,37 @@ is :class:`RotorSlave`:
 * calculated parameters ``theta_U_trim`` (, ``theta_L_trim``): the trimmed pitch of the
   parameters (App. D), the operating point a host will usually hold the inputs at.
 
-Time is nondimensional ``Ωt``: the host's communication step ``H`` is a span of ``Ωt``.  Each
-communication step is advanced in ``m`` equal sub-steps ``h = H/m`` with ``h ≤ solver.dt`` and
-``h`` admissible for the stepper (:func:`coaxflow.solvers.fast.step_grid` decides: any
-``h ≤ d̄/4``, and for periodic coefficients (finite blades) ``h`` must divide their period
-``T = 2π/Q``, so the communication step must be a rational multiple of ``T``, e.g. a whole
-multiple of ``solver.dt``); ``m`` is chosen at the first step and later steps must be whole
-multiples of ``h``.  The model starts from rest at the start time (§3.2.4), where the blade
-azimuths are those of the model's ``t = 0``.
+Time is nondimensional ``Ωt``: the host's communication step ``H`` is a span of ``Ωt``, any
+positive one.  The model advances on a fixed grid of sub-steps ``h ≤ solver.dt`` chosen at the
+first communication step: ``h = H/m`` for the fewest ``m`` the stepper accepts
+(:func:`substeps`; :func:`coaxflow.solvers.fast.step_grid` decides: any ``h ≤ d̄/4``, and for
+periodic coefficients (finite blades) ``h`` must divide their period ``T = 2π/Q``), or, when
+no split of ``H`` is accepted (e.g. ``H`` not a rational multiple of ``T``), the largest
+``h ≤ solver.dt`` that divides ``T`` (:func:`grid_step`).  A communication point that falls
+between two grid nodes (a partial last sub-step, e.g. fmpy's last step shortened to land on
+the stop time) is answered by linear interpolation between the node before it and the node
+after it, the latter computed ahead with the input held and then discarded: the model itself
+stays on its grid, so any sequence of communication steps is accepted and none drifts.  At most
+:data:`MAX_SUBSTEPS` sub-steps per communication step.  The model starts from rest at the start
+time (§3.2.4), where the blade azimuths are those of the model's ``t = 0``.
+
+The model description has a ``DefaultExperiment`` (start 0, stop ``solver.t_end``, step the grid
+step of ``solver.dt``) and a unit on every real variable (``rad`` for pitch and flapping
+angles, ``1`` for the nondimensional velocities, times and ratios, ``1/rad`` for the lift-curve
+slope).
+
+Errors: no exception ever reaches pythonfmu's C++ layer.  pythonfmu 0.7 releases its references
+to the slave, its class and its log queue when a slave method raises, and releases them again in
+``fmi2FreeInstance``: a failed call followed by ``fmi2FreeInstance`` corrupts the heap (measured:
+a segmentation fault or "corrupted double-linked list" at the next instantiation or at exit in
+3 of 6 runs of two failed steps, each freed, then a passing ``simulate_fmu``).  Every slave method
+is therefore wrapped (:func:`_guarded`): an error is logged at status ``error`` and the instance
+is marked failed; the call returns normally, and every later ``fmi2DoStep`` returns
+``fmi2Discard`` with ``fmi2Terminated`` (fmpy's ``simulate_fmu`` then ends the run at the last
+good communication point; the message is in the log with ``debug_logging=True``).  A bad
+parameter value is so reported at the first ``fmi2DoStep`` after initialization; a refused
+communication step (not positive and finite, more than :data:`MAX_SUBSTEPS` sub-steps, a
+rollback) or a non-finite state ends the run at that step.
 
 The FMU contains pythonfmu's Python part and the configuration, not coaxflow: the host process
 must provide a Python interpreter in which ``coaxflow`` (with numpy, scipy, numba, pydantic) is
@@ -35,6 +58,7 @@ importable — see ``docs/analysis.md`` §5.
 
 from __future__ import annotations
 
+import functools
 import json
 import math
 import re
@@ -51,10 +75,15 @@ from pythonfmu.fmi2slave import Fmi2Causality, Fmi2Slave, Fmi2Variability, Integ
 from coaxflow.solvers import StepSizeError
 from coaxflow.solvers.fast import step_grid
 
-__all__ = ["RotorSlave", "build_fmu", "CONFIG_RESOURCE", "fmu_parameters", "substeps"]
+__all__ = ["RotorSlave", "build_fmu", "CONFIG_RESOURCE", "fmu_parameters", "grid_step", "substeps", "MAX_SUBSTEPS"]
 
 #: File name of the embedded configuration in the FMU's ``resources`` folder.
 CONFIG_RESOURCE = "coaxflow_config.json"
+
+#: Most sub-steps one communication step may take (a longer step is refused, naming it).
+MAX_SUBSTEPS = 10_000_000
+#: Sub-steps advanced per compiled call within one communication step (bounds the memory).
+_CHUNK = 4096
 
 #: Config keys that become FMU parameters (when present and not None), by table.
 _PARAMETER_KEYS = {
@@ -85,6 +114,31 @@ _DESCRIPTIONS = {
     "solver.dt": "largest internal sub-step (Omega t); each communication step is split into equal sub-steps",
     "solver.terminal": "co-state terminal condition: 'zero' or 'steady' (steady co-state of the trimmed pitch)",
 }
+
+
+#: Units of the FMU's real parameters (FMI 2.0 ``unit``); the others are nondimensional ("1").
+_UNITS = {"model.lift_slope": "1/rad", "trim.theta_U": "rad", "trim.theta_L": "rad"}
+#: The unit definitions the model description declares (name → SI base-unit exponents).
+_UNIT_DEFINITIONS = {"1": {}, "rad": {"rad": "1"}, "1/rad": {"rad": "-1"}}
+
+def _guarded(method, fallback=None):
+    """Wrap a slave method that pythonfmu calls from C++ so that no exception reaches it (module
+    docstring): an error is logged at status ``error``, the instance is marked failed (its
+    ``do_step`` answers ``False`` from then on) and the call returns ``False``, or for a getter
+    ``[fallback] * len(vrs)`` (pythonfmu reads one value per reference from the list)."""
+
+    @functools.wraps(method)
+    def call(self, *args, **kwargs):
+        try:
+            return method(self, *args, **kwargs)
+        except Exception as exc:  # noqa: BLE001 - every error is reported to the host, none is raised
+            msg = str(exc) or type(exc).__name__
+            if getattr(self, "_failure", None) is None:
+                self._failure = msg
+            self.log(msg, Fmi2Status.error)
+            return False if fallback is None else [fallback] * len(args[0])
+
+    return call
 
 
 def fmu_parameters(data: dict) -> dict[str, object]:
@@ -141,6 +195,22 @@ def substeps(step: float, max_dt: float, delay: float, *, period: float | None =
     )
 
 
+def grid_step(step: float, max_dt: float, delay: float, *, period: float | None = None) -> float:
+    """The sub-step ``h`` of the model's grid for a first communication step ``step`` (Ωt): ``step/m``
+    with ``m`` from :func:`substeps` when it finds one, else the largest ``h ≤ max_dt`` the stepper
+    accepts with no relation to ``step`` (for periodic coefficients ``T/⌈T/max_dt⌉``, which divides
+    the period ``T``; otherwise ``max_dt``).  Raises ``ValueError`` naming the step if none is accepted."""
+    if not (math.isfinite(step) and step > 0):
+        raise ValueError(f"communication step {step}: must be positive and finite")
+    try:
+        return step / substeps(step, max_dt, delay, period=period)
+    except ValueError as exc:
+        h = max_dt if period is None else period / max(1, math.ceil(period / max_dt * (1.0 - 1e-12)))
+        if not _allowed_step(delay, h, period):
+            raise exc from None
+        return h
+
+
 class RotorSlave(Fmi2Slave):
     """The co-simulation slave: one coaxflow model driven by the host's pitch inputs.
 
@@ -167,9 +237,11 @@ class RotorSlave(Fmi2Slave):
         self._system = None
         self._config = None
         self._ready = False
-        self._m = 0
         self._h = None
         self._t0 = 0.0
+        self._failure: str | None = None  # the first error reported to the host (module docstring)
+        self._t = 0.0  # host time since the start (the sum of the communication steps taken)
+        self._node_y = self._y.copy()  # the outputs at the model's last grid node
         for name, value in self._params.items():
             self._register_parameter(name, value)
         for name in self._layout["inputs"]:
@@ -189,6 +261,18 @@ class RotorSlave(Fmi2Slave):
                      description=f"trimmed pitch {name} of the parameters (rad; App. D)",
                      getter=lambda n=name: float(self._trim[n]))
             )
+
+    # the methods pythonfmu calls from C++ (module docstring: an exception must not double-free)
+    enter_initialization_mode = _guarded(Fmi2Slave.enter_initialization_mode)
+    terminate = _guarded(Fmi2Slave.terminate)
+    get_integer = _guarded(Fmi2Slave.get_integer, 0)
+    get_real = _guarded(Fmi2Slave.get_real, 0.0)
+    get_boolean = _guarded(Fmi2Slave.get_boolean, False)
+    get_string = _guarded(Fmi2Slave.get_string, "")
+    set_integer = _guarded(Fmi2Slave.set_integer)
+    set_real = _guarded(Fmi2Slave.set_real)
+    set_boolean = _guarded(Fmi2Slave.set_boolean)
+    set_string = _guarded(Fmi2Slave.set_string)
 
     # -- variables ---------------------------------------------------------------------------
     def _register_parameter(self, name: str, value) -> None:
@@ -239,9 +323,11 @@ class RotorSlave(Fmi2Slave):
         return None
 
     # -- FMI ---------------------------------------------------------------------------------
+    @_guarded
     def setup_experiment(self, start_time, stop_time=None, tolerance=None):
         self._t0 = float(start_time or 0.0)
 
+    @_guarded
     def exit_initialization_mode(self):
         import warnings
 
@@ -297,37 +383,59 @@ class RotorSlave(Fmi2Slave):
         from coaxflow.stepper import Stepper
 
         cfg = self._config
-        m = substeps(step, float(cfg.solver.dt), float(self._system.delay), period=self._system.dynamics_period)
-        h = step / m
+        h = grid_step(step, float(cfg.solver.dt), float(self._system.delay), period=self._system.dynamics_period)
         try:
             self._stepper = Stepper(self._system, dt=h, terminal=self._delta_T, outputs=tuple(self._layout["names"]))
         except ValueError as exc:
-            raise ValueError(f"communication step {step:g} with {m} sub-steps (dt = {h:g}): {exc}") from None
+            raise ValueError(f"communication step {step:g} with the sub-step dt = {h:g}: {exc}") from None
         self._stepper.reset(u0=np.array([self._u[n] for n in self._layout["inputs"]]))
         self._h = self._stepper.dt
-        self._m = m
         if self._stepper.plan.ny != self._y.size:
             raise ValueError(f"internal: the stepper has {self._stepper.plan.ny} outputs, the FMU {self._y.size}")
+        self._node_y = self._initial_outputs()
 
+    def _advance(self, u: np.ndarray, k: int) -> None:
+        """``k`` grid steps with the input ``u`` held, in chunks of at most :data:`_CHUNK` (bounded memory)."""
+        done = 0
+        while done < k:
+            chunk = min(_CHUNK, k - done)
+            self._node_y[:] = self._stepper.run(np.tile(u, (chunk, 1)))[-1]
+            done += chunk
+
+    @_guarded
     def do_step(self, current_time: float, step_size: float) -> bool:
+        if self._failure is not None:
+            raise ValueError(f"the instance failed earlier ({self._failure}); it takes no more steps")
         if not self._ready:
             raise ValueError("do_step before the end of initialization")
+        H = float(step_size)
+        if not (math.isfinite(H) and H > 0):
+            raise ValueError(f"communication step {step_size}: must be positive and finite")
+        if H / float(self._config.solver.dt) > MAX_SUBSTEPS:
+            raise ValueError(f"communication step {H:g}: more than {MAX_SUBSTEPS:,} sub-steps of at most solver.dt = "
+                             f"{float(self._config.solver.dt):g}; at most {MAX_SUBSTEPS:,} are taken per communication step")
         if self._stepper is None:
-            self._build_stepper(float(step_size))
-        st = self._stepper
-        t_model = self._t0 + st.t
-        if not math.isclose(current_time, t_model, rel_tol=1e-9, abs_tol=1e-9 * max(1.0, self._h)):
-            raise ValueError(f"communication point t = {current_time:g} but the model is at t = {t_model:g} (no rollback)")
-        k = step_size / self._h
-        kr = round(k)
-        if kr < 1 or abs(k - kr) > 1e-8 * max(1.0, k):
-            raise ValueError(
-                f"communication step {step_size:g} is not a whole multiple of the sub-step {self._h:g} "
-                f"chosen at the first step ({self._m} per step of {self._m * self._h:g})"
-            )
+            self._build_stepper(H)
+        st, h = self._stepper, self._h
+        if not math.isclose(current_time, self._t0 + self._t, rel_tol=1e-9, abs_tol=1e-9 * max(1.0, h)):
+            raise ValueError(f"communication point t = {current_time:g} but the model is at t = {self._t0 + self._t:g} (no rollback)")
+        target = (self._t + H) / h  # the new communication point, in grid steps from the start
+        on_grid = abs(target - round(target)) <= 1e-8 * max(1.0, target)
+        last = round(target) if on_grid else math.floor(target)
+        k = max(0, last - st.n)
+        if k > MAX_SUBSTEPS:
+            raise ValueError(f"communication step {H:g}: {k:,} sub-steps of {h:g}; at most {MAX_SUBSTEPS:,} are taken per communication step")
         u = np.array([self._u[n] for n in self._layout["inputs"]], dtype=float)
-        Y = st.run(np.tile(u, (kr, 1)))
-        self._y[:] = Y[-1]
+        self._advance(u, k)
+        if on_grid:
+            self._y[:] = self._node_y
+        else:  # a partial last sub-step: interpolate towards the next node, computed ahead and discarded
+            snap = st.snapshot()
+            ahead = st.step(u)
+            st.restore(snap)
+            w = target - st.n
+            self._y[:] = (1.0 - w) * self._node_y + w * ahead
+        self._t += H
         return True
 
 
@@ -377,8 +485,11 @@ def _layout(config) -> dict:
         else:
             outputs.append(name)
             descs.append(f"{name}: flapping angle (rad)")
+    dt = float(config.solver.dt)
     return {
         "inputs": {lab: float(p) for lab, p in zip(system.controls, tr.pitch)},
+        "experiment": {"startTime": 0.0, "stopTime": float(config.solver.t_end),
+                       "stepSize": grid_step(dt, dt, float(system.delay), period=system.dynamics_period)},
         "names": list(names),
         "outputs": outputs,
         "output_descriptions": descs,
@@ -392,13 +503,34 @@ def _model_name(out: Path) -> str:
     return name
 
 
-def _add_initial_unknowns(xml: bytes) -> bytes:
-    """pythonfmu lists the outputs but not the initial unknowns; FMI 2.0 (§2.2.8) requires every
-    output with initial 'calculated' and every calculated parameter among them."""
+def _unit(name: str, causality: str) -> str:
+    """The unit of a real variable of the FMU (module docstring)."""
+    if causality in ("input", "calculatedParameter") or name.startswith("b_"):
+        return "rad"  # pitch, trimmed pitch, flapping angles
+    if causality == "parameter":
+        return _UNITS.get(name, "1")
+    return "1"  # velocities per ΩR
+
+
+def _finish_description(xml: bytes, experiment: dict) -> bytes:
+    """What pythonfmu leaves out of the model description: the unit definitions and a unit on every
+    real variable, the ``DefaultExperiment``, and the initial unknowns (FMI 2.0 §2.2.8 requires
+    every output with initial 'calculated' and every calculated parameter among them)."""
     root = ET.fromstring(xml)
+    children = list(root)
+    units = ET.Element("UnitDefinitions")
+    for uname, base in _UNIT_DEFINITIONS.items():
+        ET.SubElement(ET.SubElement(units, "Unit", name=uname), "BaseUnit", **base)
+    root.insert(children.index(root.find("CoSimulation")) + 1, units)
+    if root.find("DefaultExperiment") is None:
+        exp = ET.Element("DefaultExperiment", {k: repr(float(v)) for k, v in experiment.items()})
+        root.insert(list(root).index(root.find("ModelVariables")), exp)
     variables = root.find("ModelVariables")
     idx = []
     for i, v in enumerate(variables.findall("ScalarVariable"), start=1):
+        real = v.find("Real")
+        if real is not None:
+            real.set("unit", _unit(v.get("name"), v.get("causality")))
         if v.get("causality") in ("output", "calculatedParameter") and v.get("initial") in (None, "calculated", "approx"):
             idx.append(i)
     structure = root.find("ModelStructure")
@@ -423,7 +555,8 @@ def build_fmu(config, out, *, name: str | None = None) -> Path:
 
     out = Path(out)
     name = name or _model_name(out)
-    meta = {"config": config.model_dump(by_alias=True, mode="json"), "layout": _layout(config), "coaxflow_version": __version__}
+    layout = _layout(config)
+    meta = {"config": config.model_dump(by_alias=True, mode="json"), "layout": layout, "coaxflow_version": __version__}
     with tempfile.TemporaryDirectory(prefix="coaxflow_fmu_") as tmp:
         tmp = Path(tmp)
         src = tmp / "src"
@@ -443,6 +576,6 @@ def build_fmu(config, out, *, name: str | None = None) -> Path:
                 for item in zin.infolist():
                     data = zin.read(item.filename)
                     if item.filename == "modelDescription.xml":
-                        data = _add_initial_unknowns(data)
+                        data = _finish_description(data, layout["experiment"])
                     zout.writestr(item, data)
     return out
