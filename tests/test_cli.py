@@ -40,7 +40,6 @@ INVALID = {
     "unknown key": ("spacing = 1.0", "spacing = 1.0\ncolour = 3", "model.colour"),
     "flapping without parameters": ("spacing = 1.0", "spacing = 1.0\nflapping = true", "model.flapping"),
     "bad terminal": ("dt = 0.05", "dt = 0.05\nterminal = \"free\"", "solver.terminal"),
-    "t_end not multiple": ("t_end = 2.0", "t_end = 2.01", "solver.t_end"),
 }
 
 
@@ -189,26 +188,8 @@ def test_fast_step_rules_name_solver_dt_and_a_step_that_works(tmp_path):
     # any dt ≤ d̄/4 works (here d̄ = 1: dt = 0.3 does not)
     cfg = _write(tmp_path, GOOD.replace('method = "convolution"', 'method = "fast"').replace("dt = 0.05", "dt = 0.3").replace("t_end = 2.0", "t_end = 2.4"))
     _assert_rejected(tmp_path, cfg.read_text(), "solver.dt")
-    # periodic coefficients (3 blades: T = 2π/3): dt must divide T, and the message names one that does
-    fb = """
-[model]
-kind = "finite-blade"
-blades = 3
-harmonics = 3
-[trim]
-mode = "pitch"
-theta_U = 0.16
-theta_L = 0.16
-[solver]
-dt = 0.05
-t_end = 1.0
-"""
-    res = _cli("run", _write(tmp_path, fb), "--out", tmp_path / "r.nc")
-    assert res.returncode == 2 and "solver.dt" in res.stderr and "dt = 0.04986655006" in res.stderr, res.stderr
-    assert "t_end = 1.047197551 (21 steps)" in res.stderr  # the suggestion reaches t_end in whole steps
-    assert not (tmp_path / "r.nc").exists()
-    fixed = fb.replace("dt = 0.05", "dt = 0.04986655006").replace("t_end = 1.0", "t_end = 1.047197551")
-    assert _cli("run", _write(tmp_path, fixed), "--out", tmp_path / "r.nc").returncode == 0
+    # periodic coefficients: a dt that does not divide the period is moved, not refused
+    # (tests/test_edges_steps.py)
 
 
 def test_default_method_is_fast(tmp_path):

@@ -28,7 +28,7 @@ BAD = [
     ({}, "model", "Field required"),
     (_with("solver", dt=0.0), "solver.dt", "greater than 0"),
     (_with("solver", dt=-0.1), "solver.dt", "greater than 0"),
-    (_with("solver", dt=0.03, t_end=1.0), "solver.t_end", "integer multiple"),
+    (_with("solver", dt=0.01, t_end=1e6), "solver.t_end", "exceeds the limit of 5e6"),
     (_with("solver", method="euler"), "solver.method", "'march'"),
     (_with("solver", terminal="exact"), "solver.terminal", "'zero' or 'steady'"),
     (_with("trim", mode="pitch", theta_U=1.0), "trim.theta_L", "needs theta_L"),

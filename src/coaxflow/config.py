@@ -16,12 +16,27 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Annotated, Any, Literal, Union
 
-from pydantic import Field, ValidationError, field_validator, model_validator
+import warnings
+
+from pydantic import Field, PrivateAttr, ValidationError, ValidationInfo, field_validator, model_validator
 
 from coaxflow._schema import ConfigError, Real, Strict as _Strict
 from coaxflow.models import MODELS, on_register
 
-__all__ = ["Config", "ConfigError", "as_config", "load_config", "parse_config", "read_toml", "MAX_STATIONS", "check_delay"]
+__all__ = ["Config", "ConfigError", "as_config", "load_config", "parse_config", "read_toml", "MAX_STATIONS", "check_delay",
+           "StepAdjustedWarning", "nearest_divisor_step"]
+
+
+class StepAdjustedWarning(UserWarning):
+    """The configuration's step or final time was moved onto the solver's grid (one line; the
+    result's attributes ``solver.dt_requested``, ``solver.t_end_requested`` and ``step_rule``
+    say the same)."""
+
+
+def nearest_divisor_step(dt: float, period: float) -> float:
+    """The step nearest to ``dt`` that divides ``period`` a whole number of times: ``T/P`` with
+    ``P = max(1, round(T/dt))`` (the rule for periodic coefficients, e.g. ``T = 2π/Q``)."""
+    return period / max(1, round(period / dt))
 
 
 ModelConfig = Annotated[Union[tuple(cls.config_table for cls in MODELS.values())], Field(discriminator="kind")]
@@ -121,14 +136,57 @@ class SolverConfig(_Strict):
             raise ValueError(f"method must be one of {', '.join(repr(a) for a in allowed)}")
         return v
 
+    _requested: tuple[float, float] | None = PrivateAttr(None)
+
     @model_validator(mode="after")
     def _grid(self):
-        n = round(self.t_end / self.dt)
-        if n < 1 or not math.isclose(n * self.dt, self.t_end, rel_tol=1e-9, abs_tol=1e-12):
-            raise ValueError(f"t_end: t_end = {self.t_end} must be an integer multiple of dt = {self.dt}")
+        n = max(1, round(self.t_end / self.dt))
         if n > 5_000_000:
             raise ValueError(f"t_end: t_end/dt = {n} steps exceeds the limit of 5e6")
         return self
+
+    @property
+    def requested(self) -> tuple[float, float] | None:
+        """``(dt, t_end)`` as written in the file when they were moved onto the grid (else None)."""
+        return self._requested
+
+    @property
+    def n_steps(self) -> int:
+        """Steps of ``dt`` to ``t_end`` (``t_end`` is a whole number of steps after validation)."""
+        return max(1, round(self.t_end / self.dt))
+
+
+def _snap_grid(solver: SolverConfig, period: float | None) -> tuple[SolverConfig, str | None]:
+    """The solver table on its grid, and the one-line note when anything moved.
+
+    A step the solver refuses for periodic coefficients (``fast``: ``dt`` must divide the period
+    ``T``) becomes the nearest divisor ``T/P`` (:func:`nearest_divisor_step`); ``t_end`` then
+    becomes the nearest whole number of steps (at least one): the run ends at the grid node
+    nearest to the requested ``t_end``, within half a step."""
+    from coaxflow.solvers import SOLVERS, StepSizeError
+
+    dt = solver.dt
+    if period is not None:
+        try:
+            SOLVERS[solver.method].check_step(dt=dt, delay=100.0 * dt, period=period)  # the period rule only
+        except StepSizeError:
+            dt = nearest_divisor_step(dt, period)
+    n = max(1, round(solver.t_end / dt))
+    t_end = n * dt
+    moved_dt = dt != solver.dt
+    moved_t = not math.isclose(t_end, solver.t_end, rel_tol=1e-9, abs_tol=1e-12)
+    if not (moved_dt or moved_t):
+        return solver, None
+    parts = []
+    if moved_dt:
+        parts.append(f"solver.dt = {solver.dt:g} does not divide the period T = {period:.6g} of the periodic coefficients; "
+                     f"using dt = T/{round(period / dt)} = {dt:.10g}, the nearest divisor")
+    if moved_t:
+        parts.append(f"solver.t_end = {solver.t_end:g} is not a whole number of steps; the run ends at the nearest "
+                     f"step, t = {n} dt = {t_end:.10g}")
+    new = solver.model_copy(update={"dt": dt, "t_end": t_end})
+    new._requested = (solver.dt, solver.t_end)
+    return new, "; ".join(parts)
 
 
 class OutputConfig(_Strict):
@@ -183,8 +241,9 @@ class Config(_Strict):
         return self.model.delay_for(self.trim.mode)
 
     @model_validator(mode="after")
-    def _cross(self):
+    def _cross(self, info: ValidationInfo):
         m, kind = self.model, self.model.kind
+        time_steps = (info.context or {}).get("time_steps", True)
         if self.trim.mode not in m.trim_modes:
             raise ValueError(f"trim.mode: kind = '{kind}' takes mode = {' | '.join(repr(x) for x in m.trim_modes)}, not '{self.trim.mode}'")
         if self.trim.mode == "load-sharing":
@@ -212,6 +271,12 @@ class Config(_Strict):
         if self.input.amplitude is not None and len(self.input.amplitude) != m.rotors:
             raise ValueError(f"input.amplitude: give {m.rotors} amplitude(s), one per rotor")
         m.check(self)
+        if not time_steps:  # trim, stability, response, performance: the solver's step plays no part
+            return self
+        snapped, note = _snap_grid(self.solver, m.period)
+        if note is not None:
+            object.__setattr__(self, "solver", snapped)  # frozen: the validated table on its grid
+            warnings.warn(note, StepAdjustedWarning, stacklevel=2)
         if self.delay is not None:
             _check_window(self, self.delay)
         if self.output.profile_times and max(self.output.profile_times) > self.solver.t_end:
@@ -352,13 +417,17 @@ def _check_integers(data, where: str = "") -> None:
         raise ConfigError(f"{where or 'config'}: {_short(data)} is beyond TOML's 64-bit integer range")
 
 
-def parse_config(data: dict) -> Config:
-    """Validate a configuration mapping (as read from TOML)."""
+def parse_config(data: dict, *, time_steps: bool = True) -> Config:
+    """Validate a configuration mapping (as read from TOML).
+
+    ``time_steps=False`` is for the commands that take no time step (trim, stability, response,
+    performance): ``solver.dt`` and ``solver.t_end`` are then only range-checked, never held
+    against the delay, the period or each other (and never moved onto a grid)."""
     if not isinstance(data, dict):
         raise ConfigError(f"config: expected a mapping of tables ([model], [solver], ...), got {type(data).__name__}")
     _check_integers(data)
     try:
-        return Config.model_validate(data)
+        return Config.model_validate(data, context={"time_steps": bool(time_steps)})
     except ValidationError as err:
         raise ConfigError(_format(err)) from None
 
@@ -391,9 +460,9 @@ def read_toml(path: str | Path, what: str = "configuration") -> dict:
         raise ConfigError(f"{path}: invalid TOML ({err})") from None
 
 
-def load_config(path: str | Path) -> Config:
-    """Read and validate a TOML configuration file (UTF-8)."""
-    return parse_config(read_toml(path))
+def load_config(path: str | Path, *, time_steps: bool = True) -> Config:
+    """Read and validate a TOML configuration file (UTF-8); ``time_steps`` as in :func:`parse_config`."""
+    return parse_config(read_toml(path), time_steps=time_steps)
 
 
 def as_config(config) -> Config:

@@ -306,7 +306,24 @@ def to_dataset(
         if val is not None:  # netCDF attributes cannot hold None: absent means "not set" (config_json has null)
             ds.attrs[key] = _attr(val)
     ds.attrs["config_json"] = json.dumps(config.model_dump(by_alias=True, mode="json"))
+    ds.attrs.update(step_attrs(config.solver))
     return ds
+
+
+def step_attrs(solver) -> dict:
+    """The attributes that say how the run's grid met the file's ``[solver]`` table: ``step_rule``
+    always; ``solver.dt_requested`` and ``solver.t_end_requested`` when either was moved
+    (:class:`~coaxflow.config.StepAdjustedWarning`)."""
+    requested = solver.requested
+    if requested is None:
+        return {"step_rule": "solver.dt and solver.t_end as given (t_end a whole number of steps)"}
+    dt0, t0 = requested
+    rule = []
+    if solver.dt != dt0:
+        rule.append("dt: the nearest step that divides the period of the periodic coefficients")
+    if solver.t_end != t0:
+        rule.append("t_end: the grid node nearest to the requested t_end (within half a step)")
+    return {"step_rule": "; ".join(rule), "solver.dt_requested": float(dt0), "solver.t_end_requested": float(t0)}
 
 
 def velocity_profile(ds: xr.Dataset, r, psi_deg: float = 0.0) -> xr.Dataset:

@@ -36,7 +36,7 @@ def stability(
     Floquet multipliers) and what dominates them."""
     from coaxflow import analysis as an
 
-    cfg = load_config(config)
+    cfg = load_config(config, time_steps=False)  # characteristic roots / Floquet multipliers: no time step
     if n < 1 or n > 50:
         raise _InputError(f"--roots: give 1 to 50 roots, got {n}")
     try:
@@ -112,7 +112,7 @@ def response(
     """Gain and phase of the exact transfer function from a pitch input to an output."""
     from coaxflow import analysis as an
 
-    cfg = load_config(config)
+    cfg = load_config(config, time_steps=False)  # the exact transfer function: no time step
     if not input:
         raise _InputError("--input: give the pitch input, theta_U or theta_L")
     if not output:

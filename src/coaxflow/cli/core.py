@@ -147,7 +147,7 @@ def trim(
     """
     from coaxflow.simulation import pitch_in_radians, trimmed
 
-    cfg = load_config(config)
+    cfg = load_config(config, time_steps=False)  # harmonic balance / the steady state: no time step
     op = trimmed(cfg, check_stability=stability)
     model, system, tr = op.model, op.system, op.trim
     names = list(model.inputs)

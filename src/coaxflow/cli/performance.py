@@ -82,7 +82,7 @@ def performance(
     # the polar sets the trim and the flow: validate the file with them (its own [trim] may not fit)
     data_["trim"] = {"mode": "torque-balance", "C_T": thrusts[0]}
     data_["model"] = {**data_["model"], "freestream": "momentum"}
-    cfg = parse_config(data_)
+    cfg = parse_config(data_, time_steps=False)  # trims only: no time step
     records = polar(cfg, thrusts)
     if as_json:
         typer.echo(json.dumps([{k: (None if v != v else v) for k, v in rec.items()} for rec in records]))
