@@ -379,7 +379,7 @@ def _format(err: ValidationError) -> str:
     loc = loc.replace("lambda_", "lambda")
     msg = e["msg"]
     if e["type"] == "extra_forbidden":
-        msg = "unknown key"
+        msg = "unknown key" + _did_you_mean(e["loc"])
     elif e["type"] == "union_tag_invalid":
         msg = "kind must be one of " + ", ".join(repr(k) for k in KINDS)
         loc = f"{loc}.kind" if loc else "model.kind"
@@ -395,6 +395,28 @@ def _format(err: ValidationError) -> str:
     got = e.get("input")
     tail = f" (got {_short(got)})" if e["type"] not in ("missing", "extra_forbidden") and not isinstance(got, dict) else ""
     return f"{loc or 'config'}: {msg}{tail}"
+
+
+def _did_you_mean(loc: tuple) -> str:
+    """``"; did you mean 'x'?"`` for a misspelt key at ``loc`` (the closest key of its table), or ``""``."""
+    import difflib
+
+    cls: type = Config
+    for part in loc[:-1]:
+        if isinstance(part, str) and part in MODELS:  # the [model] table of this kind
+            cls = MODELS[part].config_table
+            continue
+        field = cls.model_fields.get(part) if isinstance(part, str) else None
+        if field is None:
+            return ""
+        ann = field.annotation
+        if isinstance(ann, type) and issubclass(ann, _Strict):
+            cls = ann
+        elif part != "model":  # [model] is a union over the kinds: its kind comes next in loc
+            return ""
+    keys = [f.alias or name for name, f in cls.model_fields.items()]
+    close = difflib.get_close_matches(str(loc[-1]), keys, n=1, cutoff=0.6)
+    return f"; did you mean '{close[0]}'?" if close else ""
 
 
 def _short(value, width: int = 60) -> str:

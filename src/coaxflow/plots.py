@@ -188,7 +188,12 @@ def _overview(ds):
     if flap:
         ax = axes[4]
         for name in ("b_U", "b_L"):
-            if name in ds:
+            if name not in ds:
+                continue
+            if "blade" in ds[name].dims:  # finite blades: one curve per blade, numbered
+                for q in ds[name].blade.values:
+                    ax.plot(t, ds[name].sel(blade=q), label=f"{axis_label(name)}, blade {_fmt(q)}")
+            else:
                 ax.plot(t, ds[name], label=axis_label(name))
         ax.set(title="flapping", xlabel=tl, ylabel="$b$ [rad]")
         ax.legend()

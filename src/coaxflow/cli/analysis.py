@@ -98,7 +98,7 @@ def _frequencies(ctx: typer.Context, freq: list[str] | None) -> list[float]:
     return vals
 
 
-@app.command(context_settings={"allow_extra_args": True})
+@app.command(context_settings={"allow_extra_args": True, "ignore_unknown_options": True})  # "-5" reaches the range check
 @_guard
 def response(
     ctx: typer.Context,

@@ -337,7 +337,13 @@ def plot(
     from coaxflow import plots
 
     if var is None:
-        fig = plots.overview(ds)
+        try:
+            fig = plots.overview(ds)
+        except KeyError as err:  # a variable the overview (or its velocity profile) reads is missing
+            m = re.search(r"No variable named '([^']+)'", str(err))
+            name = m.group(1) if m else (err.args[0] if err.args else "?")
+            raise _InputError(f"RESULT: {str(result)!r} lacks the variable {name!r} that the overview needs "
+                              "(plot one variable with --var)") from None
     else:
         da = ds[var]
         picked = _parse_sel(sel, da, ds)

@@ -51,7 +51,7 @@ def read_polar_csv(path: Path) -> tuple[list[float], list[float]]:
     return ct, cq
 
 
-@app.command(context_settings={"allow_extra_args": True})
+@app.command(context_settings={"allow_extra_args": True, "ignore_unknown_options": True})  # "-5" reaches the range check
 @_guard
 def performance(
     ctx: typer.Context,
