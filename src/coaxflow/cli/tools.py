@@ -45,27 +45,50 @@ def _fields(table_cls, skip=()):
         yield (info.alias or name), info
 
 
-def template(kind: str) -> str:
-    """A commented TOML configuration for ``kind`` that runs as it is (every key at its default)."""
+#: ``coaxflow init finite-blade --case 5.3``: the dissertation's §5.3 coaxial rotor (examples/finite_blade.toml).
+CASES = {
+    "5.3": {"kind": "finite-blade",
+            "model": {"blades": 3, "harmonics": 3, "states": 2, "sigma": 0.1, "lift_slope": 5.73, "freestream": 0.1,
+                      "climb": 0.1, "spacing": 0.5, "flapping": True, "lock_number": 5.0, "p_squared": 1.08},
+            "trim": "pitch", "pitch": (0.1605, 0.1605), "terminal": "zero", "revolutions": 5,
+            "output": {"r": [0.8], "psi_deg": [0.0, 40.0, 80.0]},
+            "note": "§5.3: Q = 3, M = 3, eta = 0.1, C_T = 0.001, theta = 6 C_T/(sigma a) + 1.5 eta = 0.1605"},
+}
+#: Model keys a trim mode needs in the template (the wind turbines: wind through the disks, §6.1).
+_MODE_MODEL = {"wind-turbine": {"climb": 1.0 / 6.0}}
+
+
+def template(kind: str, trim: str = "load-sharing", case: str | None = None) -> str:
+    """A commented TOML configuration for ``kind`` that runs as it is (every key at its default),
+    with the ``[trim]`` table of mode ``trim``, or the dissertation's case ``case`` (:data:`CASES`)."""
     from coaxflow.config import InputConfig, OutputConfig, SolverConfig, TrimConfig
     from coaxflow.models import MODELS
 
+    spec = CASES[case] if case is not None else {}
+    trim = spec.get("trim", trim)
+    model_values = {**_MODE_MODEL.get(trim, {}), **spec.get("model", {})}
     cls = MODELS[kind]
     table = cls.config_table
     doc = (table.__doc__ or kind).strip().splitlines()[0].replace("``", "")
     doc = doc.split(":", 1)[1].strip() if doc.startswith("kind =") and ":" in doc else doc
     out = [f"# coaxflow configuration, kind = \"{kind}\": {doc}",
            f"# Written by `coaxflow init {kind}`; every key is shown at its default, optional ones commented out.",
-           "# Run:  coaxflow run THIS.toml --out result.nc     (keys: `coaxflow schema`)", "", "[model]",
-           _line("kind", kind, None)]
+           "# Run:  coaxflow run THIS.toml --out result.nc     (keys: `coaxflow schema`)"]
+    if spec:
+        out.append(f"# Case {case}: {spec['note']}")
+    out += ["", "[model]", _line("kind", kind, None)]
     flap = ("flapping", "lock_number", "p_squared")
     for key, info in _fields(table, skip=("kind", *flap)):
-        if info.default is None:
+        if key in model_values:
+            out.append(_line(key, model_values[key], info.description))
+        elif info.default is None:
             out.append(_line(key, _EXAMPLES.get(key, 0.0), info.description, commented=True))
         else:
             out.append(_line(key, info.default, info.description))
     for key, info in _fields(table, skip=tuple(k for k in table.model_fields if k not in flap)):
-        if key == "flapping":
+        if key in model_values:
+            out.append(_line(key, model_values[key], info.description))
+        elif key == "flapping":
             out.append(_line(key, False, info.description + " With true, give lock_number and p_squared:"))
         else:
             out.append(_line(key, _EXAMPLES[key], info.description, commented=True))
@@ -74,12 +97,21 @@ def template(kind: str) -> str:
     out += ["", "[trim]"]
     tdesc = {k: i.description for k, i in TrimConfig.model_fields.items()}
     need = table.load_sharing_key
-    out.append(_line("mode", "load-sharing", " | ".join(repr(m) for m in table.trim_modes).replace("'", '"')))
-    out.append(_line(need, _EXAMPLES[need], tdesc[need]))
-    out.append(f"# or mode = \"pitch\" with the pitch of each rotor (and no {need}):")
-    out.append(_line("theta_U", _EXAMPLES["theta_U"], "pitch " + ("(rad)" if cls.pitch_units == "rad" else "(model units)"), commented=True))
-    if table.rotors == 2:
-        out.append(_line("theta_L", _EXAMPLES["theta_L"], None, commented=True))
+    modes = " | ".join(repr(m) for m in table.trim_modes).replace("'", '"')
+    out.append(_line("mode", trim, modes))
+    pitch_doc = "pitch " + ("(rad)" if cls.pitch_units == "rad" else "(model units)")
+    pitch = spec.get("pitch", (_EXAMPLES["theta_U"], _EXAMPLES["theta_L"]))
+    if trim == "load-sharing":
+        out.append(_line(need, _EXAMPLES[need], tdesc[need]))
+        out.append(f"# or mode = \"pitch\" with the pitch of each rotor (and no {need}):")
+    elif trim == "torque-balance":
+        out.append(_line("C_T", _EXAMPLES["C_T"], tdesc["C_T"]))
+    elif trim == "wind-turbine":
+        out.append("# theta_F = theta_T from eqs. 6.1-6.3 (both turbines at the optimum induced flow); no other key")
+    if trim in ("load-sharing", "pitch"):
+        out.append(_line("theta_U", pitch[0], pitch_doc, commented=trim != "pitch"))
+        if table.rotors == 2:
+            out.append(_line("theta_L", pitch[1], None, commented=trim != "pitch"))
 
     out += ["", "[input]"]
     idesc = {k: i.description for k, i in InputConfig.model_fields.items()}
@@ -93,16 +125,19 @@ def template(kind: str) -> str:
         steps = math.ceil(period / 0.05 - 1e-9)
         dt = period / steps
         t_end = dt * steps * max(1, round(10.0 / period))
+        if spec.get("revolutions"):  # a revolution 2π is Q blade periods
+            t_end = 2.0 * math.pi * spec["revolutions"]
     out += ["", "[solver]",
             _line("method", "fast", "| ".join(f'"{m}" ' for m in ("fast", "march", "convolution")).strip() + (' | "closed-form"' if sample.closed_form else "")),
             _line("dt", dt, sdesc["dt"] + (" It divides the blade period here." if period else "")),
             _line("t_end", t_end, sdesc["t_end"]),
-            _line("terminal", "steady", 'co-state terminal condition: "zero" | "steady"')]
+            _line("terminal", spec.get("terminal", "steady"), 'co-state terminal condition: "zero" | "steady"')]
     odesc = {k: i.description for k, i in OutputConfig.model_fields.items()}
     out += ["", "[output]"]
     if cls.disk_field:
-        out.append(_line("r", list(OutputConfig.model_fields["r"].default), "radial stations r/R of the velocities, in [0, 1]"))
-        out.append(_line("psi_deg", list(OutputConfig.model_fields["psi_deg"].default), "azimuths of the stations (deg)"))
+        stations = spec.get("output", {})
+        out.append(_line("r", stations.get("r", list(OutputConfig.model_fields["r"].default)), "radial stations r/R of the velocities, in [0, 1]"))
+        out.append(_line("psi_deg", stations.get("psi_deg", list(OutputConfig.model_fields["psi_deg"].default)), "azimuths of the stations (deg)"))
     out.append(_line("profile_times", [1.0], odesc["profile_times"], commented=True))
     return "\n".join(out) + "\n"
 
@@ -111,6 +146,8 @@ def template(kind: str) -> str:
 @_guard
 def init(
     kind: Annotated[str, typer.Argument(help="Model kind: poc-single, poc-coaxial, infinite-blade or finite-blade.")],
+    trim: Annotated[str, typer.Option("--trim", help="Trim mode of the [trim] table: load-sharing, pitch, wind-turbine or torque-balance (as the kind allows).")] = "load-sharing",
+    case: Annotated[str | None, typer.Option("--case", help="A case of the dissertation: 5.3 (finite-blade, with flapping: the README's main job).")] = None,
 ):
     """Print a commented configuration template for a model kind (it runs as it is).
 
@@ -120,7 +157,17 @@ def init(
 
     if kind not in MODELS:
         raise _InputError(f"KIND: unknown model kind {kind!r}; choose one of {', '.join(MODELS)}")
-    typer.echo(template(kind), nl=False)
+    modes = MODELS[kind].config_table.trim_modes
+    if trim not in modes:
+        raise _InputError(f"--trim: kind = '{kind}' takes {', '.join(modes)}, not {trim!r}")
+    if case is not None:
+        if case not in CASES:
+            raise _InputError(f"--case: unknown case {case!r}; choose one of {', '.join(CASES)}")
+        if CASES[case]["kind"] != kind:
+            raise _InputError(f"--case: case {case} is of kind '{CASES[case]['kind']}', not '{kind}'")
+        if trim != "load-sharing":
+            raise _InputError(f"--trim: case {case} sets its own trim ({CASES[case]['trim']}); give one of them")
+    typer.echo(template(kind, trim, case), nl=False)
 
 
 @app.command()

@@ -100,7 +100,13 @@ class Surrogate:
         check_frame(frame, (*self.features, TARGET), what="training data")
         X = frame[list(self.features)].to_numpy(dtype=float)
         y = frame[TARGET].to_numpy(dtype=float)
-        self._fit(X, y)
+        try:
+            self._fit(X, y)
+        except SurrogateError:
+            raise
+        except (ValueError, TypeError, np.linalg.LinAlgError) as err:  # e.g. scipy on a table too small to fit
+            raise SurrogateError(f"training data: model {self.name!r} cannot be fitted to these {len(y)} rows "
+                                 f"({type(err).__name__}: {' '.join(str(err).split())[:200]})") from None
         self._fitted = True
         self.info["n_train"] = int(len(y))
         return self

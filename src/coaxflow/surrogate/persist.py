@@ -81,7 +81,7 @@ def read_metadata(path) -> tuple[dict, dict]:
         raise SurrogateError(f"{path}: not a coaxflow surrogate model file (unreadable)") from None
     try:
         meta = json.loads(str(arrays.pop(_META)))
-    except (KeyError, ValueError):
+    except (KeyError, ValueError, RecursionError):  # RecursionError: JSON nested too deeply
         raise SurrogateError(f"{path}: not a coaxflow surrogate model file (no metadata)") from None
     if not isinstance(meta, dict) or meta.get("format") != FORMAT:
         raise SurrogateError(f"{path}: not a coaxflow surrogate model file")
@@ -98,20 +98,43 @@ def load(path, *, features=FEATURES):
     trained on other features is refused with a message naming both lists.  Pass ``features=None``
     to accept any.
     """
+    meta, arrays = read_metadata(path)
+    try:
+        return _build(path, meta, arrays, features)
+    except SurrogateError as err:
+        msg = str(err)
+        raise SurrogateError(msg if msg.startswith(f"{path}:") else f"{path}: {msg}") from None
+    except (KeyError, ValueError, TypeError, IndexError, AttributeError, RecursionError) as err:
+        raise SurrogateError(f"{path}: damaged {str(meta.get('model'))[:40]!r} model file "
+                             f"({type(err).__name__}: {str(err)[:200]})") from None
+
+
+def _build(path, meta: dict, arrays: dict, features):
+    """The model of a file's metadata and arrays, checked by one prediction (any failure is a
+    damaged file: :func:`load` names it)."""
+    import pandas as pd
+
     from coaxflow.surrogate.registry import model_class
 
-    meta, arrays = read_metadata(path)
-    got = list(meta.get("features", []))
+    got = meta.get("features", [])
+    if not (isinstance(got, list) and got and all(isinstance(f, str) for f in got)):
+        raise SurrogateError(f"features: expected a list of column names, got {str(got)[:80]}")
     if features is not None and got != list(features):
-        raise SurrogateError(f"{path}: model was trained on features {got}, expected {list(features)} "
+        raise SurrogateError(f"model was trained on features {got}, expected {list(features)} "
                              f"(retrain it on these columns, or load with features=None)")
+    seed = meta.get("seed", 0)
+    if isinstance(seed, bool) or not isinstance(seed, int):
+        raise SurrogateError(f"seed: expected an integer >= 0, got {str(seed)[:40]!r}")
+    hp = meta.get("hyperparameters", {})
+    if not isinstance(hp, dict):
+        raise SurrogateError(f"hyperparameters: expected a table of values, got {type(hp).__name__}")
     cls = model_class(meta.get("model"))
-    hp = dict(meta.get("hyperparameters", {}))
-    model = cls(features=got, seed=int(meta.get("seed", 0)), **hp)
+    model = cls(features=got, seed=seed, **hp)
     reserved = {"format", "format_version", "model", "features", "target", "seed", "hyperparameters"}
     model.info = {k: v for k, v in meta.items() if k not in reserved}
-    try:
-        model.restore(arrays, meta)
-    except (KeyError, ValueError) as err:
-        raise SurrogateError(f"{path}: damaged {meta.get('model')!r} model file ({err})") from None
+    model.restore(arrays, meta)
+    try:  # the arrays must fit the features: one prediction at a mid point
+        model.predict(pd.DataFrame({f: [0.5] for f in got}))
+    except SurrogateError:
+        pass  # a domain check of the inputs, not damage
     return model
