@@ -467,6 +467,24 @@ def _expected(out: Path, chapter: str) -> tuple[int | None, list[float]]:
     return _EXPECTED_FIGURES.get(chapter), []
 
 
+def _files_under(folder: Path) -> set[Path]:
+    """Every file and folder under ``folder`` now (none if it does not exist)."""
+    return set(folder.rglob("*")) if folder.is_dir() else set()
+
+
+def _remove_new_files(folder: Path, before: set[Path]) -> None:
+    """Remove what appeared under ``folder`` since ``before`` (files first, then emptied folders)."""
+    new = sorted(_files_under(folder) - before, key=lambda p: len(p.parts), reverse=True)
+    for path in new:
+        try:
+            if path.is_dir():
+                path.rmdir()
+            else:
+                path.unlink()
+        except OSError:
+            pass
+
+
 @app.command()
 @_guard
 def reproduce(
@@ -516,9 +534,13 @@ def reproduce(
     matplotlib.use("Agg")
     count, profile = _expected(out, chapter)
     report = _Progress(chapter, count, sys.stderr.isatty(), profile) if progress else None
+    before = _files_under(out)
     try:
         with plots.output_options(format=format, dpi=dpi), plots.recording(report) as figures:
             written = STUDIES[chapter](out, progress=False, **options)
+    except KeyboardInterrupt:  # SIGINT, SIGTERM, SIGHUP: remove what this run wrote ("no partial output")
+        _remove_new_files(out, before)
+        raise
     finally:
         if report is not None:
             report.close()

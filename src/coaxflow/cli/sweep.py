@@ -4,6 +4,7 @@
 from __future__ import annotations
 
 import shutil
+import signal
 from pathlib import Path
 from typing import Annotated
 
@@ -31,6 +32,29 @@ def _option(err: ConfigError) -> _InputError:
     return _InputError(msg)
 
 
+def _interrupted(err: KeyboardInterrupt, parts: Path) -> typer.Exit:
+    """One line and the exit status of the signal (130 Ctrl-C, 143 SIGTERM, 129 SIGHUP; README)."""
+    signum = getattr(err, "signum", int(signal.SIGINT))
+    typer.echo(f"coaxflow: interrupted by {signal.Signals(signum).name}; finished cases are kept in {parts}; "
+               "run again with --resume to finish", err=True)
+    return typer.Exit(128 + signum)
+
+
+def cap_workers(workers: int | None) -> int | None:
+    """``--workers`` at most the cores this process may use (saying so on stderr when it caps)."""
+    if workers is None:
+        return None
+    if workers < 1:
+        raise _InputError(f"--workers: must be at least 1 (got {workers})")
+    from coaxflow.sweep.backends import default_workers
+
+    cores = default_workers()
+    if workers > cores:
+        typer.echo(f"coaxflow: note: --workers {workers} is more than the {cores} cores here; using {cores}", err=True)
+        return cores
+    return workers
+
+
 @app.command()
 @_guard
 def sweep(
@@ -50,18 +74,16 @@ def sweep(
     base, axes = load_sweep(sweep_file)
     plan = plan_sweep(base, axes)
     out = _out(out, suffixes=(".nc",))
-    if workers is not None and workers < 1:
-        raise _InputError(f"--workers: must be at least 1 (got {workers})")
     if workers is not None and scheduler is not None:
         raise _InputError("--workers: not used with --scheduler (the cluster's workers run the cases)")
+    workers = cap_workers(workers)
     parts = parts_dir(out)
     try:
         ds = run_sweep(plan, workers=workers, scheduler=scheduler, checkpoint=parts, resume=resume, progress=True)
     except ConfigError as err:  # CheckpointError included
         raise _option(err) from None
-    except KeyboardInterrupt:
-        typer.echo(f"coaxflow: interrupted; finished cases are kept in {parts}; run again with --resume to finish", err=True)
-        raise typer.Exit(130) from None
+    except KeyboardInterrupt as err:
+        raise _interrupted(err, parts) from None
     with atomic_path(out) as tmp:
         ds.to_netcdf(tmp, engine="h5netcdf")
     n_failed = int(ds.attrs["n_failed"])
@@ -114,19 +136,17 @@ def dataset(
     except ImportError:
         raise _InputError("--out: writing parquet needs pandas and pyarrow (pip install 'coaxflow[data]')") from None
     out = _out(out, suffixes=(".parquet",))
-    if workers is not None and workers < 1:
-        raise _InputError(f"--workers: must be at least 1 (got {workers})")
     if workers is not None and scheduler is not None:
         raise _InputError("--workers: not used with --scheduler (the cluster's workers run the cases)")
+    workers = cap_workers(workers)
     plan = plan_sweep(recipe.base, recipe.axes)  # every case valid before any work
     parts = parts_dir(out)
     try:
         rows, result = build(recipe, workers=workers, scheduler=scheduler, checkpoint=parts, resume=resume, progress=True)
     except ConfigError as err:  # CheckpointError included
         raise _option(err) from None
-    except KeyboardInterrupt:
-        typer.echo(f"coaxflow: interrupted; finished cases are kept in {parts}; run again with --resume to finish", err=True)
-        raise typer.Exit(130) from None
+    except KeyboardInterrupt as err:
+        raise _interrupted(err, parts) from None
     n_failed = int(result.attrs["n_failed"])
     if n_failed:
         status = result.status.values.reshape(-1)

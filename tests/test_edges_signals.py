@@ -1,0 +1,74 @@
+"""One SIGTERM rule (issue 28, items 5 and 14): exit 143 and one line, and `reproduce` leaves none
+of the figures it wrote (its message says "no partial output was left"); a sweep keeps its
+finished cases for --resume and says so."""
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+SRC = str(Path(__file__).resolve().parents[1] / "src")
+EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
+
+
+def _start(*args):
+    env = dict(os.environ, PYTHONPATH=SRC + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    return subprocess.Popen([sys.executable, "-m", "coaxflow.cli", *map(str, args)], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, env=env)
+
+
+def _term_when(proc, ready, timeout=600.0):
+    """SIGTERM ``proc`` once ``ready()`` holds; return (exit status, stderr)."""
+    t0 = time.monotonic()
+    while not ready():
+        assert proc.poll() is None, proc.communicate()
+        assert time.monotonic() - t0 < timeout, "never became ready"
+        time.sleep(0.2)
+    proc.send_signal(signal.SIGTERM)
+    _, err = proc.communicate(timeout=300)
+    return proc.returncode, err
+
+
+def test_reproduce_on_sigterm_exits_143_and_leaves_no_figure(tmp_path):
+    out = tmp_path / "figs"
+    out.mkdir()
+    (out / "keep.txt").write_text("the user's file")
+    proc = _start("reproduce", "chapter3", "--quick", "--out", out, "--no-progress")
+    code, err = _term_when(proc, lambda: len(list(out.glob("*.png"))) >= 2)
+    assert code == 143, err
+    assert sorted(p.name for p in out.iterdir()) == ["keep.txt"]
+    lines = [ln for ln in err.splitlines() if ln.strip()]
+    assert lines[-1] == "coaxflow: interrupted by SIGTERM; no partial output was left", lines
+    assert "Traceback" not in err
+
+
+def test_sweep_on_sigterm_exits_143_keeping_its_finished_cases(tmp_path):
+    text = (EXAMPLES / "sweep_spacing.toml").read_text()
+    text = text.replace('"trim.C_T" = [0.005, 0.01]', '"trim.C_T" = [0.004, 0.005, 0.006, 0.007, 0.008, 0.009, 0.01]')
+    assert "0.009" in text
+    cfg = tmp_path / "sw.toml"
+    cfg.write_text(text)
+    out = tmp_path / "sw.nc"
+    parts = tmp_path / "sw.nc.parts"
+    proc = _start("sweep", cfg, "--out", out, "--workers", "1")
+    code, err = _term_when(proc, lambda: parts.is_dir() and len(list(parts.iterdir())) >= 2)
+    assert code == 143, err
+    assert not out.exists() and parts.is_dir()
+    assert "coaxflow: interrupted by SIGTERM; finished cases are kept in" in err and "Traceback" not in err
+
+
+def test_workers_beyond_the_cores_are_capped_saying_so(capsys):
+    import pytest
+
+    from coaxflow.cli._app import _InputError
+    from coaxflow.cli.sweep import cap_workers
+    from coaxflow.sweep.backends import default_workers
+
+    cores = default_workers()
+    assert cap_workers(None) is None and cap_workers(1) == 1
+    assert cap_workers(10_000) == cores
+    assert capsys.readouterr().err == f"coaxflow: note: --workers 10000 is more than the {cores} cores here; using {cores}\n"
+    with pytest.raises(_InputError, match="--workers: must be at least 1"):
+        cap_workers(0)
