@@ -319,15 +319,36 @@ def provenance(recipe: Recipe, result: xr.Dataset) -> dict[str, str]:
     }  # fmt: skip
 
 
+#: Units and meaning of the dataset columns (Arrow field metadata ``units``, ``description``).
+COLUMN_DOCS = {
+    "r": ("1", "radial station r/R of the lower disk"),
+    "spacing": ("1", "rotor spacing d (rotor radii)"),
+    "sigma": ("1", "solidity of each rotor"),
+    "lock_number": ("1", "Lock number gamma"),
+    "C_T": ("1", "thrust coefficient of each rotor"),
+    "V_L": ("1", "total velocity on the lower disk per Omega R at psi = 0 at t = t_sample (schema metadata), "
+                 "in the periodic regime"),
+    "V_U": ("1", "total velocity on the upper disk per Omega R at psi = 0 at t = t_sample (schema metadata), "
+                 "in the periodic regime"),
+    "V_L_mean": ("1", "revolution mean of V_L at psi = 0 (per Omega R): V_L is one instant, V_L_mean a whole revolution"),
+    "V_U_mean": ("1", "revolution mean of V_U at psi = 0 (per Omega R): V_U is one instant, V_U_mean a whole revolution"),
+}
+
+
 def write_parquet(rows, path: Path, metadata: dict[str, str]) -> None:
-    """Write ``rows`` to ``path`` atomically, with ``metadata`` under the schema key ``coaxflow``."""
+    """Write ``rows`` to ``path`` atomically, with ``metadata`` under the schema key ``coaxflow`` and
+    each documented column's ``units`` and ``description`` (:data:`COLUMN_DOCS`) in its field metadata."""
     import pyarrow as pa
     import pyarrow.parquet as pq
 
     table = pa.Table.from_pandas(rows, preserve_index=False)
+    fields = []
+    for field in table.schema:
+        doc = COLUMN_DOCS.get(field.name)
+        fields.append(field.with_metadata({b"units": doc[0].encode(), b"description": doc[1].encode()}) if doc else field)
     meta = dict(table.schema.metadata or {})
     meta[b"coaxflow"] = json.dumps(metadata).encode()
-    table = table.replace_schema_metadata(meta)
+    table = table.cast(pa.schema(fields, metadata=meta))
     with atomic_path(Path(path)) as tmp:
         pq.write_table(table, tmp)
 
