@@ -113,13 +113,14 @@ def test_cf_acdd_metadata_on_every_variable_and_coordinate_survives_the_file(tmp
                 assert attrs.get("units") in ("1", "rad", "degree"), (name, attrs)
         assert res.V_L.attrs["units"] == "1" and "ΩR" in res.V_L.attrs["long_name"]
         assert res.b_U.attrs["units"] == "rad" and res.t.attrs["units"] == "rad"
-        # booleans as the strings "true"/"false" (netCDF has no boolean), None as no attribute
-        assert res.attrs["model.flapping"] == "true"
+        # booleans as CF integer flags (netCDF has no boolean), None as no attribute
+        assert res.attrs["model.flapping"] == 1 and res.attrs["model.flapping_flag_meanings"] == "false true"
+        assert list(res.attrs["model.flapping_flag_values"]) == [0, 1]
         assert "model.lambda" not in res.attrs and "input.ramp_time" not in res.attrs and "trim.theta_U" not in res.attrs
         assert not any(isinstance(v, str) and v == "none" for v in res.attrs.values())
         assert result_config(res).input.ramp_time is None  # config_json keeps the null
     poc = coaxflow.run({"model": {"kind": "poc-coaxial"}, "solver": {"dt": 0.05, "t_end": 1.0}})
-    assert poc.attrs["model.flapping"] == "false" and "model.lock_number" not in poc.attrs
+    assert poc.attrs["model.flapping"] == 0 and "model.lock_number" not in poc.attrs
     assert poc.pitch.attrs["units"] == "1" and "model units" in poc.pitch.attrs["long_name"]  # not rad
 
 

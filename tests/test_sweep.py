@@ -108,7 +108,7 @@ def test_in_process_poc_with_profiles_and_flapping_matches_single_runs():
     _assert_cases_equal_single_runs(res, POC_PROFILES, POC_AXES)
     # the per-case attributes left are the ones every case shares
     assert "model.spacing" not in res.attrs and "theta_U" not in res.attrs
-    assert res.attrs["model.flapping"] == "true" and res.attrs["n_failed"] == 0
+    assert res.attrs["model.flapping"] == 1 and res.attrs["n_failed"] == 0
 
 
 def test_dask_cluster_matches_single_runs(tmp_path):

@@ -106,15 +106,21 @@ _COORDS = {
 
 
 def _attr(v):
-    """A config value as a netCDF attribute: booleans as the strings ``"true"``/``"false"`` (netCDF
-    has no boolean type), lists as arrays; None has no attribute at all (see ``config_json``)."""
+    """A config value as a netCDF attribute: booleans as CF integer flags (int8 1/0, netCDF has no
+    boolean type; :func:`_flag_attrs` adds their ``flag_values``/``flag_meanings``), lists as arrays;
+    None has no attribute at all (see ``config_json``)."""
     if isinstance(v, bool):
-        return "true" if v else "false"
+        return np.int8(v)
     if isinstance(v, (list, tuple)):
         if all(isinstance(x, bool) for x in v):
-            return ["true" if x else "false" for x in v]
+            return np.asarray(v, dtype=np.int8)
         return np.asarray(v, dtype=float)
     return v
+
+
+def _flag_attrs(key: str) -> dict:
+    """The CF flag description of the boolean attribute ``key`` (0 false, 1 true)."""
+    return {f"{key}_flag_values": np.array([0, 1], dtype=np.int8), f"{key}_flag_meanings": "false true"}
 
 
 def result_config(ds: xr.Dataset):
@@ -305,6 +311,8 @@ def to_dataset(
     for key, val in config.as_flat_dict().items():
         if val is not None:  # netCDF attributes cannot hold None: absent means "not set" (config_json has null)
             ds.attrs[key] = _attr(val)
+            if isinstance(val, bool) or (isinstance(val, (list, tuple)) and val and all(isinstance(x, bool) for x in val)):
+                ds.attrs.update(_flag_attrs(key))
     ds.attrs["config_json"] = json.dumps(config.model_dump(by_alias=True, mode="json"))
     ds.attrs.update(step_attrs(config.solver))
     return ds
