@@ -72,3 +72,21 @@ def test_workers_beyond_the_cores_are_capped_saying_so(capsys):
     assert capsys.readouterr().err == f"coaxflow: note: --workers 10000 is more than the {cores} cores here; using {cores}\n"
     with pytest.raises(_InputError, match="--workers: must be at least 1"):
         cap_workers(0)
+
+
+def test_progress_prints_plain_computing_lines_between_figures(capsys):
+    """`reproduce` off a terminal: a line every HEARTBEAT seconds without a figure (item 6)."""
+    from types import SimpleNamespace
+
+    from coaxflow.cli.core import _Progress
+
+    p = _Progress("chapter6", 3, False, heartbeat=0.2)
+    time.sleep(0.7)
+    p(SimpleNamespace(path=Path("fig6_1.png")))
+    time.sleep(0.1)
+    p.close()
+    lines = capsys.readouterr().err.splitlines()
+    computing = [ln for ln in lines if "computing" in ln]
+    assert 2 <= len(computing) <= 4 and computing[0].startswith("chapter6: computing before figure 1 (")
+    assert lines[-1].startswith("chapter6: figure 1/3 fig6_1.png")
+    assert _Progress.HEARTBEAT == 30.0

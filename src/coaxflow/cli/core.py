@@ -389,11 +389,32 @@ class _Progress:
     figure and the expected count.
     """
 
-    def __init__(self, label: str, expected: int | None, tty: bool, profile: list[float] | None = None):
+    #: Seconds without a figure after which a plain "computing" line is printed (the studies compute
+    #: their runs before their first figures: chapter6 for minutes).
+    HEARTBEAT = 30.0
+
+    def __init__(self, label: str, expected: int | None, tty: bool, profile: list[float] | None = None,
+                 heartbeat: float | None = None):
+        import threading
+
         self.label, self.expected, self.tty, self.profile = label, expected, tty, profile or []
         self.t0 = time.perf_counter()
         self.n = 0
         self.elapsed: list[float] = []
+        self._last = self.t0
+        self._stop = threading.Event()
+        self._beat = self.HEARTBEAT if heartbeat is None else float(heartbeat)
+        self._thread = threading.Thread(target=self._heartbeat, name="coaxflow-progress", daemon=True)
+        self._thread.start()
+
+    def _heartbeat(self) -> None:
+        """Every ``HEARTBEAT`` s with no figure: one line saying the study is still computing."""
+        while not self._stop.wait(self._beat / 4):
+            now = time.perf_counter()
+            if now - self._last >= self._beat:
+                self._last = now
+                line = f"{self.label}: computing before figure {self.n + 1} ({now - self.t0:.0f} s so far)"
+                typer.echo(("\r\033[K" + line) if self.tty else line, nl=not self.tty, err=True)
 
     def _left(self, spent: float) -> float | None:
         n, prof = self.n, self.profile
@@ -405,7 +426,8 @@ class _Progress:
 
     def __call__(self, saved) -> None:
         self.n += 1
-        spent = time.perf_counter() - self.t0
+        self._last = time.perf_counter()
+        spent = self._last - self.t0
         self.elapsed.append(round(spent, 2))
         total = f"/{self.expected}" if self.expected and self.n <= self.expected else ""
         left = self._left(spent)
@@ -417,6 +439,8 @@ class _Progress:
             typer.echo(line, err=True)
 
     def close(self) -> None:
+        self._stop.set()
+        self._thread.join()
         if self.tty and self.n:
             typer.echo("", err=True)
 
