@@ -26,7 +26,7 @@ FINITE = {
 
 def _with(table, **keys):
     data = {k: dict(v) for k, v in FINITE.items()}
-    data[table].update(keys)
+    data.setdefault(table, {}).update(keys)
     return data
 
 
@@ -125,3 +125,13 @@ t_end = {t_end}
     for command in ("trim", "stability"):
         res = _cli(command, bad)
         assert res.returncode == 0 and res.stderr == "", (command, res.stderr)
+
+
+def test_a_station_grid_too_large_is_refused_before_any_model_is_built():
+    data = _with("output", r=[i / 999 for i in range(1000)], psi_deg=[i * 0.36 for i in range(1000)])
+    for kw in ({}, {"time_steps": False}):
+        with pytest.raises(coaxflow.ConfigError, match=r"^output\.psi_deg: 1000 radii × 1000 azimuths = 1,000,000 "
+                           r"stations, more than the 40,000 a run may hold; give fewer$"):
+            coaxflow.parse_config(data, **kw)
+    cfg, _ = _parse(_with("output", r=[i / 199 for i in range(200)], psi_deg=[i * 1.8 for i in range(200)]))
+    assert len(cfg.output.r) * len(cfg.output.psi_deg) == 40_000  # the limit itself is accepted

@@ -46,6 +46,9 @@ KINDS = tuple(MODELS)
 MAX_WINDOW_STEPS = 100_000
 #: Most entries in each of ``[output] r``, ``psi_deg`` and ``profile_times``.
 MAX_STATIONS = 1000
+#: Most output stations ``len(r) × len(psi_deg)`` of a run (each adds rows to every output map
+#: before any step is taken: 1000 × 1000 stations passed 3 GiB while the system was built).
+MAX_GRID_STATIONS = 40_000
 #: TOML integers are 64-bit (TOML 1.0: "If an integer cannot be represented losslessly, an error
 #: must be thrown"); Python's tomllib reads any length, so the range is checked here.
 _INT64 = (-(2**63), 2**63 - 1)
@@ -271,6 +274,10 @@ class Config(_Strict):
         if self.input.amplitude is not None and len(self.input.amplitude) != m.rotors:
             raise ValueError(f"input.amplitude: give {m.rotors} amplitude(s), one per rotor")
         m.check(self)
+        n_st = len(self.output.r) * len(self.output.psi_deg)
+        if n_st > MAX_GRID_STATIONS:
+            raise ValueError(f"output.psi_deg: {len(self.output.r)} radii × {len(self.output.psi_deg)} azimuths = "
+                             f"{n_st:,} stations, more than the {MAX_GRID_STATIONS:,} a run may hold; give fewer")
         if not time_steps:  # trim, stability, response, performance: the solver's step plays no part
             return self
         snapped, note = _snap_grid(self.solver, m.period)

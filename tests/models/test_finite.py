@@ -309,8 +309,12 @@ def test_bad_finite_blade_input_names_the_field(key, value, field):
 def test_a_dt_that_does_not_divide_the_blade_period_names_one_that_does():
     cfg = {"model": {"kind": "finite-blade"}, "trim": {"mode": "pitch", "theta_U": 0.1, "theta_L": 0.1},
            "solver": {"dt": 0.05, "t_end": 1.0}}  # fmt: skip
-    with pytest.raises(ConfigError, match=r"solver\.dt: .*dt = 0\.04986655006"):
-        parse_config(cfg)
+    # issue 28: the dt is moved to the nearest divisor of the period, saying which (no longer refused)
+    from coaxflow.config import StepAdjustedWarning
+
+    with pytest.warns(StepAdjustedWarning, match=r"using dt = T/42 = 0\.04986655006"):
+        moved = parse_config(cfg)
+    assert moved.solver.dt == pytest.approx(2 * np.pi / 3 / 42, rel=1e-15)
 
 
 def test_edgewise_flow_warns_that_the_wake_skew_is_left_out():
