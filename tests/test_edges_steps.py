@@ -68,11 +68,11 @@ def test_the_result_says_how_its_grid_met_the_file(tmp_path):
     cfg, _ = _parse(_with("solver", t_end=2.0))
     ds = coaxflow.run(cfg)
     assert float(ds.t[-1]) == pytest.approx(200 * T3 / 209, rel=1e-12)
-    assert ds.attrs["solver.dt_requested"] == 0.01 and ds.attrs["solver.t_end_requested"] == 2.0
+    assert ds.attrs["dt_requested"] == 0.01 and ds.attrs["t_end_requested"] == 2.0
     assert ds.attrs["solver.dt"] == pytest.approx(T3 / 209) and "nearest step that divides the period" in ds.attrs["step_rule"]
     assert "grid node nearest to the requested t_end" in ds.attrs["step_rule"]
     exact = coaxflow.run(_parse(_with("solver", dt=T3 / 40, t_end=T3))[0])
-    assert "as given" in exact.attrs["step_rule"] and "solver.dt_requested" not in exact.attrs
+    assert "as given" in exact.attrs["step_rule"] and "dt_requested" not in exact.attrs
 
 
 def test_commands_without_a_time_step_ignore_the_solver_table():
@@ -118,7 +118,7 @@ t_end = {t_end}
     lines = [ln for ln in res.stderr.splitlines() if ln.strip()]
     assert len(lines) == 1 and lines[0].startswith("coaxflow: warning: StepAdjustedWarning: solver.dt = 0.05"), lines
     ds = xr.load_dataset(tmp_path / "r.nc", engine="h5netcdf")
-    assert ds.attrs["solver.dt_requested"] == 0.05 and ds.attrs["solver.dt"] == pytest.approx(T3 / 42)
+    assert ds.attrs["dt_requested"] == 0.05 and ds.attrs["solver.dt"] == pytest.approx(T3 / 42)
     bad = tmp_path / "bad.toml"
     bad.write_text(toml.format(dt=1.0, t_end=1.5))  # refused by a run (d̄ = 0.5 < 4 dt), not by trim
     assert _cli("run", bad, "--out", tmp_path / "x.nc").returncode == 2

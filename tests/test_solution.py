@@ -114,8 +114,8 @@ def test_cf_acdd_metadata_on_every_variable_and_coordinate_survives_the_file(tmp
         assert res.V_L.attrs["units"] == "1" and "ΩR" in res.V_L.attrs["long_name"]
         assert res.b_U.attrs["units"] == "rad" and res.t.attrs["units"] == "rad"
         # booleans as CF integer flags (netCDF has no boolean), None as no attribute
-        assert res.attrs["model.flapping"] == 1 and res.attrs["model.flapping_flag_meanings"] == "false true"
-        assert list(res.attrs["model.flapping_flag_values"]) == [0, 1]
+        assert res.attrs["model.flapping"] == 1 and "model.flapping" in res.attrs["flag_attributes"].split()
+        assert list(res.attrs["flag_values"]) == [0, 1] and res.attrs["flag_meanings"] == "false true"
         assert "model.lambda" not in res.attrs and "input.ramp_time" not in res.attrs and "trim.theta_U" not in res.attrs
         assert not any(isinstance(v, str) and v == "none" for v in res.attrs.values())
         assert result_config(res).input.ramp_time is None  # config_json keeps the null

@@ -29,7 +29,7 @@ __all__ = ["Config", "ConfigError", "as_config", "load_config", "parse_config", 
 
 class StepAdjustedWarning(UserWarning):
     """The configuration's step or final time was moved onto the solver's grid (one line; the
-    result's attributes ``solver.dt_requested``, ``solver.t_end_requested`` and ``step_rule``
+    result's attributes ``dt_requested``, ``t_end_requested`` and ``step_rule``
     say the same)."""
 
 

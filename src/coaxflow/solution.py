@@ -107,7 +107,7 @@ _COORDS = {
 
 def _attr(v):
     """A config value as a netCDF attribute: booleans as CF integer flags (int8 1/0, netCDF has no
-    boolean type; :func:`_flag_attrs` adds their ``flag_values``/``flag_meanings``), lists as arrays;
+    boolean type; :func:`_flag_attrs` names them with ``flag_values``/``flag_meanings``), lists as arrays;
     None has no attribute at all (see ``config_json``)."""
     if isinstance(v, bool):
         return np.int8(v)
@@ -118,9 +118,12 @@ def _attr(v):
     return v
 
 
-def _flag_attrs(key: str) -> dict:
-    """The CF flag description of the boolean attribute ``key`` (0 false, 1 true)."""
-    return {f"{key}_flag_values": np.array([0, 1], dtype=np.int8), f"{key}_flag_meanings": "false true"}
+def _flag_attrs(keys: list[str]) -> dict:
+    """The CF flag description of the boolean attributes ``keys`` (0 false, 1 true): ``flag_attributes``
+    names them, ``flag_values`` and ``flag_meanings`` say what their values mean."""
+    if not keys:
+        return {}
+    return {"flag_attributes": " ".join(keys), "flag_values": np.array([0, 1], dtype=np.int8), "flag_meanings": "false true"}
 
 
 def result_config(ds: xr.Dataset):
@@ -308,11 +311,13 @@ def to_dataset(
     ds.attrs["kind"] = config.model.kind
     ds.attrs["roles"] = "".join(roles)
     ds.attrs["coaxflow_version"] = __version__
+    flags = []
     for key, val in config.as_flat_dict().items():
         if val is not None:  # netCDF attributes cannot hold None: absent means "not set" (config_json has null)
             ds.attrs[key] = _attr(val)
             if isinstance(val, bool) or (isinstance(val, (list, tuple)) and val and all(isinstance(x, bool) for x in val)):
-                ds.attrs.update(_flag_attrs(key))
+                flags.append(key)
+    ds.attrs.update(_flag_attrs(flags))
     ds.attrs["config_json"] = json.dumps(config.model_dump(by_alias=True, mode="json"))
     ds.attrs.update(step_attrs(config.solver))
     return ds
@@ -320,7 +325,7 @@ def to_dataset(
 
 def step_attrs(solver) -> dict:
     """The attributes that say how the run's grid met the file's ``[solver]`` table: ``step_rule``
-    always; ``solver.dt_requested`` and ``solver.t_end_requested`` when either was moved
+    always; ``dt_requested`` and ``t_end_requested`` (the file's ``solver.dt``, ``solver.t_end``) when either was moved
     (:class:`~coaxflow.config.StepAdjustedWarning`)."""
     requested = solver.requested
     if requested is None:
@@ -331,7 +336,7 @@ def step_attrs(solver) -> dict:
         rule.append("dt: the nearest step that divides the period of the periodic coefficients")
     if solver.t_end != t0:
         rule.append("t_end: the grid node nearest to the requested t_end (within half a step)")
-    return {"step_rule": "; ".join(rule), "solver.dt_requested": float(dt0), "solver.t_end_requested": float(t0)}
+    return {"step_rule": "; ".join(rule), "dt_requested": float(dt0), "t_end_requested": float(t0)}
 
 
 def velocity_profile(ds: xr.Dataset, r, psi_deg: float = 0.0) -> xr.Dataset:

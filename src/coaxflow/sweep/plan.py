@@ -222,8 +222,8 @@ def _attribute(err: ConfigError, overrides: Mapping[str, Any]) -> ConfigError:
     loc, _, rest = msg.partition(": ")
     for key, val in overrides.items():
         if loc == key or key.startswith(loc + ".") or loc.startswith(key + "."):
-            if rest == "unknown key":
-                return ConfigError(f"sweep.{key}: unknown key")
+            if rest.startswith("unknown key"):  # with the config's "did you mean …" when there is one
+                return ConfigError(f"sweep.{key}: {rest}")
             return ConfigError(f"sweep.{key} = {short_repr(val)}: {rest}")
     return ConfigError(f"sweep: case {_label(overrides)}: {msg}")
 
