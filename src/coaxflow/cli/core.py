@@ -148,7 +148,7 @@ def trim(
     """
     from coaxflow.simulation import pitch_in_radians, trimmed
 
-    cfg = load_config(config)
+    cfg = load_config(config, time_steps=False)  # harmonic balance / the steady state: no time step
     op = trimmed(cfg, check_stability=stability)
     model, system, tr = op.model, op.system, op.trim
     names = list(model.inputs)
@@ -338,7 +338,13 @@ def plot(
     from coaxflow import plots
 
     if var is None:
-        fig = plots.overview(ds)
+        try:
+            fig = plots.overview(ds)
+        except KeyError as err:  # a variable the overview (or its velocity profile) reads is missing
+            m = re.search(r"No variable named '([^']+)'", str(err))
+            name = m.group(1) if m else (err.args[0] if err.args else "?")
+            raise _InputError(f"RESULT: {str(result)!r} lacks the variable {name!r} that the overview needs "
+                              "(plot one variable with --var)") from None
     else:
         da = ds[var]
         picked = _parse_sel(sel, da, ds)
@@ -384,11 +390,32 @@ class _Progress:
     figure and the expected count.
     """
 
-    def __init__(self, label: str, expected: int | None, tty: bool, profile: list[float] | None = None):
+    #: Seconds without a figure after which a plain "computing" line is printed (the studies compute
+    #: their runs before their first figures: chapter6 for minutes).
+    HEARTBEAT = 30.0
+
+    def __init__(self, label: str, expected: int | None, tty: bool, profile: list[float] | None = None,
+                 heartbeat: float | None = None):
+        import threading
+
         self.label, self.expected, self.tty, self.profile = label, expected, tty, profile or []
         self.t0 = time.perf_counter()
         self.n = 0
         self.elapsed: list[float] = []
+        self._last = self.t0
+        self._stop = threading.Event()
+        self._beat = self.HEARTBEAT if heartbeat is None else float(heartbeat)
+        self._thread = threading.Thread(target=self._heartbeat, name="coaxflow-progress", daemon=True)
+        self._thread.start()
+
+    def _heartbeat(self) -> None:
+        """Every ``HEARTBEAT`` s with no figure: one line saying the study is still computing."""
+        while not self._stop.wait(self._beat / 4):
+            now = time.perf_counter()
+            if now - self._last >= self._beat:
+                self._last = now
+                line = f"{self.label}: computing before figure {self.n + 1} ({now - self.t0:.0f} s so far)"
+                typer.echo(("\r\033[K" + line) if self.tty else line, nl=not self.tty, err=True)
 
     def _left(self, spent: float) -> float | None:
         n, prof = self.n, self.profile
@@ -400,7 +427,8 @@ class _Progress:
 
     def __call__(self, saved) -> None:
         self.n += 1
-        spent = time.perf_counter() - self.t0
+        self._last = time.perf_counter()
+        spent = self._last - self.t0
         self.elapsed.append(round(spent, 2))
         total = f"/{self.expected}" if self.expected and self.n <= self.expected else ""
         left = self._left(spent)
@@ -412,6 +440,8 @@ class _Progress:
             typer.echo(line, err=True)
 
     def close(self) -> None:
+        self._stop.set()
+        self._thread.join()
         if self.tty and self.n:
             typer.echo("", err=True)
 
@@ -460,6 +490,24 @@ def _expected(out: Path, chapter: str) -> tuple[int | None, list[float]]:
     except (OSError, ValueError, KeyError, TypeError, AttributeError):
         pass
     return _EXPECTED_FIGURES.get(chapter), []
+
+
+def _files_under(folder: Path) -> set[Path]:
+    """Every file and folder under ``folder`` now (none if it does not exist)."""
+    return set(folder.rglob("*")) if folder.is_dir() else set()
+
+
+def _remove_new_files(folder: Path, before: set[Path]) -> None:
+    """Remove what appeared under ``folder`` since ``before`` (files first, then emptied folders)."""
+    new = sorted(_files_under(folder) - before, key=lambda p: len(p.parts), reverse=True)
+    for path in new:
+        try:
+            if path.is_dir():
+                path.rmdir()
+            else:
+                path.unlink()
+        except OSError:
+            pass
 
 
 @app.command()
@@ -511,9 +559,13 @@ def reproduce(
     matplotlib.use("Agg")
     count, profile = _expected(out, chapter)
     report = _Progress(chapter, count, sys.stderr.isatty(), profile) if progress else None
+    before = _files_under(out)
     try:
         with plots.output_options(format=format, dpi=dpi), plots.recording(report) as figures:
             written = STUDIES[chapter](out, progress=False, **options)
+    except KeyboardInterrupt:  # SIGINT, SIGTERM, SIGHUP: remove what this run wrote ("no partial output")
+        _remove_new_files(out, before)
+        raise
     finally:
         if report is not None:
             report.close()
