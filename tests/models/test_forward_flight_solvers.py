@@ -78,7 +78,8 @@ def test_fast_matches_march_in_forward_flight_at_six_harmonics():
 def test_periodic_steady_state_is_the_long_run_in_forward_flight(skewed_system):
     """A run started with the harmonic balance's terminal co-state settles on its periodic state:
     after 40 blade periods at 80 steps per period the last period differs by the transient and
-    fast's O(dt²) (measured below the bounds 2e-5 in x and 2e-6 in the co-state, relative)."""
+    fast's discretisation (measured 1.1e-6 in x and 4.2e-7 in the co-state, relative; bounds 2e-5
+    and 2e-6)."""
     _, s = skewed_system
     u = s.full_input((0.1, 0.12))
     ps = periodic_steady_state(s, u)
@@ -88,7 +89,6 @@ def test_periodic_steady_state_is_the_long_run_in_forward_flight(skewed_system):
     t = run.t[last]
     err_x = np.abs(run.x[last] - ps.x_at(t)).max() / np.abs(ps.x).max()
     err_c = np.abs(run.costate[last] - ps.costate_at(t)).max() / np.abs(ps.costate).max()
-    print(f"periodic vs long run: x {err_x:.2g}, co-state {err_c:.2g}")
     assert err_x < 2e-5 and err_c < 2e-6, (err_x, err_c)
     # the check tells the skewed coupling apart: the printed-terms model settles elsewhere
     off = FiniteBladeCoaxial(**{**_skewed().__dict__, "skew": "off"})
