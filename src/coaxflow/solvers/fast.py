@@ -30,7 +30,8 @@ nothing new: ``ġ_s = A_d ẋ(t−d̄) + E ċ`` and, differentiating the window 
 the forward-time co-state equation (eqs. 3.14, 3.20) read along the window.  For constant
 coefficients ``Φ_n = e^{Ah}`` and the moment integrals come from one Van Loan block exponential;
 for periodic ones (finite blades, period ``T = P h``) each of the ``P`` phases has its own
-transition matrix and moments, integrated once at set-up (DOP853 at 1e-13).  A delay with a
+transition matrix and moments, integrated once at set-up (Gauss–Legendre collocation of the
+adjoint transition, :mod:`coaxflow.solvers._fast_moments`; DOP853 is kept there as the reference).  A delay with a
 fraction ``φ > 0`` reads ``x(t − d̄)`` and ``f(t − d̄)`` from the Hermite and Lagrange interpolants
 of the stored history.
 
