@@ -62,7 +62,7 @@ def test_sweep_on_sigterm_exits_143_keeping_its_finished_cases(tmp_path):
 def test_workers_beyond_the_cores_are_capped_saying_so(capsys):
     import pytest
 
-    from coaxflow.cli._app import _InputError
+    from coaxflow.cli._app import InputError
     from coaxflow.cli.sweep import cap_workers
     from coaxflow.sweep.backends import default_workers
 
@@ -70,7 +70,7 @@ def test_workers_beyond_the_cores_are_capped_saying_so(capsys):
     assert cap_workers(None) is None and cap_workers(1) == 1
     assert cap_workers(10_000) == cores
     assert capsys.readouterr().err == f"coaxflow: note: --workers 10000 is more than the {cores} cores here; using {cores}\n"
-    with pytest.raises(_InputError, match="--workers: must be at least 1"):
+    with pytest.raises(InputError, match="--workers: must be at least 1"):
         cap_workers(0)
 
 

@@ -70,8 +70,8 @@ app = _App(
 )
 
 
-class _InputError(Exception):
-    pass
+class InputError(Exception):
+    """Bad command-line input (an option, a file): the command exits 2 with the message."""
 
 
 def _signal_name(signum: int) -> str:
@@ -79,7 +79,7 @@ def _signal_name(signum: int) -> str:
     return f"{name} (Ctrl-C)" if signum == signal.SIGINT else name
 
 
-def _guard(fn):
+def guard(fn):
     """Map bad input to exit 2, divergence to exit 3, interrupts to 128 + signal and anything
     unexpected to exit 1 — each with one line on stderr."""
 
@@ -90,7 +90,7 @@ def _guard(fn):
         try:
             with signals_as_interrupts():
                 return fn(*args, **kwargs)
-        except (ConfigError, _InputError, OutputError) as err:
+        except (ConfigError, InputError, OutputError) as err:
             typer.echo(f"coaxflow: error: {_one_line(err)}", err=True)
             raise typer.Exit(2) from None
         except FloatingPointError as err:
@@ -115,11 +115,13 @@ def _one_line(err: BaseException) -> str:
     return " ".join(str(err).split())
 
 
-def _out(path: Path, option: str = "--out", suffixes: tuple[str, ...] | None = None) -> Path:
+def output_path(path: Path, option: str = "--out", suffixes: tuple[str, ...] | None = None) -> Path:
+    """``path`` checked as a place to write (its directory exists and is writable, the suffix is one of
+    ``suffixes``), or :class:`InputError` naming ``option``."""
     try:
         return check_writable(path, option, suffixes=suffixes)
     except ValueError as err:
-        raise _InputError(str(err)) from None
+        raise InputError(str(err)) from None
 
 
 def _one_line_warnings() -> None:

@@ -10,7 +10,7 @@ from typing import Annotated
 import typer
 
 from coaxflow._io import atomic_path
-from coaxflow.cli._app import _InputError, _guard, _out, app
+from coaxflow.cli._app import InputError, guard, output_path, app
 from coaxflow.config import load_config
 
 _FIG = (".png", ".pdf", ".svg")
@@ -21,12 +21,12 @@ def _analysis_error(err) -> Exception:
     from coaxflow.analysis import AnalysisInputError
 
     if isinstance(err, AnalysisInputError):
-        return _InputError(str(err))
+        return InputError(str(err))
     return err
 
 
 @app.command()
-@_guard
+@guard
 def stability(
     config: Annotated[Path, typer.Argument(help="TOML configuration file.")],
     as_json: Annotated[bool, typer.Option("--json", help="Print JSON instead of text.")] = False,
@@ -38,7 +38,7 @@ def stability(
 
     cfg = load_config(config, time_steps=False)  # characteristic roots / Floquet multipliers: no time step
     if n < 1 or n > 50:
-        raise _InputError(f"--roots: give 1 to 50 roots, got {n}")
+        raise InputError(f"--roots: give 1 to 50 roots, got {n}")
     try:
         st = an.stability(cfg, n=n, verify=True)
     except an.AnalysisError as err:
@@ -89,17 +89,17 @@ def _frequencies(ctx: typer.Context, freq: list[str] | None) -> list[float]:
             try:
                 v = float(part)
             except ValueError:
-                raise _InputError(f"--freq: {part!r} is not a number") from None
+                raise InputError(f"--freq: {part!r} is not a number") from None
             if not math.isfinite(v) or v < 0:
-                raise _InputError(f"--freq: frequencies must be finite and ≥ 0 (rad per unit Ωt), got {part}")
+                raise InputError(f"--freq: frequencies must be finite and ≥ 0 (rad per unit Ωt), got {part}")
             vals.append(v)
     if not vals:
-        raise _InputError("--freq: give at least one angular frequency (rad per unit Ωt), e.g. --freq 0.1 1 10")
+        raise InputError("--freq: give at least one angular frequency (rad per unit Ωt), e.g. --freq 0.1 1 10")
     return vals
 
 
 @app.command(context_settings={"allow_extra_args": True, "ignore_unknown_options": True})  # "-5" reaches the range check
-@_guard
+@guard
 def response(
     ctx: typer.Context,
     config: Annotated[Path, typer.Argument(help="TOML configuration file.")],
@@ -114,16 +114,16 @@ def response(
 
     cfg = load_config(config, time_steps=False)  # the exact transfer function: no time step
     if not input:
-        raise _InputError("--input: give the pitch input, theta_U or theta_L")
+        raise InputError("--input: give the pitch input, theta_U or theta_L")
     if not output:
-        raise _InputError("--output: give an output, e.g. V_L or V_L@r=0.7,psi=0")
+        raise InputError("--output: give an output, e.g. V_L or V_L@r=0.7,psi=0")
     w = _frequencies(ctx, freq)
     if plot is not None:
-        plot = _out(plot, "--plot", suffixes=_FIG)
+        plot = output_path(plot, "--plot", suffixes=_FIG)
     try:
         an.parse_output_spec(output)
     except ValueError as err:
-        raise _InputError(f"--output: {err}") from None
+        raise InputError(f"--output: {err}") from None
     try:
         fr = an.frequency_response(cfg, input=input, output=output, freq=w)
     except an.AnalysisError as err:
@@ -174,20 +174,20 @@ def _bode(fr):
 
 
 @app.command()
-@_guard
+@guard
 def fmu(
     config: Annotated[Path, typer.Argument(help="TOML configuration file.")],
     out: Annotated[Path, typer.Option("--out", "-o", help="FMU file to write (.fmu).")],
 ):
     """Build an FMI 2.0 co-simulation FMU (pythonfmu) around the real-time stepper."""
     cfg = load_config(config)
-    out = _out(out, suffixes=(".fmu",))
+    out = output_path(out, suffixes=(".fmu",))
     try:
         from coaxflow.fmu import build_fmu
     except ImportError as err:
-        raise _InputError(f"fmu: needs the 'fmu' extra (pythonfmu): {err}") from None
+        raise InputError(f"fmu: needs the 'fmu' extra (pythonfmu): {err}") from None
     try:
         path = build_fmu(cfg, out)
     except ValueError as err:
-        raise _InputError(str(err)) from None
+        raise InputError(str(err)) from None
     typer.echo(f"wrote {path} (FMI 2.0 co-simulation; the host needs Python with coaxflow installed)")

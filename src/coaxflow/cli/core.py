@@ -15,7 +15,7 @@ import typer
 
 from coaxflow._io import atomic_path, check_directory, check_free_space, write_bytes_atomic, write_netcdf
 from coaxflow._version import __version__
-from coaxflow.cli._app import _InputError, _guard, _out, app
+from coaxflow.cli._app import InputError, guard, output_path, app
 from coaxflow.config import ConfigError, load_config
 from coaxflow.paths import safe_name
 
@@ -52,7 +52,7 @@ def _command_line() -> str:
 
 
 @app.command()
-@_guard
+@guard
 def run(
     config: Annotated[Path, typer.Argument(help="TOML configuration file.")],
     out: Annotated[Path, typer.Option("--out", "-o", help="Result file (netCDF, .nc).")],
@@ -68,13 +68,13 @@ def run(
     from coaxflow.simulation import run as run_sim
 
     cfg = load_config(config)
-    out = _out(out, suffixes=(".nc",))
+    out = output_path(out, suffixes=(".nc",))
 
     def preflight(size):
         try:
             check_free_space(out, size.bytes * 1.05 + 2**16, "--out")
         except ValueError as err:
-            raise _InputError(str(err)) from None
+            raise InputError(str(err)) from None
 
     ds = run_sim(cfg, progress=progress and sys.stderr.isatty(), preflight=preflight, check_stability=stability)
     from coaxflow.solution import stamp
@@ -134,7 +134,7 @@ def _pick(n: int, most: int = 8) -> list[int]:
 
 
 @app.command()
-@_guard
+@guard
 def trim(
     config: Annotated[Path, typer.Argument(help="TOML configuration file.")],
     as_json: Annotated[bool, typer.Option("--json", help="Print JSON instead of text.")] = False,
@@ -230,14 +230,14 @@ def load_result(result: Path):
     import xarray as xr
 
     if not result.is_file():
-        raise _InputError(f"RESULT: file {str(result)!r} does not exist")
+        raise InputError(f"RESULT: file {str(result)!r} does not exist")
     try:
         ds = xr.load_dataset(result, engine="h5netcdf")
     except Exception as err:  # noqa: BLE001 - any reader failure means the file is not a result
-        raise _InputError(f"RESULT: cannot read {str(result)!r} as a coaxflow netCDF result ({' '.join(str(err).split())[:200]})") from None
+        raise InputError(f"RESULT: cannot read {str(result)!r} as a coaxflow netCDF result ({' '.join(str(err).split())[:200]})") from None
     missing = [a for a in ("coaxflow_version", "kind") if a not in ds.attrs]
     if missing:
-        raise _InputError(f"RESULT: {str(result)!r} is not a coaxflow result (missing {', '.join(missing)})")
+        raise InputError(f"RESULT: {str(result)!r} is not a coaxflow result (missing {', '.join(missing)})")
     return ds
 
 
@@ -247,28 +247,28 @@ def _check_config_json(ds, result: Path) -> None:
     try:
         result_config(ds)
     except ConfigError as err:
-        raise _InputError(f"RESULT: {str(result)!r}: {err}") from None
+        raise InputError(f"RESULT: {str(result)!r}: {err}") from None
 
 
 def _figure_path(out: Path | None, default_stem: str, fmt: str | None) -> tuple[Path, str]:
     from coaxflow.plots import FORMATS
 
     if fmt is not None and fmt not in FORMATS:
-        raise _InputError(f"--format: choose one of {', '.join(FORMATS)}, got {fmt!r}")
+        raise InputError(f"--format: choose one of {', '.join(FORMATS)}, got {fmt!r}")
     if out is None:
         out = Path(f"{default_stem}.{fmt or 'png'}")
     elif out.suffix == "" and fmt is not None:
         out = out.with_name(out.name + "." + fmt)
-    out = _out(out, suffixes=_FIGS)
+    out = output_path(out, suffixes=_FIGS)
     suffix = out.suffix.lower().lstrip(".")
     if fmt is not None and fmt != suffix:
-        raise _InputError(f"--format: {fmt} does not match --out {str(out)!r}; give one of them, or the same")
+        raise InputError(f"--format: {fmt} does not match --out {str(out)!r}; give one of them, or the same")
     return out, suffix
 
 
 def _dpi(dpi: int | None) -> int | None:
     if dpi is not None and not (10 <= dpi <= 2400):
-        raise _InputError(f"--dpi: give 10 to 2400 dots per inch, got {dpi}")
+        raise InputError(f"--dpi: give 10 to 2400 dots per inch, got {dpi}")
     return dpi
 
 
@@ -282,32 +282,32 @@ def _parse_sel(items: list[str] | None, da, ds) -> dict:
         key, eq, raw = item.partition("=")
         key, raw = key.strip(), raw.strip()
         if not eq or not key or not raw:
-            raise _InputError(f"--sel: give NAME=VALUE, e.g. --sel r=0.8, got {item!r}")
+            raise InputError(f"--sel: give NAME=VALUE, e.g. --sel r=0.8, got {item!r}")
         if key not in da.dims:
             where = f"its dimensions are {', '.join(da.dims)}" if da.dims else "it has no dimensions"
-            raise _InputError(f"--sel {key}: {da.name} has no dimension {key!r}; {where}")
+            raise InputError(f"--sel {key}: {da.name} has no dimension {key!r}; {where}")
         coord = ds[key].values
         if coord.dtype.kind in "fiu":
             try:
                 v = float(raw)
             except ValueError:
-                raise _InputError(f"--sel {key}: {raw!r} is not a number") from None
+                raise InputError(f"--sel {key}: {raw!r} is not a number") from None
             k = int(np.argmin(np.abs(coord - v)))
             tol = 0.5 * float(coord[1] - coord[0]) if key == "t" and coord.size > 1 else 1e-9 * max(1.0, abs(v))
             if not abs(coord[k] - v) <= tol:
                 have = ", ".join(f"{c:g}" for c in coord[:12]) + (", …" if coord.size > 12 else "")
-                raise _InputError(f"--sel {key}={raw}: no such {key} in the result; it has {key} = {have}")
+                raise InputError(f"--sel {key}={raw}: no such {key} in the result; it has {key} = {have}")
             sel[key] = coord[k]
         else:
             labels = [str(c) for c in coord]
             if raw not in labels:
-                raise _InputError(f"--sel {key}={raw}: no such {key}; choose one of {', '.join(labels[:20])}")
+                raise InputError(f"--sel {key}={raw}: no such {key}; choose one of {', '.join(labels[:20])}")
             sel[key] = coord[labels.index(raw)]
     return sel
 
 
 @app.command()
-@_guard
+@guard
 def plot(
     result: Annotated[Path, typer.Argument(help="Result file written by `coaxflow run`.")],
     out: Annotated[Path | None, typer.Option("--out", "-o", help="Figure file (.png, .pdf, .svg); default: RESULT_VAR.FORMAT here.")] = None,
@@ -324,13 +324,13 @@ def plot(
     dpi = _dpi(dpi)
     if var is None:
         if sel:
-            raise _InputError("--sel: needs --var (the overview shows every station)")
+            raise InputError("--sel: needs --var (the overview shows every station)")
         for v in ("delta_U", "alpha_U"):
             if v not in ds:
-                raise _InputError(f"RESULT: {str(result)!r} is not a coaxflow result (missing {v})")
+                raise InputError(f"RESULT: {str(result)!r} is not a coaxflow result (missing {v})")
         _check_config_json(ds, result)
     elif var not in ds.data_vars:
-        raise _InputError(f"--var: no variable {var!r} in the result; choose one of {', '.join(ds.data_vars)}")
+        raise InputError(f"--var: no variable {var!r} in the result; choose one of {', '.join(ds.data_vars)}")
     out, fmt = _figure_path(out, f"{result.stem}_{safe_name(var, '--var') if var else 'overview'}", format)  # var: from the file
     import matplotlib
 
@@ -343,7 +343,7 @@ def plot(
         except KeyError as err:  # a variable the overview (or its velocity profile) reads is missing
             m = re.search(r"No variable named '([^']+)'", str(err))
             name = m.group(1) if m else (err.args[0] if err.args else "?")
-            raise _InputError(f"RESULT: {str(result)!r} lacks the variable {name!r} that the overview needs "
+            raise InputError(f"RESULT: {str(result)!r} lacks the variable {name!r} that the overview needs "
                               "(plot one variable with --var)") from None
     else:
         da = ds[var]
@@ -352,7 +352,7 @@ def plot(
         try:
             fig = plots.plot_variable(da)
         except ValueError as err:
-            raise _InputError(f"--var {var}: {err}") from None
+            raise InputError(f"--var {var}: {err}") from None
     path = plots.save(fig, out, dpi=dpi, format=fmt)
     typer.echo(f"wrote {path}")
 
@@ -511,7 +511,7 @@ def _remove_new_files(folder: Path, before: set[Path]) -> None:
 
 
 @app.command()
-@_guard
+@guard
 def reproduce(
     chapter: Annotated[str, typer.Argument(help="Which figure set (e.g. chapter3, chapter4).")],
     out: Annotated[Path, typer.Option("--out", "-o", help="Directory for the figures (created).")],
@@ -529,31 +529,31 @@ def reproduce(
     from coaxflow.studies import STUDIES
 
     if chapter not in STUDIES:
-        raise _InputError(f"CHAPTER: unknown figure set {chapter!r}; choose one of {', '.join(sorted(STUDIES))}")
+        raise InputError(f"CHAPTER: unknown figure set {chapter!r}; choose one of {', '.join(sorted(STUDIES))}")
     options = {}
     if data is not None:
         if "data" not in inspect.signature(STUDIES[chapter]).parameters:
-            raise _InputError(f"--data: {chapter} does not read a dataset (only chapter7 does)")
+            raise InputError(f"--data: {chapter} does not read a dataset (only chapter7 does)")
         if not data.is_file():
-            raise _InputError(f"--data: {data}: no such file")
+            raise InputError(f"--data: {data}: no such file")
         options["data"] = data
     if lift_slope is not None:
         if "lift_slope" not in inspect.signature(STUDIES[chapter]).parameters:
-            raise _InputError(f"--lift-slope: {chapter} has no lift-slope choice (only chapter6 does)")
+            raise InputError(f"--lift-slope: {chapter} has no lift-slope choice (only chapter6 does)")
         if not (0.0 < lift_slope <= 10.0):  # the models' range; False for NaN
-            raise _InputError(f"--lift-slope: must be in (0, 10] per rad, got {lift_slope:g}")
+            raise InputError(f"--lift-slope: must be in (0, 10] per rad, got {lift_slope:g}")
         options["lift_slope"] = lift_slope
     if quick:
         if "quick" not in inspect.signature(STUDIES[chapter]).parameters:
-            raise _InputError(f"--quick: {chapter} has no reduced run")
+            raise InputError(f"--quick: {chapter} has no reduced run")
         options["quick"] = True
     if format not in plots.FORMATS:
-        raise _InputError(f"--format: choose one of {', '.join(plots.FORMATS)}, got {format!r}")
+        raise InputError(f"--format: choose one of {', '.join(plots.FORMATS)}, got {format!r}")
     dpi = _dpi(dpi)
     try:
         check_directory(out, "--out")
     except ValueError as err:
-        raise _InputError(str(err)) from None
+        raise InputError(str(err)) from None
     import matplotlib
 
     matplotlib.use("Agg")
@@ -579,7 +579,7 @@ def reproduce(
 
 
 @app.command()
-@_guard
+@guard
 def bench(
     quick: Annotated[bool, typer.Option("--quick", help="Short smoke run (fewer steps; figures less stable).")] = False,
     json_out: Annotated[Path | None, typer.Option("--json", help="Also write the records as JSON to this file.")] = None,
@@ -589,12 +589,12 @@ def bench(
     from coaxflow.bench import default_cases, format_benchmarks, run_benchmarks
 
     if json_out is not None:
-        json_out = _out(json_out, "--json")
+        json_out = output_path(json_out, "--json")
     cases, notes = default_cases(quick=quick)
     if case:
         chosen = [c for c in cases if any(text in c.name for text in case)]
         if not chosen:
-            raise _InputError(f"--case: no case name contains {' or '.join(map(repr, case))}; the cases are: "
+            raise InputError(f"--case: no case name contains {' or '.join(map(repr, case))}; the cases are: "
                               + "; ".join(c.name for c in cases))
         cases = chosen
     for note in notes:

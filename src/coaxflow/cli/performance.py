@@ -11,7 +11,7 @@ from typing import Annotated
 
 import typer
 
-from coaxflow.cli._app import _InputError, _guard, _out, app
+from coaxflow.cli._app import InputError, guard, output_path, app
 from coaxflow.config import parse_config, read_toml
 
 #: The columns of the text table, in order (``theta_L``, ``C_T_L``, ``C_Q_L`` only for two rotors).
@@ -25,34 +25,34 @@ def _thrusts(first: list[float], extra: list[str]) -> list[float]:
         try:
             values.append(float(item))
         except ValueError:
-            raise _InputError(f"--thrust: {item!r} is not a number (give the total C_T values after --thrust)") from None
+            raise InputError(f"--thrust: {item!r} is not a number (give the total C_T values after --thrust)") from None
     bad = [v for v in values if not (0.0 < v <= 0.1)]
     if bad:
-        raise _InputError(f"--thrust: each total C_T must be in (0, 0.1] (one disk area), got {bad[0]:g}")
+        raise InputError(f"--thrust: each total C_T must be in (0, 0.1] (one disk area), got {bad[0]:g}")
     return values
 
 
 def read_polar_csv(path: Path) -> tuple[list[float], list[float]]:
     """Measured ``C_T``, ``C_Q`` from a CSV with those columns ('#' lines are comments)."""
     if not path.is_file():
-        raise _InputError(f"--data: {path}: no such file")
+        raise InputError(f"--data: {path}: no such file")
     try:
         lines = [ln for ln in path.read_text(encoding="utf-8").splitlines() if ln.strip() and not ln.lstrip().startswith("#")]
         rows = list(csv.DictReader(lines))
     except (OSError, UnicodeDecodeError, csv.Error) as err:
-        raise _InputError(f"--data: cannot read {path} as CSV ({err})") from None
+        raise InputError(f"--data: cannot read {path} as CSV ({err})") from None
     if not rows or not {"C_T", "C_Q"} <= set(rows[0]):
-        raise _InputError(f"--data: {path} needs the columns C_T and C_Q (got {', '.join(rows[0]) if rows else 'no rows'})")
+        raise InputError(f"--data: {path} needs the columns C_T and C_Q (got {', '.join(rows[0]) if rows else 'no rows'})")
     try:
         ct = [float(r["C_T"]) for r in rows]
         cq = [float(r["C_Q"]) for r in rows]
     except (TypeError, ValueError):
-        raise _InputError(f"--data: {path}: C_T and C_Q must be numbers in every row") from None
+        raise InputError(f"--data: {path}: C_T and C_Q must be numbers in every row") from None
     return ct, cq
 
 
 @app.command(context_settings={"allow_extra_args": True, "ignore_unknown_options": True})  # "-5" reaches the range check
-@_guard
+@guard
 def performance(
     ctx: typer.Context,
     config: Annotated[Path, typer.Argument(help="TOML configuration file (its trim table is replaced).")],
@@ -72,13 +72,13 @@ def performance(
 
     thrusts = _thrusts(thrust, list(ctx.args))
     if data is not None and plot is None:
-        raise _InputError("--data: the measured points are drawn on the figure; give --plot too")
+        raise InputError("--data: the measured points are drawn on the figure; give --plot too")
     measured = read_polar_csv(data) if data is not None else None
     if plot is not None:
-        plot = _out(plot, "--plot", suffixes=(".png", ".pdf", ".svg"))
+        plot = output_path(plot, "--plot", suffixes=(".png", ".pdf", ".svg"))
     data_ = read_toml(config)
     if not isinstance(data_.get("model"), dict):
-        raise _InputError(f"CONFIG: {config} has no [model] table")
+        raise InputError(f"CONFIG: {config} has no [model] table")
     # the polar sets the trim and the flow: validate the file with them (its own [trim] may not fit)
     data_["trim"] = {"mode": "torque-balance", "C_T": thrusts[0]}
     data_["model"] = {**data_["model"], "freestream": "momentum"}

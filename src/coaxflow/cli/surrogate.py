@@ -9,7 +9,7 @@ from typing import Annotated, Optional
 
 import typer
 
-from coaxflow.cli._app import _InputError, _guard, _out, app
+from coaxflow.cli._app import InputError, guard, output_path, app
 
 surrogate_app = typer.Typer(help="Surrogate models of the lower-disk velocity V_L(r, d, sigma, gamma) (Chapter 7).",
                             no_args_is_help=True)
@@ -30,15 +30,15 @@ def _params(pairs: list[str] | None) -> dict:
         key, sep, value = item.partition("=")
         key = key.strip().replace("-", "_")
         if not sep or not key:
-            raise _InputError(f"--param: expected NAME=VALUE, got {item!r}")
+            raise InputError(f"--param: expected NAME=VALUE, got {item!r}")
         if key in out:
-            raise _InputError(f"--param: {key} given twice")
+            raise InputError(f"--param: {key} given twice")
         out[key] = value.strip()
     return out
 
 
 @surrogate_app.command("train")
-@_guard
+@guard
 def train(
     data: Annotated[Path, typer.Argument(help="Dataset (parquet; .csv also read) with r, spacing, sigma, lock_number, V_L.")],
     model: Annotated[str, typer.Option("--model", "-m", help="Model name (see `coaxflow surrogate models`).")],
@@ -60,7 +60,7 @@ def train(
         if value is None:
             continue
         if key in hyper:
-            raise _InputError(f"{flag}: also given as --param {key}")
+            raise InputError(f"{flag}: also given as --param {key}")
         hyper[key] = value
     feats = None if features is None else [f.strip() for f in features.split(",") if f.strip()]
     try:
@@ -69,21 +69,21 @@ def train(
         for key in hyper:  # name the CLI flag when a flag does not apply to the model
             if key not in cls.PARAMS:
                 flag = {"max_depth": "--max-depth", "learning_rate": "--learning-rate", "trees": "--trees"}.get(key, f"--param {key}")
-                raise _InputError(f"{flag}: model {model!r} has no hyperparameter {key} "
+                raise InputError(f"{flag}: model {model!r} has no hyperparameter {key} "
                                   f"(it has {', '.join(cls.PARAMS)})")
-        out = _out(out)
+        out = output_path(out)
         if out.exists() and data.exists() and out.resolve() == data.resolve():
-            raise _InputError("--out: must not be the dataset itself")
+            raise InputError("--out: must not be the dataset itself")
         frame = sg.read_table(data)
         est, scores = sg.train(frame, model, sp, seed=seed, features=feats, **hyper)
         sg.save(est, out)
     except sg.SurrogateError as err:
-        raise _InputError(str(err)) from None
+        raise InputError(str(err)) from None
     typer.echo(json.dumps(_clean({"model": model, "split": str(sp), "seed": seed, **scores, "out": str(out)})))
 
 
 @surrogate_app.command("evaluate")
-@_guard
+@guard
 def evaluate(
     model_file: Annotated[Path, typer.Argument(metavar="MODEL", help="A model written by `coaxflow surrogate train`.")],
     data: Annotated[Path, typer.Argument(help="Dataset with the model's feature columns and V_L.")],
@@ -97,13 +97,13 @@ def evaluate(
         frame = sg.read_table(data)
         scores = sg.evaluate(est, frame, held_out=held_out)
     except sg.SurrogateError as err:
-        raise _InputError(str(err)) from None
+        raise InputError(str(err)) from None
     info = {"model": est.name, "split": est.info.get("split") if held_out else "all", "seed": est.seed}
     typer.echo(json.dumps(_clean({**info, **scores})))
 
 
 @surrogate_app.command("models")
-@_guard
+@guard
 def models():
     """List the models: one per line, its name then its one-line description."""
     from coaxflow.surrogate.registry import MODELS

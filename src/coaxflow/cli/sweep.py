@@ -10,7 +10,7 @@ from typing import Annotated
 import typer
 
 from coaxflow._io import atomic_path
-from coaxflow.cli._app import _InputError, _guard, _out, app
+from coaxflow.cli._app import InputError, guard, output_path, app
 from coaxflow.config import ConfigError
 from coaxflow.paths import remove_directory
 
@@ -23,13 +23,13 @@ def parts_dir(out: Path) -> Path:
     return out.with_name(out.name + ".parts")
 
 
-def _option(err: ConfigError) -> _InputError:
+def _option(err: ConfigError) -> InputError:
     """Name the command-line option behind an engine error (``scheduler:`` → ``--scheduler:``)."""
     msg = str(err)
     for field, option in (("scheduler: ", "--scheduler: "), ("workers: ", "--workers: "), ("checkpoint: ", "--resume: ")):
         if msg.startswith(field):
-            return _InputError(option + msg.removeprefix(field))
-    return _InputError(msg)
+            return InputError(option + msg.removeprefix(field))
+    return InputError(msg)
 
 
 def _interrupted(err: KeyboardInterrupt, parts: Path) -> typer.Exit:
@@ -45,7 +45,7 @@ def cap_workers(workers: int | None) -> int | None:
     if workers is None:
         return None
     if workers < 1:
-        raise _InputError(f"--workers: must be at least 1 (got {workers})")
+        raise InputError(f"--workers: must be at least 1 (got {workers})")
     from coaxflow.sweep.backends import default_workers
 
     cores = default_workers()
@@ -56,7 +56,7 @@ def cap_workers(workers: int | None) -> int | None:
 
 
 @app.command()
-@_guard
+@guard
 def sweep(
     sweep_file: Annotated[Path, typer.Argument(metavar="SWEEP.toml", help="Run configuration plus a \\[sweep] table of dotted keys and lists.")],
     out: Annotated[Path, typer.Option("--out", "-o", help="Result file (netCDF, .nc); finished cases are kept in RESULT.nc.parts/ until it is written.")],
@@ -73,9 +73,9 @@ def sweep(
 
     base, axes = load_sweep(sweep_file)
     plan = plan_sweep(base, axes)
-    out = _out(out, suffixes=(".nc",))
+    out = output_path(out, suffixes=(".nc",))
     if workers is not None and scheduler is not None:
-        raise _InputError("--workers: not used with --scheduler (the cluster's workers run the cases)")
+        raise InputError("--workers: not used with --scheduler (the cluster's workers run the cases)")
     workers = cap_workers(workers)
     parts = parts_dir(out)
     try:
@@ -108,7 +108,7 @@ def sweep(
 
 
 @app.command()
-@_guard
+@guard
 def dataset(
     name: Annotated[str, typer.Argument(help="Which dataset: chapter7.")],
     out: Annotated[Path | None, typer.Option("--out", "-o", help="Table file (.parquet); finished cases are kept in DATA.parquet.parts/ until it is written.")] = None,
@@ -123,21 +123,21 @@ def dataset(
     from coaxflow.sweep import plan_sweep
 
     if name not in RECIPES:
-        raise _InputError(f"NAME: unknown dataset {name!r}; choose one of {', '.join(sorted(RECIPES))}")
+        raise InputError(f"NAME: unknown dataset {name!r}; choose one of {', '.join(sorted(RECIPES))}")
     recipe = RECIPES[name](quick=quick)
     if print_config:
         typer.echo(config_toml(recipe.base), nl=False)
         return
     if out is None:
-        raise _InputError("--out: give the table file to write (DATA.parquet), or --print-config")
+        raise InputError("--out: give the table file to write (DATA.parquet), or --print-config")
     try:
         import pandas  # noqa: F401
         import pyarrow  # noqa: F401
     except ImportError:
-        raise _InputError("--out: writing parquet needs pandas and pyarrow (pip install 'coaxflow[data]')") from None
-    out = _out(out, suffixes=(".parquet",))
+        raise InputError("--out: writing parquet needs pandas and pyarrow (pip install 'coaxflow[data]')") from None
+    out = output_path(out, suffixes=(".parquet",))
     if workers is not None and scheduler is not None:
-        raise _InputError("--workers: not used with --scheduler (the cluster's workers run the cases)")
+        raise InputError("--workers: not used with --scheduler (the cluster's workers run the cases)")
     workers = cap_workers(workers)
     plan = plan_sweep(recipe.base, recipe.axes)  # every case valid before any work
     parts = parts_dir(out)

@@ -12,7 +12,7 @@ from typing import Annotated
 import typer
 
 from coaxflow._io import check_free_space, write_bytes_atomic
-from coaxflow.cli._app import _InputError, _guard, _out, app
+from coaxflow.cli._app import InputError, guard, output_path, app
 
 #: Example values of the optional keys that have no default (shown commented out).
 _EXAMPLES = {"lock_number": 5.0, "p_squared": 1.08, "freestream": 0.1, "theta_U": 0.2, "theta_L": 0.3, "ramp_time": 2.0,
@@ -143,7 +143,7 @@ def template(kind: str, trim: str = "load-sharing", case: str | None = None) -> 
 
 
 @app.command()
-@_guard
+@guard
 def init(
     kind: Annotated[str, typer.Argument(help="Model kind: poc-single, poc-coaxial, infinite-blade or finite-blade.")],
     trim: Annotated[str, typer.Option("--trim", help="Trim mode of the [trim] table: load-sharing, pitch, wind-turbine or torque-balance (as the kind allows).")] = "load-sharing",
@@ -156,22 +156,22 @@ def init(
     from coaxflow.models import MODELS
 
     if kind not in MODELS:
-        raise _InputError(f"KIND: unknown model kind {kind!r}; choose one of {', '.join(MODELS)}")
+        raise InputError(f"KIND: unknown model kind {kind!r}; choose one of {', '.join(MODELS)}")
     modes = MODELS[kind].config_table.trim_modes
     if trim not in modes:
-        raise _InputError(f"--trim: kind = '{kind}' takes {', '.join(modes)}, not {trim!r}")
+        raise InputError(f"--trim: kind = '{kind}' takes {', '.join(modes)}, not {trim!r}")
     if case is not None:
         if case not in CASES:
-            raise _InputError(f"--case: unknown case {case!r}; choose one of {', '.join(CASES)}")
+            raise InputError(f"--case: unknown case {case!r}; choose one of {', '.join(CASES)}")
         if CASES[case]["kind"] != kind:
-            raise _InputError(f"--case: case {case} is of kind '{CASES[case]['kind']}', not '{kind}'")
+            raise InputError(f"--case: case {case} is of kind '{CASES[case]['kind']}', not '{kind}'")
         if trim != "load-sharing":
-            raise _InputError(f"--trim: case {case} sets its own trim ({CASES[case]['trim']}); give one of them")
+            raise InputError(f"--trim: case {case} sets its own trim ({CASES[case]['trim']}); give one of them")
     typer.echo(template(kind, trim, case), nl=False)
 
 
 @app.command()
-@_guard
+@guard
 def schema():
     """Print the JSON schema of a configuration (every table, key, type, range and default)."""
     from coaxflow.config import Config
@@ -180,7 +180,7 @@ def schema():
 
 
 @app.command()
-@_guard
+@guard
 def export(
     result: Annotated[Path, typer.Argument(help="Result file written by `coaxflow run` (.nc).")],
     out: Annotated[Path, typer.Option("--out", "-o", help="Table file (.csv or .parquet).")],
@@ -196,28 +196,28 @@ def export(
 
     fmt = format or out.suffix.lower().lstrip(".")
     if fmt not in ("csv", "parquet"):
-        raise _InputError(f"--format: choose csv or parquet, got {format or out.suffix or 'no suffix on --out'!r}")
-    out = _out(out, suffixes=(f".{fmt}",))
+        raise InputError(f"--format: choose csv or parquet, got {format or out.suffix or 'no suffix on --out'!r}")
+    out = output_path(out, suffixes=(f".{fmt}",))
     try:
         import pandas  # noqa: F401
 
         if fmt == "parquet":
             import pyarrow  # noqa: F401
     except ImportError:
-        raise _InputError(f"--format: writing {fmt} needs pandas{' and pyarrow' if fmt == 'parquet' else ''} (pip install 'coaxflow[data]')") from None
+        raise InputError(f"--format: writing {fmt} needs pandas{' and pyarrow' if fmt == 'parquet' else ''} (pip install 'coaxflow[data]')") from None
     ds = load_result(result)
     from coaxflow.solution import table_rows, to_table
 
     try:
         rows = table_rows(ds, var)
     except KeyError as err:
-        raise _InputError(f"--var: {err.args[0]}") from None
+        raise InputError(f"--var: {err.args[0]}") from None
     if rows > MAX_EXPORT_ROWS:
-        raise _InputError(f"--var: the table would have {rows:,} rows (at most {MAX_EXPORT_ROWS:,}); export fewer variables with --var")
+        raise InputError(f"--var: the table would have {rows:,} rows (at most {MAX_EXPORT_ROWS:,}); export fewer variables with --var")
     try:
         check_free_space(out, rows * 40.0, "--out")
     except ValueError as err:
-        raise _InputError(str(err)) from None
+        raise InputError(str(err)) from None
     df = to_table(ds, var)
     data = _parquet_bytes(df, ds) if fmt == "parquet" else df.to_csv(index=False).encode()
     write_bytes_atomic(out, data)
