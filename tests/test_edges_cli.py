@@ -87,3 +87,25 @@ def test_a_negative_number_in_a_list_option_names_the_option_and_range(args, opt
     lines = res.stderr.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith(f"coaxflow: error: {option}:") and "No such option" not in lines[0]
     assert ("≥ 0" in lines[0]) if option == "--freq" else ("(0, 0.1]" in lines[0])
+
+
+def test_stability_explains_the_state_names_it_lists(tmp_path):
+    """Item 10: the dominant-state columns name states like alpha_U[c0_2], z_U[1s], b_L; the report
+    explains each pattern it used, once, and only those."""
+    import tomllib
+
+    from coaxflow.cli.analysis import _STATE_NAMES
+
+    res = _cli("stability", EXAMPLES / "infinite_blade.toml")
+    assert res.returncode == 0, res.stderr
+    texts = {prefix: text for prefix, text in _STATE_NAMES}
+    assert res.stdout.count(texts["alpha_"]) == 1 and res.stdout.count(texts["b_"]) == 1
+    assert texts["z_"] not in res.stdout  # no multiblade coordinates in an infinite-blade model
+    cfg = tomllib.loads((EXAMPLES / "finite_blade.toml").read_text())
+    cfg["model"] |= {"harmonics": 1, "states": 1}
+    small = tmp_path / "small.toml"
+    small.write_text("\n".join(f"[{t}]\n" + "\n".join(f"{k} = {v!r}".replace("'", '"').replace("True", "true").replace("False", "false")
+                                                      for k, v in tab.items()) for t, tab in cfg.items()) + "\n")
+    res = _cli("stability", small, "--roots", "8")
+    assert res.returncode == 0, res.stderr
+    assert texts["z_"] in res.stdout and texts["b_"] not in res.stdout

@@ -61,6 +61,7 @@ def stability(
         dom = ", ".join(f"{lab} ({p:.2f})" for lab, p in r.participation if lab in r.dominant())
         tau = 1.0 / abs(r.growth_rate) if r.growth_rate != 0 else math.inf
         typer.echo(f"{i:>3}  {r.growth_rate:>12.6g}  {r.frequency:>12.6g}  {r.damping_ratio:>9.4f}  {tau:>10.4g}  {dom}")
+    _print_state_legend(spec.roots)
 
 
 def _print_floquet(cfg, st, spec) -> None:
@@ -79,6 +80,25 @@ def _print_floquet(cfg, st, spec) -> None:
         mult = f" (×{r.multiplicity})" if r.multiplicity > 1 else ""
         typer.echo(f"{i:>3}  {r.modulus:>10.6g}  {arg:>11.3f}  {r.growth_rate:>11.6g}  {r.frequency:>11.6g}  "
                    f"{r.per_revolution:>8.4g}  {dom}{mult}")
+    _print_state_legend(spec.roots)
+
+
+#: What each state-label pattern of the models means (the legend under the stability tables).
+_STATE_NAMES = (
+    ("alpha_", "alpha_X[c{m}_{n}] / alpha_X[s{m}_{n}]: rotor X's cosine / sine inflow state of harmonic m, radial index n "
+               "(alpha_X alone: the single inflow state of the proof of concept)"),
+    ("z_", "z_X[mode], zdot_X[mode]: rotor X's flapping in multiblade coordinates and its rate "
+           "(mode 0 collective, kc / ks k-th cyclic, d differential)"),
+    ("b_", "b_X, bdot_X: rotor X's flapping angle and rate (infinite blades: one coning angle)"),
+)
+
+
+def _print_state_legend(roots) -> None:
+    """One line per label pattern that appears among the dominant states (issue 28, item 10)."""
+    labels = {lab for r in roots for lab, _ in r.participation if lab in r.dominant()}
+    for prefix, text in _STATE_NAMES:
+        if any(lab.startswith(prefix) or lab.startswith(prefix.replace("_", "dot_")) for lab in labels):
+            typer.echo(f"  {text}")
 
 
 def _frequencies(ctx: typer.Context, freq: list[str] | None) -> list[float]:
