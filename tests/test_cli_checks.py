@@ -74,7 +74,9 @@ def test_benchmark_records_are_consistent_and_fast_beats_march():
     recs = {r["method"]: r for r in run_benchmarks([case], repeat=3)}
     assert set(recs) == {"fast", "march", "convolution"}
     assert recs["fast"]["steps"] == 400  # t_fast / dt
-    assert recs["march"]["steps"] == recs["convolution"]["steps"] == 20  # steps between d̄ = 1 and t = 2 (full window)
+    for m in ("march", "convolution"):  # steps between d̄ = 1 and t = 2 (full window), or all 40 (set-up dominated)
+        assert recs[m]["steps"] == {"full window": 20, "whole run": 40}[recs[m]["timing"]], recs[m]
+    assert recs["march"]["timing"] == "full window"  # march's per-step work dominates its set-up here
     for r in recs.values():
         assert r["window_steps"] == 20 and r["n_states"] == 6 and r["n_costates"] == 1
         assert r["us_per_step"] == pytest.approx(1e6 * r["seconds"] / r["steps"], rel=1e-12)

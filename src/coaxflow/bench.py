@@ -166,24 +166,34 @@ def _time_solver(method: str, system: DelaySystem, inputs, delta_T, dt: float, t
 
 
 def _time_window_steps(
-    method: str, system: DelaySystem, inputs, delta_T, dt: float, t_ref: float, quick: bool = False
-) -> tuple[float, int]:
+    method: str, system: DelaySystem, inputs, delta_T, dt: float, t_ref: float, quick: bool = False, repeat: int = 1
+) -> tuple[float, int, str]:
     """Per-step cost of a reference solver with the window fully loaded (``quick``: plain average).
 
     Two runs (to ``d̄`` and to ``t_ref > d̄``); the difference covers only steps whose window is
     full, where the reference solvers' cost per step is steady (the first delay, with a partly
-    loaded window, is cheaper for them and would flatter them).
+    loaded window, is cheaper for them and would flatter them). Returns the seconds, the steps they
+    cover and which of the two was timed (``"full window"`` or ``"whole run"``).
     """
     if quick:
-        return _time_solver(method, system, inputs, delta_T, dt, dt * round(t_ref / dt))
+        secs, n = _time_solver(method, system, inputs, delta_T, dt, dt * round(t_ref / dt))
+        return secs, n, "whole run"
     d = system.delay
     t_a = dt * math.floor(d / dt + 1e-9)
     t_b = dt * round(t_ref / dt)
-    sa, na = _time_solver(method, system, inputs, delta_T, dt, t_a)
-    sb, nb = _time_solver(method, system, inputs, delta_T, dt, t_b)
+    # A pair whose difference is small is timed again (best of up to ``repeat`` interleaved pairs):
+    # one noisy pair on a loaded machine must not decide the fallback below, which changes what the
+    # record counts. Long runs, whose difference is large, are timed once.
+    sa = sb = math.inf
+    for _ in range(max(1, repeat)):
+        a, na = _time_solver(method, system, inputs, delta_T, dt, t_a)
+        b, nb = _time_solver(method, system, inputs, delta_T, dt, t_b)
+        sa, sb = min(sa, a), min(sb, b)
+        if sb - sa > 0.25 * sb:
+            break
     if sb - sa <= 0.05 * sb:  # set-up dominates (periodic kernels): the difference is timer noise
-        return sb, nb
-    return sb - sa, nb - na
+        return sb, nb, "whole run"
+    return sb - sa, nb - na, "full window"
 
 
 def _time_fast(system, inputs, delta_T, dt, t_end, repeat) -> tuple[float, int, float, float]:
@@ -234,7 +244,9 @@ def run_benchmarks(
     Records: ``case``, ``method``, ``n_states``, ``n_costates``, ``window_steps`` (d̄/dt),
     ``dt``, ``steps`` timed, ``seconds``, ``us_per_step`` (wall), ``cpu_us_per_step`` (``fast`` and
     ``stepper``), ``realtime_factor`` (Ω = 40 rad/s, from wall time),
-    ``speedup`` (for ``fast``: dict of µs-per-step ratios over the other methods), ``note``.
+    ``speedup`` (for ``fast``: dict of µs-per-step ratios over the other methods), ``note``,
+    ``timing`` (reference solvers: ``"full window"`` when ``steps`` counts only the steps after
+    the first delay, ``"whole run"`` when set-up dominates or ``quick`` is set).
     Cases with ``stepper_dt`` also time the real-time stepper's compiled loop
     (:meth:`~coaxflow.stepper.Stepper.run`) with each kernel (method ``"stepper"``, field
     ``kernel``, with ``cpu_us_per_step``; the specialised kernel is left out of ``quick`` runs,
@@ -276,7 +288,9 @@ def run_benchmarks(
                     rec["plan_seconds"] = plan_s
                     rec["cpu_us_per_step"] = 1e6 * cpu / steps
                 else:
-                    secs, steps = _time_window_steps(method, system, inputs, delta_T, dt, case.t_reference, quick)
+                    secs, steps, rec["timing"] = _time_window_steps(
+                        method, system, inputs, delta_T, dt, case.t_reference, quick, repeat
+                    )
             except FloatingPointError as exc:
                 rec.update(steps=0, seconds=math.nan, us_per_step=math.nan, realtime_factor=math.nan, note=str(exc))
                 records.append(rec)
