@@ -209,6 +209,14 @@ def test_frequency_response_refuses_periodic_systems():
     assert an.frequency_response(flat, input="theta_U", output="V_L", freq=[1.0]).response.shape == (1, 3)
     with pytest.raises(an.AnalysisInputError, match="^--output: 'b_U' has periodic coefficients"):
         an.frequency_response(flat, input="theta_U", output="b_U", freq=[1.0])
+    # ... which the harmonic transfer function takes: constant dynamics seen by a rotating blade
+    # (harmonics of 1/rev); a collective input moves only the collective flap z_U[0], so every
+    # blade's b_U is z_U[0]'s transfer function at ω and nothing at ω ± 1, ω ± 2
+    h = an.harmonic_response(flat, input="theta_U", output="b_U", freq=[0.5], sidebands=2)
+    assert h.base == pytest.approx(1.0) and h.sidebands == (-2, -1, 0, 1, 2)
+    z0 = an.frequency_response(flat, input="theta_U", output="z_U[0]", freq=[0.5]).response[0, 0]
+    np.testing.assert_allclose(h.sideband(0)[0], [z0] * 3, rtol=1e-12)
+    assert np.max(np.abs(np.delete(h.response[0], 2, axis=0))) < 1e-14
 
 
 # ---------------------------------------------------------------------------------------------
@@ -647,6 +655,6 @@ def test_cli_stability_finite_blade(tmp_path):
     assert out["rightmost"]["dominant"][0].startswith("z_")
     text = CliRunner().invoke(app, ["stability", "examples/finite_blade.toml", "--roots", "2"])
     assert text.exit_code == 0 and "stable: dominant Floquet multiplier |μ| = 0.795125" in text.stdout
-    bad = CliRunner().invoke(app, ["response", "examples/finite_blade.toml", "--input", "theta_U", "--output", "V_L", "--freq", "1"])
-    assert bad.exit_code == 2 and bad.stderr.strip().startswith("coaxflow: error: model.kind: 'finite-blade' with harmonics = 3")
-    assert len(bad.stderr.strip().splitlines()) == 1
+    # the periodic system's frequency response is its harmonic transfer function (tests/test_harmonic_response.py)
+    htf = CliRunner().invoke(app, ["response", "examples/finite_blade.toml", "--input", "theta_U", "--output", "V_L", "--freq", "1"])
+    assert htf.exit_code == 0 and htf.stdout.startswith("harmonic transfer function (periodic coefficients, Ω = 3 ")

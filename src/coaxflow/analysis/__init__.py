@@ -73,7 +73,8 @@ from coaxflow.analysis.floquet_multipliers import (  # the limits, as before the
     floquet,
 )
 from coaxflow.analysis.hill import HILL_MAX_FILL
-from coaxflow.analysis.response import FrequencyResponse, frequency_response, parse_output_spec, transfer_function
+from coaxflow.analysis.harmonic_response import HarmonicResponse, has_periodic_map
+from coaxflow.analysis.response import FrequencyResponse, frequency_response, harmonic_response, parse_output_spec, transfer_function
 from coaxflow.analysis.spectrum import FloquetMode, FloquetSpectrum, Root, Spectrum
 from coaxflow.analysis.stability_summary import (
     FloquetStability,
@@ -104,6 +105,9 @@ __all__ = [
     "RootCount",
     "generator_matrix",
     "frequency_response",
+    "harmonic_response",
+    "HarmonicResponse",
+    "has_periodic_map",
     "parse_output_spec",
     "floquet",
     "floquet_stability",

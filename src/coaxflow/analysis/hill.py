@@ -16,7 +16,7 @@ import numpy as np
 from coaxflow.analysis.base import AnalysisError
 from coaxflow.system import DelaySystem
 
-__all__ = ["Hill", "HillFailure", "HILL_MAX_FILL", "check_hill_size"]
+__all__ = ["Hill", "HillFailure", "HILL_MAX_FILL", "check_hill_size", "block_toeplitz"]
 
 #: Largest estimated fill (complex entries) of the sparse LU of Hill's matrix.
 HILL_MAX_FILL = 4.0e7
@@ -33,6 +33,29 @@ def check_hill_size(system: DelaySystem, K: int, J: int) -> None:
             f"would need about {fill:.3g} entries in its factors (limit {HILL_MAX_FILL:.3g}); "
             "use fewer inflow harmonics or states"
         )
+
+
+def block_toeplitz(blocks: dict, shape: tuple[int, int], K: int):
+    """Block Toeplitz matrix 𝒯(X) (CSR, complex) of harmonics ``{j: X_j}`` truncated at ``|k| ≤ K``.
+
+    Block row ``k`` and column ``m`` (both from −K to K) hold ``X_{k−m}``: the harmonic ``k`` of
+    ``X(t) y(t)`` for ``y = Σ_m Y_m e^{imΩt}`` (docs/analysis.md eq. 7.4).
+    """
+    import scipy.sparse as sps
+
+    r, c = shape
+    nk = 2 * int(K) + 1
+    rows, cols, vals = [], [], []
+    for j, X in blocks.items():
+        nz = np.nonzero(X)
+        for a in range(max(0, j), min(nk, nk + j)):  # block row k = a − K, column m = k − j
+            rows.append(nz[0] + a * r)
+            cols.append(nz[1] + (a - j) * c)
+            vals.append(X[nz])
+    if not rows:
+        return sps.csr_matrix((nk * r, nk * c), dtype=complex)
+    return sps.csr_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
+                          shape=(nk * r, nk * c), dtype=complex)  # fmt: skip
 
 
 class HillFailure(ArithmeticError):
@@ -78,21 +101,7 @@ class Hill:
         self.I = sps.identity(self.N, dtype=complex, format="csr")
 
     def _toeplitz(self, blocks: dict, shape):
-        import scipy.sparse as sps
-
-        r, c = shape
-        nk = self.ks.size
-        rows, cols, vals = [], [], []
-        for j, X in blocks.items():
-            nz = np.nonzero(X)
-            for a in range(max(0, j), min(nk, nk + j)):  # block row k = a − K, column m = k − j
-                rows.append(nz[0] + a * r)
-                cols.append(nz[1] + (a - j) * c)
-                vals.append(X[nz])
-        if not rows:
-            return sps.csr_matrix((nk * r, nk * c), dtype=complex)
-        return sps.csr_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
-                              shape=(nk * r, nk * c), dtype=complex)  # fmt: skip
+        return block_toeplitz(blocks, shape, self.K)
 
     def _parts(self, s: complex, derivative: bool):
         import scipy.sparse as sps

@@ -21,7 +21,10 @@ from coaxflow.analysis.base import AnalysisError, AnalysisInputError, system_of
 from coaxflow.analysis.characteristic import Characteristic, OutputRows
 from coaxflow.system import DelaySystem
 
-__all__ = ["FrequencyResponse", "frequency_response", "transfer_function", "parse_output_spec", "output_rows", "input_index"]
+__all__ = [
+    "FrequencyResponse", "frequency_response", "harmonic_response", "transfer_function", "parse_output_spec", "output_rows",
+    "row_selection", "input_index",
+]
 
 _STATION = re.compile(r"^\s*(r|psi|psi_deg)\s*=\s*([-+0-9.eE]+)\s*$")
 
@@ -63,15 +66,10 @@ def _same_station(a, b) -> bool:
     return math.isclose(a[0], b[0], abs_tol=1e-9) and math.isclose((a[1] - b[1] + 180.0) % 360.0 - 180.0, 0.0, abs_tol=1e-9)
 
 
-def output_rows(system: DelaySystem, name: str, station) -> OutputRows:
-    n, p, nc = system.n_states, system.n_inputs, system.n_costates
+def row_selection(system: DelaySystem, name: str, station) -> tuple[tuple[str, ...], np.ndarray]:
+    """Labels and row indices of output (or state) ``name``, all rows or the one at ``station``."""
     if name in system.outputs:
         o = system.outputs[name]
-        if any(f"{name}.{part}" in system.periodic for part in ("C", "C_delay", "E_costate", "E_terminal", "D")):
-            raise AnalysisInputError(
-                f"--output: {name!r} has periodic coefficients (e.g. a blade's flapping seen in the rotating frame); "
-                "a frequency response needs a constant output map"
-            )
         coords = tuple(system.output_coords.get(name, ())) or tuple(str(i) for i in range(o.C.shape[0]))
         rows = np.arange(o.C.shape[0])
         if station is not None:
@@ -80,18 +78,32 @@ def output_rows(system: DelaySystem, name: str, station) -> OutputRows:
                 have = ", ".join(coords)
                 raise AnalysisInputError(f"--output: output {name!r} has no station r={station[0]:g},psi={station[1]:g} (stations: {have})")
             rows = np.array(hits[:1])
-        return OutputRows(name, tuple(coords[i] for i in rows), o.C[rows], o.C_delay[rows], o.E_costate[rows], o.D[rows])
+        return tuple(coords[i] for i in rows), rows
     if name in system.state_labels:
         if station is not None:
             raise AnalysisInputError(f"--output: {name!r} is a state; it has no stations")
-        i = system.state_labels.index(name)
-        C = np.zeros((1, n))
-        C[0, i] = 1.0
-        return OutputRows(name, (name,), C, np.zeros((1, n)), np.zeros((1, nc)), np.zeros((1, p)))
+        return (name,), np.array([0])
     raise AnalysisInputError(
         f"--output: unknown output {name!r}; choose from {', '.join(sorted(system.outputs))} "
         f"or a state ({', '.join(system.state_labels)})"
     )
+
+
+def output_rows(system: DelaySystem, name: str, station) -> OutputRows:
+    n, p, nc = system.n_states, system.n_inputs, system.n_costates
+    coords, rows = row_selection(system, name, station)
+    if name in system.outputs:
+        o = system.outputs[name]
+        if any(f"{name}.{part}" in system.periodic for part in ("C", "C_delay", "E_costate", "E_terminal", "D")):
+            raise AnalysisInputError(
+                f"--output: {name!r} has periodic coefficients (e.g. a blade's flapping seen in the rotating frame); "
+                "a frequency response needs a constant output map"
+            )
+        return OutputRows(name, coords, o.C[rows], o.C_delay[rows], o.E_costate[rows], o.D[rows])
+    i = system.state_labels.index(name)
+    C = np.zeros((1, n))
+    C[0, i] = 1.0
+    return OutputRows(name, coords, C, np.zeros((1, n)), np.zeros((1, nc)), np.zeros((1, p)))
 
 
 def input_index(system: DelaySystem, name: str) -> int:
@@ -189,6 +201,35 @@ def _with_station(config, station):
     return parse_config(data)
 
 
+def _prepare(config_or_system, output: str, station, freq, *, periodic: str):
+    """The system (rebuilt for a station off the output grid), the output name and station, and
+    the frequencies, checked (``periodic="refuse"``: constant coefficients only)."""
+    try:
+        name, st = parse_output_spec(output)
+        if station is not None:
+            st = parse_output_spec(f"{name}@{station}")[1] if isinstance(station, str) else (float(station[0]), float(station[1]))
+    except ValueError as err:
+        raise AnalysisInputError(f"--output: {err}") from None
+    w = np.atleast_1d(np.asarray(freq, dtype=float))
+    if w.ndim != 1 or w.size == 0 or not np.all(np.isfinite(w)) or np.any(w < 0):
+        raise AnalysisInputError("--freq: frequencies must be finite and ≥ 0 (rad per unit Ωt)")
+    system, config = system_of(config_or_system)
+    if periodic == "refuse":
+        _refuse_periodic_response(system, config)
+    if st is not None and config is not None and name in system.outputs:
+        coords = system.output_coords.get(name, ())
+        on_grid = any((c := _coord_station(x)) is not None and _same_station(c, st) for x in coords)
+        if not on_grid and any(_coord_station(x) is not None for x in coords):
+            from coaxflow.config import ConfigError
+            from coaxflow.models import build_model
+
+            try:
+                system = build_model(_with_station(config, st)).system()
+            except ConfigError as err:
+                raise AnalysisInputError(f"--output: station {st}: {err}") from None
+    return system, name, st, w
+
+
 def frequency_response(
     config_or_system, *, input: str, output: str, station: tuple[float, float] | str | None = None, freq: Sequence[float]
 ) -> FrequencyResponse:
@@ -207,28 +248,7 @@ def frequency_response(
     freq : sequence of float
         Angular frequencies ω ≥ 0 (rad per unit Ωt, i.e. per revolution).
     """
-    try:
-        name, st = parse_output_spec(output)
-        if station is not None:
-            st = parse_output_spec(f"{name}@{station}")[1] if isinstance(station, str) else (float(station[0]), float(station[1]))
-    except ValueError as err:
-        raise AnalysisInputError(f"--output: {err}") from None
-    w = np.atleast_1d(np.asarray(freq, dtype=float))
-    if w.ndim != 1 or w.size == 0 or not np.all(np.isfinite(w)) or np.any(w < 0):
-        raise AnalysisInputError("--freq: frequencies must be finite and ≥ 0 (rad per unit Ωt)")
-    system, config = system_of(config_or_system)
-    _refuse_periodic_response(system, config)
-    if st is not None and config is not None and name in system.outputs:
-        coords = system.output_coords.get(name, ())
-        on_grid = any((c := _coord_station(x)) is not None and _same_station(c, st) for x in coords)
-        if not on_grid and any(_coord_station(x) is not None for x in coords):
-            from coaxflow.config import ConfigError
-            from coaxflow.models import build_model
-
-            try:
-                system = build_model(_with_station(config, st)).system()
-            except ConfigError as err:
-                raise AnalysisInputError(f"--output: station {st}: {err}") from None
+    system, name, st, w = _prepare(config_or_system, output, station, freq, periodic="refuse")
     rows = output_rows(system, name, st)
     j = input_index(system, input)
     ch = Characteristic(system)
@@ -236,3 +256,40 @@ def frequency_response(
     if not np.all(np.isfinite(resp)):
         raise AnalysisError("the transfer function is not finite at some frequency (a root on the imaginary axis?)")
     return FrequencyResponse(input=input, output=name, coords=rows.coords, freq=w, response=resp)
+
+
+def harmonic_response(
+    config_or_system,
+    *,
+    input: str,
+    output: str,
+    station: tuple[float, float] | str | None = None,
+    freq: Sequence[float],
+    sidebands: int = 1,
+):
+    """Harmonic transfer function of a periodic system (docs/analysis.md §7.8, eq. 7.9).
+
+    Parameters
+    ----------
+    input, output, station, freq
+        As for :func:`frequency_response`; outputs with periodic coefficients (a blade's flapping
+        ``b_U`` in the rotating frame) are allowed, also on constant dynamics (``harmonics = 0``).
+    sidebands : int
+        Report the output harmonics ``ω + mΩ`` for ``|m| ≤ sidebands`` (0 to 16), Ω = 2π/T the
+        coefficients' fundamental (the blade-passage frequency for finite blades).
+
+    Returns
+    -------
+    HarmonicResponse
+        ``response[k, j, i]`` = ``T_m(iω_k)`` for ``m = sidebands[j]`` and output row ``i``.
+    """
+    from coaxflow.analysis.harmonic_response import harmonic_transfer
+
+    from coaxflow.analysis.harmonic_response import has_periodic_map
+
+    system, name, st, w = _prepare(config_or_system, output, station, freq, periodic="allow")
+    if not (system.is_periodic or has_periodic_map(system, name)):
+        raise AnalysisInputError("the system and the output have constant coefficients: use frequency_response (no sidebands)")
+    coords, rows = row_selection(system, name, st)
+    return harmonic_transfer(system, input_index=input_index(system, input), output=name, rows=rows, coords=coords,
+                             input_label=input, freq=w, sidebands=sidebands)  # fmt: skip

@@ -101,8 +101,26 @@ def _print_state_legend(roots) -> None:
             typer.echo(f"  {text}")
 
 
-def _frequencies(ctx: typer.Context, freq: list[str] | None) -> list[float]:
+def _frequencies(ctx: typer.Context, freq: list[str] | None, freq_range: tuple[str, str] | None, points: int) -> list[float]:
+    """``--freq F1 F2 ...`` or ``--freq-range FMIN FMAX --points N`` (log-spaced), checked."""
     tokens = list(freq or []) + list(ctx.args)
+    if freq_range is not None:
+        if tokens:
+            raise InputError("--freq-range: give either --freq F1 F2 ... or --freq-range FMIN FMAX, not both")
+        lo_hi = []
+        for part in freq_range:
+            try:
+                lo_hi.append(float(part))
+            except ValueError:
+                raise InputError(f"--freq-range: {part!r} is not a number") from None
+        lo, hi = lo_hi
+        if not (math.isfinite(lo) and math.isfinite(hi) and 0 < lo < hi):
+            raise InputError(f"--freq-range: FMIN and FMAX must be finite with 0 < FMIN < FMAX (rad per unit Ωt), got {lo:g} {hi:g}")
+        if not 2 <= points <= 10000:
+            raise InputError(f"--points: from 2 to 10000 frequencies, got {points}")
+        import numpy as np
+
+        return [float(v) for v in np.geomspace(lo, hi, points)]
     vals: list[float] = []
     for tok in tokens:
         for part in str(tok).replace(",", " ").split():
@@ -114,8 +132,14 @@ def _frequencies(ctx: typer.Context, freq: list[str] | None) -> list[float]:
                 raise InputError(f"--freq: frequencies must be finite and ≥ 0 (rad per unit Ωt), got {part}")
             vals.append(v)
     if not vals:
-        raise InputError("--freq: give at least one angular frequency (rad per unit Ωt), e.g. --freq 0.1 1 10")
+        raise InputError("--freq: give at least one angular frequency (rad per unit Ωt), e.g. --freq 0.1 1 10, or --freq-range 0.01 10")
     return vals
+
+
+def _gain_units(output: str) -> str:
+    """Units of a gain from a pitch input (rad) to ``output`` (the result variables' units, solution.py)."""
+    base = output.split("@")[0].split("_")[0]
+    return {"V": "(V/ΩR) per rad", "b": "rad per rad", "flap": "rad per rad"}.get(base, "per rad")
 
 
 @app.command(context_settings={"allow_extra_args": True, "ignore_unknown_options": True})  # "-5" reaches the range check
@@ -126,10 +150,18 @@ def response(
     input: Annotated[str, typer.Option("--input", help="Pitch input: theta_U or theta_L.")] = "",
     output: Annotated[str, typer.Option("--output", help="Output NAME or NAME@r=..,psi=.. (e.g. V_L@r=0.7,psi=0; b_U).")] = "",
     freq: Annotated[list[str] | None, typer.Option("--freq", help="Angular frequencies ω (rad per unit Ωt): --freq F1 F2 ...")] = None,
+    freq_range: Annotated[
+        tuple[str, str] | None, typer.Option("--freq-range", help="FMIN FMAX: log-spaced frequencies (rad per unit Ωt), with --points.")
+    ] = None,
+    points: Annotated[int, typer.Option("--points", help="Number of frequencies of --freq-range (2 to 10000).")] = 50,
+    sidebands: Annotated[
+        int, typer.Option("--sidebands", help="Periodic systems: report the output harmonics ω + mΩ for |m| ≤ this (0 to 16).")
+    ] = 1,
     as_json: Annotated[bool, typer.Option("--json", help="Print JSON instead of text.")] = False,
     plot: Annotated[Path | None, typer.Option("--plot", help="Also write a Bode plot (.png, .pdf, .svg).")] = None,
 ):
-    """Gain and phase of the exact transfer function from a pitch input to an output."""
+    """Gain and phase from a pitch input to an output: the exact transfer function, or for periodic
+    systems (finite blades) the harmonic transfer function at ω and its sidebands ω + mΩ."""
     from coaxflow import analysis as an
 
     cfg = load_config(config, time_steps=False)  # the exact transfer function: no time step
@@ -137,27 +169,38 @@ def response(
         raise InputError("--input: give the pitch input, theta_U or theta_L")
     if not output:
         raise InputError("--output: give an output, e.g. V_L or V_L@r=0.7,psi=0")
-    w = _frequencies(ctx, freq)
+    w = _frequencies(ctx, freq, freq_range, points)
+    if not 0 <= sidebands <= 16:
+        raise InputError(f"--sidebands: from 0 to 16, got {sidebands}")
     if plot is not None:
         plot = output_path(plot, "--plot", suffixes=_FIG)
     try:
         an.parse_output_spec(output)
     except ValueError as err:
         raise InputError(f"--output: {err}") from None
+    from coaxflow.models import build_model
+
     try:
-        fr = an.frequency_response(cfg, input=input, output=output, freq=w)
+        system = build_model(cfg).system()
+        if system.is_periodic or an.has_periodic_map(system, an.parse_output_spec(output)[0]):
+            fr = an.harmonic_response(cfg, input=input, output=output, freq=w, sidebands=sidebands)
+        else:
+            fr = an.frequency_response(cfg, input=input, output=output, freq=w)
     except an.AnalysisError as err:
         raise _analysis_error(err) from None
+    periodic = isinstance(fr, an.HarmonicResponse)
     if plot is not None:
-        fig = _bode(fr)
+        fig = _bode_harmonic(fr, output) if periodic else _bode(fr, output)
         with atomic_path(plot) as tmp:
             fig.savefig(tmp, dpi=120)
     if as_json:
-        typer.echo(json.dumps({"config": str(config), **fr.as_dict()}))
+        typer.echo(json.dumps({"config": str(config), **fr.as_dict(), "gain_units": _gain_units(output)}))
+    elif periodic:
+        _print_harmonic(fr, output)
     else:
         for i, coord in enumerate(fr.coords):
             where = "" if coord == fr.output else f" at {coord}"
-            typer.echo(f"{fr.input} → {fr.output}{where}  (ω in rad per unit Ωt; phase of the output relative to the input)")
+            typer.echo(f"{fr.input} → {fr.output}{where}  (ω in rad per unit Ωt; gain in {_gain_units(output)}; phase of the output relative to the input)")
             typer.echo(f"{'ω':>12}  {'gain':>14}  {'phase (deg)':>12}")
             for k, wk in enumerate(fr.freq):
                 typer.echo(f"{wk:>12.6g}  {fr.gain[k, i]:>14.8g}  {fr.phase_deg[k, i]:>12.6f}")
@@ -165,30 +208,71 @@ def response(
         typer.echo(f"wrote {plot}", err=as_json)
 
 
-def _bode(fr):
+def _print_harmonic(fr, output: str) -> None:
+    typer.echo(
+        f"harmonic transfer function (periodic coefficients, Ω = {fr.base:.6g} rad per unit Ωt; truncation |k| ≤ {fr.truncation}, "
+        f"last change {fr.truncation_change:.1e}): a sin(ωt) in gives Σ_m a|T_m| sin((ω + mΩ)t + arg T_m) out"
+    )
+    for i, coord in enumerate(fr.coords):
+        where = "" if coord == fr.output else f" at {coord}"
+        typer.echo(f"{fr.input} → {fr.output}{where}  (gain in {_gain_units(output)})")
+        typer.echo(f"{'ω':>12}  {'m':>3}  {'ω + mΩ':>12}  {'gain':>14}  {'phase (deg)':>12}")
+        for k, wk in enumerate(fr.freq):
+            for j, m in enumerate(fr.sidebands):
+                typer.echo(f"{wk:>12.6g}  {m:>3d}  {wk + m * fr.base:>12.6g}  {fr.gain[k, j, i]:>14.8g}  {fr.phase_deg[k, j, i]:>12.6f}")
+
+
+def _bode_axes(w, title: str, output: str):
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     import numpy as np
 
-    order = np.argsort(fr.freq)
-    w = fr.freq[order]
     fig, (ax1, ax2) = plt.subplots(2, 1, sharex=True, figsize=(6.4, 5.6))
     logx = bool(np.all(w > 0))
+    ax1.set_ylabel(f"gain [{_gain_units(output)}]")
+    ax2.set_ylabel("phase (deg, unwrapped)")
+    ax2.set_xlabel("input ω (rad per unit Ωt)")
+    ax1.set_title(title)
+    for ax in (ax1, ax2):
+        ax.grid(True, which="both", alpha=0.3)
+    return fig, ax1, ax2, logx
+
+
+def _bode(fr, output: str):
+    import numpy as np
+
+    order = np.argsort(fr.freq)
+    w = fr.freq[order]
+    fig, ax1, ax2, logx = _bode_axes(w, f"{fr.input} → {fr.output}", output)
     ph = np.degrees(np.unwrap(np.angle(fr.response[order]), axis=0))
     for i, coord in enumerate(fr.coords):
         lab = coord if coord != fr.output else fr.output
         (ax1.loglog if logx else ax1.semilogy)(w, fr.gain[order, i], marker=".", label=lab)
         (ax2.semilogx if logx else ax2.plot)(w, ph[:, i], marker=".")
-    ax1.set_ylabel("gain")
-    ax2.set_ylabel("phase (deg)")
-    ax2.set_xlabel("ω (rad per unit Ωt)")
-    ax1.set_title(f"{fr.input} → {fr.output}")
     if len(fr.coords) > 1:
         ax1.legend(fontsize=8)
-    for ax in (ax1, ax2):
-        ax.grid(True, which="both", alpha=0.3)
+    fig.tight_layout()
+    return fig
+
+
+def _bode_harmonic(fr, output: str):
+    """Gain and unwrapped phase of each sideband ``T_m`` against the input frequency (first row)."""
+    import numpy as np
+
+    order = np.argsort(fr.freq)
+    w = fr.freq[order]
+    where = "" if fr.coords[0] == fr.output else f" at {fr.coords[0]}"
+    fig, ax1, ax2, logx = _bode_axes(w, f"{fr.input} → {fr.output}{where} (harmonic transfer function)", output)
+    for j, m in enumerate(fr.sidebands):
+        resp = fr.response[order, j, 0]
+        if not np.any(np.abs(resp) > 0):
+            continue  # a sideband the system does not produce (exactly zero)
+        lab = "m = 0 (ω)" if m == 0 else f"m = {m:+d} (ω {'+' if m > 0 else '−'} {abs(m) * fr.base:.3g})"
+        (ax1.loglog if logx else ax1.semilogy)(w, np.abs(resp), marker=".", label=lab)
+        (ax2.semilogx if logx else ax2.plot)(w, np.degrees(np.unwrap(np.angle(resp))), marker=".")
+    ax1.legend(fontsize=8)
     fig.tight_layout()
     return fig
 
