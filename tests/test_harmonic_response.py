@@ -8,6 +8,7 @@ after the transients have decayed.
 
 from __future__ import annotations
 
+import functools
 import json
 import math
 
@@ -43,10 +44,21 @@ def test_constant_coefficients_give_the_transfer_function_and_no_sidebands():
         assert np.max(np.abs(np.delete(Y, 4, axis=0))) < 1e-14 * np.max(np.abs(ref[k]))
 
 
+FORWARD = {"kind": "finite-blade", "blades": 3, "harmonics": 4, "states": 2, "spacing": 0.25, "advance_ratio": 0.2,
+           "flapping": True, "lock_number": 5.0, "p_squared": 1.08}  # skewed wake (χ = 63°), issue 22
+
+
+@functools.lru_cache(maxsize=None)
+def _system(case: str):
+    if case == "example":
+        return build_model(load_config(_root() / FINITE, time_steps=False)).system()
+    cfg = parse_config({"model": FORWARD, "trim": {"mode": "pitch", "theta_U": 0.1, "theta_L": 0.1}}, time_steps=False)
+    return build_model(cfg).system()
+
+
 @pytest.fixture(scope="module")
 def finite_system():
-    cfg = load_config(_root() / FINITE, time_steps=False)
-    return build_model(cfg).system()
+    return _system("example")
 
 
 def _forced_components(system, output, w, freqs, *, t_end=110.0, window=40.0, amp=1e-3):
@@ -71,23 +83,25 @@ def _forced_components(system, output, w, freqs, *, t_end=110.0, window=40.0, am
 
 
 @pytest.mark.parametrize(
-    "output, w, sidebands, base, nonzero",
+    "case, output, w, sidebands, base, nonzero",
     [
-        ("V_L", 0.3, 3, 3.0, (-3, -2, -1, 0, 1, 2, 3)),  # fixed-frame velocity: blade passage Ω = 3/rev
-        ("b_L", 0.7, 7, 1.0, (-6, 0, 6)),  # one blade in its rotating frame: harmonics of 1/rev, only 0 and ±6 excited
+        ("example", "V_L", 0.3, 3, 3.0, (-3, -2, -1, 0, 1, 2, 3)),  # fixed-frame velocity: blade passage Ω = 3/rev
+        ("example", "b_L", 0.7, 7, 1.0, (-6, 0, 6)),  # one blade in its rotating frame: harmonics of 1/rev, only 0 and ±6 excited
+        ("forward", "V_L", 0.5, 5, 3.0, tuple(range(-5, 6))),  # μ = 0.2, skewed wake
     ],
 )
-def test_harmonic_transfer_function_matches_a_long_forced_run(finite_system, output, w, sidebands, base, nonzero):
-    h = an.harmonic_response(finite_system, input="theta_U", output=output, freq=[w], sidebands=sidebands)
+def test_harmonic_transfer_function_matches_a_long_forced_run(case, output, w, sidebands, base, nonzero):
+    system = _system(case)
+    h = an.harmonic_response(system, input="theta_U", output=output, freq=[w], sidebands=sidebands)
     assert h.base == pytest.approx(base, rel=1e-12)
     assert h.sidebands == tuple(range(-sidebands, sidebands + 1))
     assert h.truncation_change < 1e-9
-    fit, resid, ymax = _forced_components(finite_system, output, w, w + np.array(h.sidebands) * h.base)
+    fit, resid, ymax = _forced_components(system, output, w, w + np.array(h.sidebands) * h.base)
     assert resid < 1e-4 * ymax  # the fitted sinusoids are the whole steady response
     T = h.response[0]  # (sidebands, rows)
     scale = float(np.max(np.abs(T)))
     assert np.max(np.abs(T - fit)) < 2e-4 * scale, np.max(np.abs(T - fit)) / scale
-    big = {m for j, m in enumerate(h.sidebands) if np.max(np.abs(T[j])) > 1e-3 * scale}
+    big = {m for j, m in enumerate(h.sidebands) if np.max(np.abs(T[j])) > 5e-5 * scale}
     assert big == set(nonzero)
 
 
