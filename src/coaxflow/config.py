@@ -228,6 +228,36 @@ class OutputConfig(_Strict):
         return v
 
 
+class RotorConfig(_Strict):
+    """``[rotor]``: optional dimensions of the rotors (both alike); with them a result also carries
+    dimensional variables (time in s, velocities in m/s, thrust in N, torque in N·m, power in W,
+    coaxflow.dimensional) beside the nondimensional ones.  Give ``radius`` and one of
+    ``tip_speed``/``omega``; ``density`` defaults to the ISA sea-level 1.225 kg/m³."""
+
+    radius: Real | None = Field(None, gt=0, le=100, description="Rotor radius R (m), in (0, 100]; with tip_speed or omega the results are also dimensional.")
+    tip_speed: Real | None = Field(None, gt=0, le=400, description="Tip speed ΩR (m/s), in (0, 400]; give this or omega.")
+    omega: Real | None = Field(None, gt=0, le=2000, description="Rotor speed Ω (rad/s), in (0, 2000]; give this or tip_speed.")
+    density: Real | None = Field(None, gt=0, le=20, description="Air (or water) density ρ (kg/m³), in (0, 20]; default 1.225 (ISA sea level) when radius is given.")
+
+    @model_validator(mode="after")
+    def _complete(self):
+        speeds = [k for k in ("tip_speed", "omega") if getattr(self, k) is not None]
+        if self.radius is None:
+            given = speeds + (["density"] if self.density is not None else [])
+            if given:
+                raise ValueError(f"radius: rotor.{given[0]} needs the radius R (m) as well")
+            return self
+        if len(speeds) != 1:
+            raise ValueError("tip_speed: give exactly one of tip_speed (m/s) and omega (rad/s) with the radius"
+                             + (", not both" if speeds else ""))
+        return self
+
+    @property
+    def dimensional(self) -> bool:
+        """True when the rotor's size and speed are given."""
+        return self.radius is not None
+
+
 class Config(_Strict):
     """A whole run: model, trim, solver and output settings."""
 
@@ -236,6 +266,7 @@ class Config(_Strict):
     input: InputConfig = InputConfig()
     solver: SolverConfig = SolverConfig()
     output: OutputConfig = OutputConfig()
+    rotor: RotorConfig = RotorConfig()
 
     @property
     def delay(self) -> float | None:

@@ -15,6 +15,7 @@ import numpy as np
 import xarray as xr
 
 from coaxflow._version import __version__
+from coaxflow.dimensional import RotorScale, add_dimensional
 from coaxflow.performance import PERFORMANCE_VARIABLES, has_blade_elements, trajectory_performance
 from coaxflow.solvers._history import History
 from coaxflow.solvers.march import BackwardMarch
@@ -320,7 +321,8 @@ def to_dataset(
     ds.attrs.update(_flag_attrs(flags))
     ds.attrs["config_json"] = json.dumps(config.model_dump(by_alias=True, mode="json"))
     ds.attrs.update(step_attrs(config.solver))
-    return ds
+    scale = RotorScale.from_config(config.rotor)
+    return ds if scale is None else add_dimensional(ds, scale)
 
 
 def step_attrs(solver) -> dict:

@@ -16,6 +16,8 @@ from coaxflow.config import parse_config, read_toml
 
 #: The columns of the text table, in order (``theta_L``, ``C_T_L``, ``C_Q_L`` only for two rotors).
 COLUMNS = ("C_T", "C_Q", "FM", "theta_U", "theta_L", "C_T_U", "C_T_L", "C_Q_U", "C_Q_L")
+#: The dimensional columns printed when the configuration has ``[rotor] radius`` (coaxflow.dimensional).
+SI_COLUMNS = ("thrust", "torque", "power", "thrust_U", "thrust_L", "torque_U", "torque_L", "power_U", "power_L")
 
 
 def _thrusts(first: list[float], extra: list[str]) -> list[float]:
@@ -84,6 +86,12 @@ def performance(
     data_["model"] = {**data_["model"], "freestream": "momentum"}
     cfg = parse_config(data_, time_steps=False)  # trims only: no time step
     records = polar(cfg, thrusts)
+    from coaxflow.dimensional import RotorScale, dimensional_record
+
+    scale = RotorScale.from_config(cfg.rotor)
+    roles = ("U", "L")[: cfg.model.rotors]
+    if scale is not None:  # [rotor] radius, speed, density: the same points in N, N·m and W
+        records = [{**rec, **dimensional_record(rec, scale, roles)} for rec in records]
     if as_json:
         typer.echo(json.dumps([{k: (None if v != v else v) for k, v in rec.items()} for rec in records]))
     else:
@@ -93,6 +101,13 @@ def performance(
         typer.echo("".join(f"{c:>12}" for c in cols))
         for rec in records:
             typer.echo("".join(f"{rec[c]:>12.5g}" if not math.isnan(rec[c]) else f"{'nan':>12}" for c in cols))
+        if scale is not None:
+            si = [c for c in SI_COLUMNS if c in records[0]]
+            typer.echo(f"dimensional, R = {scale.radius:g} m, ΩR = {scale.tip_speed:g} m/s (Ω = {scale.omega:.5g} rad/s), "
+                       f"ρ = {scale.density:g} kg/m³: thrust in N, torque in N·m, power in W")
+            typer.echo("".join(f"{c:>12}" for c in si))
+            for rec in records:
+                typer.echo("".join(f"{rec[c]:>12.5g}" if not math.isnan(rec[c]) else f"{'nan':>12}" for c in si))
     if plot is not None:
         import matplotlib
 
