@@ -52,11 +52,13 @@ def test_sweep_on_sigterm_exits_143_keeping_its_finished_cases(tmp_path):
     cfg.write_text(text)
     out = tmp_path / "sw.nc"
     parts = tmp_path / "sw.nc.parts"
-    proc = _start("sweep", cfg, "--out", out, "--workers", "1")
+    proc = _start("sweep", cfg, "--out", out, "--workers", "2")  # worker processes, stopped mid-case
     code, err = _term_when(proc, lambda: parts.is_dir() and len(list(parts.iterdir())) >= 2)
     assert code == 143, err
     assert not out.exists() and parts.is_dir()
-    assert "coaxflow: interrupted by SIGTERM; finished cases are kept in" in err and "Traceback" not in err
+    lines = [ln for ln in err.splitlines() if ln.strip()]
+    assert lines[-1].startswith("coaxflow: interrupted by SIGTERM; finished cases are kept in"), lines
+    assert "Traceback" not in err and "leaked semaphore" not in err and "resource_tracker" not in err, err
 
 
 def test_workers_beyond_the_cores_are_capped_saying_so(capsys):

@@ -190,7 +190,11 @@ def estimate_result(config, model=None, system=None) -> ResultSize:
     if has_blade_elements(model):  # torque, power, FM of each rotor and the system
         per_rotor = sum(1 for k in PERFORMANCE_VARIABLES if "{}" in k)
         perf = per_rotor * len(model.roles) + len(PERFORMANCE_VARIABLES) - per_rotor
-    per_step = system.n_states + system.n_costates + delayed + outputs + system.n_inputs + 1 + perf
+    dimensional = 0
+    if config.rotor.dimensional:  # coaxflow.dimensional: every velocity in m/s, the time in s, thrust/torque/power
+        dimensional = sum(int(out.C.shape[0]) for name, out in system.outputs.items() if name.startswith("V_")) + 1
+        dimensional += 3 * (len(model.roles) + (len(model.roles) > 1))
+    per_step = system.n_states + system.n_costates + delayed + outputs + system.n_inputs + 1 + perf + dimensional
     profile = 0
     if config.output.profile_times:
         span = max(max(config.output.profile_times), system.delay)

@@ -12,6 +12,7 @@ from __future__ import annotations
 import contextlib
 import os
 import time
+import warnings
 from concurrent.futures import Future
 from pathlib import Path
 
@@ -21,7 +22,11 @@ from coaxflow.config import Config, ConfigError
 from coaxflow.sweep.case import one_blas_thread, one_line, run_case
 from coaxflow.sweep.checkpoint import write_case
 
-__all__ = ["run_batch", "InProcess", "Processes", "Dask", "default_workers", "check_workers", "make_backend"]
+__all__ = ["run_batch", "InProcess", "Processes", "Dask", "default_workers", "check_workers", "make_backend", "WorkersCappedWarning"]
+
+
+class WorkersCappedWarning(UserWarning):
+    """More local worker processes were asked for than the process has cores; the cores are used."""
 
 
 def run_batch(tasks: list[tuple[int, Config]], reduce, checkpoint: str | None, fingerprint: str) -> list[dict]:
@@ -37,10 +42,17 @@ def run_batch(tasks: list[tuple[int, Config]], reduce, checkpoint: str | None, f
 
 def _worker_init(parent: int) -> None:
     """Local worker start-up: one BLAS thread per process (the workers already fill the cores), no
-    KeyboardInterrupt (the parent stops the workers), and exit when the parent ``parent`` is gone."""
+    KeyboardInterrupt (the parent stops the workers), and exit when the parent ``parent`` is gone.
+
+    tqdm's bars (disabled in a worker) would otherwise create a process-shared lock, a POSIX
+    semaphore that a worker stopped by an interrupted sweep never releases: the resource tracker
+    then reported "leaked semaphore objects" at exit.  A thread lock serves a worker's bars."""
     import signal
     import threading
 
+    from tqdm import tqdm
+
+    tqdm.set_lock(threading.RLock())
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     threadpool_limits(1)
     threading.Thread(target=_watch_parent, args=(parent,), name="coaxflow-sweep-watch", daemon=True).start()
@@ -225,5 +237,10 @@ def make_backend(workers: int | None, scheduler, n_batches: int):
     one process runs in this one."""
     if scheduler is not None:
         return Dask(scheduler)
-    n = min(default_workers() if workers is None else workers, max(1, n_batches))
+    cores = default_workers()
+    if workers is not None and workers > cores:
+        warnings.warn(f"workers: {workers} requested, this machine gives the process {cores} core(s); running {cores} "
+                      "worker process(es) (more would only share the cores and multiply the memory)", WorkersCappedWarning, stacklevel=2)
+        workers = cores
+    n = min(cores if workers is None else workers, max(1, n_batches))
     return InProcess() if n == 1 else Processes(n)

@@ -13,7 +13,7 @@ from coaxflow.config import ConfigError
 from coaxflow.sweep.backends import InProcess, check_workers, default_workers, make_backend
 from coaxflow.sweep.case import failed_record, one_line
 from coaxflow.sweep.checkpoint import case_path, load_checkpoint, prepare_checkpoint, read_case, write_case
-from coaxflow.sweep.plan import SweepPlan, load_sweep, plan_sweep, reduce_name
+from coaxflow.sweep.plan import SweepPlan, check_sweep_size, load_sweep, plan_sweep, reduce_name
 from coaxflow.sweep.progress import Progress
 from coaxflow.sweep.stack import stack
 
@@ -88,11 +88,15 @@ def sweep(
     batch_size
         Cases per task sent to a worker (default: :func:`auto_batch_size`).
 
-    Raises :class:`ConfigError` (naming the key) for an invalid sweep and :class:`CheckpointError`
+    Raises :class:`ConfigError` (naming the key) for an invalid sweep, for more than
+    :data:`~coaxflow.sweep.plan.MAX_SWEEP_CASES` cases and, without ``reduce``, for a stacked
+    result estimated above :data:`~coaxflow.sweep.plan.MAX_SWEEP_BYTES`; :class:`CheckpointError`
     for an unusable checkpoint before any case runs.  A case that fails does not raise: its
     ``status`` is ``"failed"`` and ``message`` says why.
     """
     plan = _plan(config, axes, reduce)
+    if reduce is None:  # the cases' whole results are stacked in memory
+        check_sweep_size(plan.configs)
     if batch_size is not None and (isinstance(batch_size, bool) or not isinstance(batch_size, int) or batch_size < 1):
         raise ConfigError(f"batch_size: must be a whole number >= 1 (got {batch_size!r})")
     check_workers(workers, scheduler)

@@ -24,8 +24,8 @@ import numpy as np
 from coaxflow._version import __version__
 from coaxflow.config import Config, ConfigError, parse_config, read_toml
 
-__all__ = ["Axis", "SweepPlan", "CHECKPOINT_FORMAT", "RESERVED_NAMES", "load_sweep", "plan_sweep", "with_overrides",
-           "is_case_scalar", "reduce_name", "short_repr"]
+__all__ = ["Axis", "SweepPlan", "CHECKPOINT_FORMAT", "RESERVED_NAMES", "MAX_SWEEP_CASES", "MAX_SWEEP_BYTES", "load_sweep",
+           "plan_sweep", "with_overrides", "is_case_scalar", "reduce_name", "short_repr", "check_sweep_size"]
 
 #: Version of the checkpoint layout (part of every sweep's fingerprint; see :mod:`.checkpoint`).
 CHECKPOINT_FORMAT = 1
@@ -42,7 +42,15 @@ RESERVED_NAMES = frozenset(
        for v in ("theta", "alpha", "beta", "delta", "epsilon", "V", "b", "bdot", "flap", "flaprate", "tau", "F", "C_T")}
     | {f"{v}_{role}{end}" for role in _ROLES for v in ("alpha", "beta", "delta", "epsilon") for end in ("_terminal", "_delayed")}
     | {f"V_{a}{b}" for a in _ROLES for b in _ROLES}
+    | {"time", "thrust", "torque", "power"} | {f"{v}_{role}" for role in _ROLES for v in ("thrust", "torque", "power")}
 )  # fmt: skip
+
+#: Most cases a sweep may hold: every case's configuration is validated and kept before any work
+#: (a sweep of 10⁷ cases took 1.1 GiB and a minute before this limit).
+MAX_SWEEP_CASES = 50_000
+#: Largest estimated stacked result (bytes) of a sweep without a per-case reduction: the cases'
+#: results are stacked in memory before the file is written.
+MAX_SWEEP_BYTES = 4 * 2**30
 
 
 def is_case_scalar(name: str) -> bool:
@@ -245,6 +253,40 @@ def reduce_name(reduce) -> str | None:
     return f"{named.__module__}.{named.__qualname__}"
 
 
+def _check_case_count(ax) -> None:
+    n = 1
+    for a in ax:
+        n *= len(a.values)
+    if n > MAX_SWEEP_CASES:
+        sizes = " × ".join(str(len(a.values)) for a in ax)
+        raise ConfigError(f"sweep: {sizes} = {n:,} cases, more than the {MAX_SWEEP_CASES:,} a sweep may hold; "
+                          "give fewer values or split the sweep")
+
+
+def check_sweep_size(configs, limit: float = MAX_SWEEP_BYTES) -> None:
+    """Refuse a sweep whose stacked result (every case's Dataset) is estimated above ``limit``
+    bytes: the first case's size per step (coaxflow.simulation.estimate_result, one model build)
+    scaled to each case's steps and stations."""
+    from coaxflow.simulation import estimate_result
+
+    if not configs:
+        return
+    first = estimate_result(configs[0])
+
+    def stations(cfg) -> int:
+        return len(cfg.output.r) * len(cfg.output.psi_deg)
+
+    s0 = stations(configs[0])
+    total = 0.0
+    for cfg in configs:
+        steps = round(cfg.solver.t_end / cfg.solver.dt) + 1
+        total += 8.0 * (first.per_step * max(1.0, stations(cfg) / s0) * steps + first.profile_values)
+    if total > limit:
+        raise ConfigError(f"sweep: {len(configs):,} cases would stack to about {total / 1e9:.3g} GB (limit {limit / 1e9:.3g} GB; "
+                          f"the first case alone {first.bytes / 1e6:.3g} MB); give fewer cases, a shorter solver.t_end, a larger "
+                          "solver.dt or fewer [output] stations")
+
+
 def plan_sweep(config, axes: Mapping[str, Any], *, reduce: Callable | None = None) -> SweepPlan:
     """Validate a sweep before any work: every axis and every case configuration.
 
@@ -254,6 +296,7 @@ def plan_sweep(config, axes: Mapping[str, Any], *, reduce: Callable | None = Non
     """
     base = _base_mapping(config)
     ax = _axes(axes)
+    _check_case_count(ax)
     configs = []
     for combo in itertools.product(*(a.values for a in ax)):
         overrides = {a.key: v for a, v in zip(ax, combo)}
