@@ -15,11 +15,11 @@ import pytest
 HEAVY = ("numba", "scipy", "xarray", "pandas", "matplotlib")
 
 
-def _loaded_after(code: str) -> dict:
-    """Run ``code`` in a fresh interpreter; the heavy modules it left in ``sys.modules``."""
+def _loaded_after(code: str, heavy: tuple[str, ...] = HEAVY) -> dict:
+    """Run ``code`` in a fresh interpreter; the ``heavy`` modules it left in ``sys.modules``."""
     probe = textwrap.dedent(code) + textwrap.dedent(f"""
         import json as _json, sys as _sys
-        _sys.__stdout__.write("\\nLOADED " + _json.dumps(sorted(m for m in {HEAVY!r} if m in _sys.modules)) + "\\n")
+        _sys.__stdout__.write("\\nLOADED " + _json.dumps(sorted(m for m in {heavy!r} if m in _sys.modules)) + "\\n")
     """)
     res = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True)
     assert res.returncode == 0, res.stderr
@@ -53,6 +53,17 @@ def test_light_commands_load_no_heavy_module(args):
     res = _loaded_after(_command(*args))
     assert res["loaded"] == [], (args, res["loaded"])
     assert res["stdout"].strip()  # and they did print something
+
+
+@pytest.mark.parametrize("args", [("-h",), ("--version",), ("run", "-h"), ("response", "-h")])
+def test_help_loads_not_even_numpy_pydantic_or_rich(args):
+    # the models (numpy, pydantic) load with the first configuration; rich rendered the help in
+    # 0.55 s of imports; without them `coaxflow -h` took 0.16 s of CPU (0.8 s before). A
+    # command's own help loads pydantic through typer itself (its parameter coercion), not ours.
+    heavy = ("numpy", "rich", "coaxflow.config", "coaxflow.models") + (("pydantic",) if len(args) == 1 else ())
+    res = _loaded_after(_command(*args), heavy=heavy)
+    assert res["loaded"] == [], (args, res["loaded"])
+    assert res["stdout"].strip()
 
 
 def test_public_names_are_still_importable_from_the_package():

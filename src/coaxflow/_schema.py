@@ -11,19 +11,13 @@ from typing import Annotated, ClassVar, Union
 
 from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, StrictBool, model_validator
 
+from coaxflow._errors import ConfigError
 from coaxflow.coupling import BladeGeometry
 
 __all__ = ["Strict", "Real", "Count", "Flow", "MOMENTUM", "FlappingKeys", "BladeKeys", "ModelTable", "ConfigError"]
 
 #: The ``freestream`` value that asks for the momentum-consistent flow (coaxflow.models.massflow).
 MOMENTUM = "momentum"
-
-
-class ConfigError(ValueError):
-    """Invalid configuration; ``str(err)`` is a single line naming the field and the allowed values.
-
-    Defined here so that the models can raise it too; :mod:`coaxflow.config` exports it.
-    """
 
 
 class Strict(BaseModel):

@@ -27,7 +27,7 @@ from pathlib import Path
 import typer
 
 from coaxflow._io import Interrupted, OutputError, check_writable, restore_startup_interrupts, signals_as_interrupts
-from coaxflow.config import ConfigError
+from coaxflow._errors import ConfigError
 
 #: Exit status of a diverged run (see the module docstring).
 EXIT_DIVERGED = 3
@@ -66,8 +66,30 @@ app = _App(
     no_args_is_help=True,
     add_completion=False,
     pretty_exceptions_enable=False,
+    rich_markup_mode=None,  # plain help text: rendering it with rich cost 0.55 s of imports per `-h`
     context_settings={"help_option_names": ["-h", "--help"]},
 )
+
+
+def load_config(*args, **kwargs):
+    """:func:`coaxflow.config.load_config`, imported on first use (the models load with it)."""
+    from coaxflow.config import load_config as load
+
+    return load(*args, **kwargs)
+
+
+def parse_config(*args, **kwargs):
+    """:func:`coaxflow.config.parse_config`, imported on first use."""
+    from coaxflow.config import parse_config as parse
+
+    return parse(*args, **kwargs)
+
+
+def read_toml(*args, **kwargs):
+    """:func:`coaxflow.config.read_toml`, imported on first use."""
+    from coaxflow.config import read_toml as read
+
+    return read(*args, **kwargs)
 
 
 class InputError(Exception):

@@ -10,8 +10,7 @@ from typing import Annotated
 import typer
 
 from coaxflow._io import atomic_path
-from coaxflow.cli._app import InputError, guard, output_path, app
-from coaxflow.config import load_config
+from coaxflow.cli._app import InputError, app, guard, load_config, output_path
 
 _FIG = (".png", ".pdf", ".svg")
 

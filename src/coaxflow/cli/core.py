@@ -15,8 +15,8 @@ import typer
 
 from coaxflow._io import atomic_path, check_directory, check_free_space, write_bytes_atomic, write_netcdf
 from coaxflow._version import __version__
-from coaxflow.cli._app import InputError, guard, output_path, app
-from coaxflow.config import ConfigError, load_config
+from coaxflow._errors import ConfigError
+from coaxflow.cli._app import InputError, app, guard, load_config, output_path
 from coaxflow.paths import safe_name
 
 _FIGS = (".png", ".pdf", ".svg")

@@ -11,8 +11,7 @@ from typing import Annotated
 
 import typer
 
-from coaxflow.cli._app import InputError, guard, output_path, app
-from coaxflow.config import parse_config, read_toml
+from coaxflow.cli._app import InputError, app, guard, output_path, parse_config, read_toml
 
 #: The columns of the text table, in order (``theta_L``, ``C_T_L``, ``C_Q_L`` only for two rotors).
 COLUMNS = ("C_T", "C_Q", "FM", "theta_U", "theta_L", "C_T_U", "C_T_L", "C_Q_U", "C_Q_L")

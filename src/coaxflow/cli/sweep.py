@@ -11,7 +11,7 @@ import typer
 
 from coaxflow._io import atomic_path
 from coaxflow.cli._app import InputError, guard, output_path, app
-from coaxflow.config import ConfigError
+from coaxflow._errors import ConfigError
 from coaxflow.paths import remove_directory
 
 #: Failed cases listed by name in the summary; the rest are counted.
