@@ -578,18 +578,56 @@ def reproduce(
 # ---------------------------------------------------------------------------------------------
 
 
+#: The configurations ``bench --setup`` times by default: one per kind of run.
+SETUP_EXAMPLES = ("poc_coaxial.toml", "infinite_blade.toml", "finite_blade.toml", "harrington_rotor1.toml", "forward_flight.toml")
+
+
+def _bench_setup(config: list[Path] | None) -> list[dict]:
+    from coaxflow.setup_costs import format_setup, setup_costs
+
+    if config:
+        paths = list(config)
+        for p in paths:
+            if not p.is_file():
+                raise InputError(f"--config: {p}: no such file")
+    else:
+        here = Path(__file__).resolve().parents[3] / "examples"
+        paths = [here / name for name in SETUP_EXAMPLES if (here / name).is_file()]
+        if not paths:
+            raise InputError("--setup: the examples folder is not beside this installation; give --config FILE")
+    typer.echo("set-up costs of one `coaxflow run` (wall s; each config in a fresh interpreter, the fast solver)")
+    try:
+        records = setup_costs(paths, log=typer.echo)
+    except (RuntimeError, ValueError) as err:
+        raise InputError(f"--setup: {err}") from None
+    typer.echo("")
+    typer.echo(format_setup(records))
+    return records
+
+
 @app.command()
 @guard
 def bench(
     quick: Annotated[bool, typer.Option("--quick", help="Short smoke run (fewer steps; figures less stable).")] = False,
     json_out: Annotated[Path | None, typer.Option("--json", help="Also write the records as JSON to this file.")] = None,
     case: Annotated[list[str] | None, typer.Option("--case", help="Only the cases whose name contains this text (repeatable).")] = None,
+    setup: Annotated[bool, typer.Option("--setup", help="Instead: where the time of one `coaxflow run` goes, stage by stage (import, config, model, trim, stability, plan, first step, steps, result), each config in a fresh interpreter.")] = False,
+    config: Annotated[list[Path] | None, typer.Option("--config", help="With --setup: the configurations to time (repeatable; default: the examples of each kind).")] = None,
 ):
     """Benchmark the solvers: µs per step, real-time factor (Ω = 40 rad/s), speed-up of fast."""
-    from coaxflow.bench import default_cases, format_benchmarks, run_benchmarks
-
     if json_out is not None:
         json_out = output_path(json_out, "--json")
+    if config and not setup:
+        raise InputError("--config: only with --setup (the solver benchmark has its own cases, --case)")
+    if setup:
+        records = _bench_setup(config)
+        if json_out is not None:
+            with atomic_path(json_out) as tmp:
+                tmp.write_text(json.dumps(records, indent=2, default=float))
+            typer.echo(f"wrote {json_out}")
+        return
+    from coaxflow.bench import default_cases, format_benchmarks, run_benchmarks
+
     cases, notes = default_cases(quick=quick)
     if case:
         chosen = [c for c in cases if any(text in c.name for text in case)]
