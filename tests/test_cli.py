@@ -156,6 +156,16 @@ def test_examples_run(tmp_path):
         assert res.returncode == 0, (path, res.stderr)
 
 
+@pytest.mark.slow
+def test_slow_examples_run(tmp_path):
+    """examples/slow/: configurations that take tens of seconds (forward flight: the skewed-wake shapes)."""
+    paths = sorted((EXAMPLES / "slow").glob("*.toml"))
+    assert paths
+    for path in paths:
+        res = _cli("run", path, "--out", tmp_path / f"{path.stem}.nc")
+        assert res.returncode == 0, (path, res.stderr)
+
+
 def test_version():
     res = _subprocess_cli("--version")  # a real process: the exit status and the output of the installed command
     assert res.returncode == 0 and res.stdout.startswith("coaxflow ")

@@ -579,7 +579,7 @@ def reproduce(
 
 
 #: The configurations ``bench --setup`` times by default: one per kind of run.
-SETUP_EXAMPLES = ("poc_coaxial.toml", "infinite_blade.toml", "finite_blade.toml", "harrington_rotor1.toml", "forward_flight.toml")
+SETUP_EXAMPLES = ("poc_coaxial.toml", "infinite_blade.toml", "finite_blade.toml", "harrington_rotor1.toml", "slow/forward_flight.toml")
 
 
 def _bench_setup(config: list[Path] | None) -> list[dict]:
