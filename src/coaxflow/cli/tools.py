@@ -61,7 +61,7 @@ _MODE_MODEL = {"wind-turbine": {"climb": 1.0 / 6.0}}
 def template(kind: str, trim: str = "load-sharing", case: str | None = None) -> str:
     """A commented TOML configuration for ``kind`` that runs as it is (every key at its default),
     with the ``[trim]`` table of mode ``trim``, or the dissertation's case ``case`` (:data:`CASES`)."""
-    from coaxflow.config import InputConfig, OutputConfig, SolverConfig, TrimConfig
+    from coaxflow.config import InputConfig, OutputConfig, RotorConfig, SolverConfig, TrimConfig
     from coaxflow.models import MODELS
 
     spec = CASES[case] if case is not None else {}
@@ -139,6 +139,12 @@ def template(kind: str, trim: str = "load-sharing", case: str | None = None) -> 
         out.append(_line("r", stations.get("r", list(OutputConfig.model_fields["r"].default)), "radial stations r/R of the velocities, in [0, 1]"))
         out.append(_line("psi_deg", stations.get("psi_deg", list(OutputConfig.model_fields["psi_deg"].default)), "azimuths of the stations (deg)"))
     out.append(_line("profile_times", [1.0], odesc["profile_times"], commented=True))
+    if cls.disk_field:  # the multi-state kinds: optional dimensions (coaxflow.dimensional)
+        rdesc = {k: i.description for k, i in RotorConfig.model_fields.items()}
+        out += ["", "# [rotor]                         # optional: results also in s, m/s, N, N·m, W (docs/results.md)",
+                _line("radius", 5.0, rdesc["radius"], commented=True),
+                _line("tip_speed", 200.0, rdesc["tip_speed"], commented=True),
+                _line("density", 1.225, rdesc["density"], commented=True)]  # fmt: skip
     return "\n".join(out) + "\n"
 
 
