@@ -4,9 +4,11 @@ from __future__ import annotations
 
 import contextlib
 
+import numpy as np
+
 from coaxflow.system import DelaySystem
 
-__all__ = ["AnalysisError", "AnalysisInputError", "system_of", "as_system", "require_constant", "one_thread"]
+__all__ = ["AnalysisError", "AnalysisInputError", "ComplexResponse", "system_of", "as_system", "require_constant", "one_thread"]
 
 
 class AnalysisError(ValueError):
@@ -15,6 +17,21 @@ class AnalysisError(ValueError):
 
 class AnalysisInputError(AnalysisError):
     """Bad request: unknown input, output or station, bad frequencies, or a periodic system."""
+
+
+class ComplexResponse:
+    """Gain and phase of a complex ``response`` array (frequency responses of every kind)."""
+
+    response: np.ndarray
+
+    @property
+    def gain(self) -> np.ndarray:
+        return np.abs(self.response)
+
+    @property
+    def phase_deg(self) -> np.ndarray:
+        """Principal phase in (−180, 180] deg."""
+        return np.degrees(np.angle(self.response))
 
 
 def system_of(obj) -> tuple[DelaySystem, object | None]:

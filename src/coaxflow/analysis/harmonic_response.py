@@ -34,7 +34,7 @@ from typing import Sequence
 
 import numpy as np
 
-from coaxflow.analysis.base import AnalysisError, AnalysisInputError, one_thread
+from coaxflow.analysis.base import AnalysisError, AnalysisInputError, ComplexResponse, one_thread
 from coaxflow.analysis.hill import Hill, block_toeplitz, check_hill_size
 from coaxflow.system import DelaySystem
 
@@ -49,7 +49,7 @@ _OUTPUT_PARTS = ("C", "C_delay", "E_costate", "D")
 
 
 @dataclass(frozen=True)
-class HarmonicResponse:
+class HarmonicResponse(ComplexResponse):
     """Harmonic transfer function ``T_m(iω)`` of a periodic system (docs/analysis.md eq. 7.9).
 
     ``response[k, j, i]`` is the output row ``i``'s (``coords[i]``) component at the angular
@@ -70,15 +70,6 @@ class HarmonicResponse:
     response: np.ndarray
     truncation: int
     truncation_change: float
-
-    @property
-    def gain(self) -> np.ndarray:
-        return np.abs(self.response)
-
-    @property
-    def phase_deg(self) -> np.ndarray:
-        """Principal phase in (−180, 180] deg."""
-        return np.degrees(np.angle(self.response))
 
     def sideband(self, m: int) -> np.ndarray:
         """``T_m(iω)`` for every frequency and row, shape (len(freq), rows)."""

@@ -17,7 +17,7 @@ from typing import Sequence
 
 import numpy as np
 
-from coaxflow.analysis.base import AnalysisError, AnalysisInputError, system_of
+from coaxflow.analysis.base import AnalysisError, AnalysisInputError, ComplexResponse, system_of
 from coaxflow.analysis.characteristic import Characteristic, OutputRows
 from coaxflow.system import DelaySystem
 
@@ -124,7 +124,7 @@ def transfer_function(system: DelaySystem, s, *, input: str, output: str, statio
 
 
 @dataclass(frozen=True)
-class FrequencyResponse:
+class FrequencyResponse(ComplexResponse):
     """Gain and phase of the exact transfer function ``T(iω)`` (docs/analysis.md eq. 1.9).
 
     ``response[k, i]`` is ``T(iω_k)`` for output row ``i`` (labelled ``coords[i]``): a pitch
@@ -137,15 +137,6 @@ class FrequencyResponse:
     coords: tuple[str, ...]
     freq: np.ndarray
     response: np.ndarray
-
-    @property
-    def gain(self) -> np.ndarray:
-        return np.abs(self.response)
-
-    @property
-    def phase_deg(self) -> np.ndarray:
-        """Principal phase in (−180, 180] deg."""
-        return np.degrees(np.angle(self.response))
 
     @property
     def phase_unwrapped_deg(self) -> np.ndarray:
