@@ -1,13 +1,19 @@
 import os
 
-import numpy as np
-import pytest
+# The stepper's default kernel is the specialised one (one ~15 s compilation per model size,
+# cached on disk). The suite builds steppers and FMUs of many sizes and would pay that on a cold
+# cache in every CI run, so it runs the generic kernel unless a test names one; the default itself
+# is tested in tests/test_fast_specialise.py. Set here, at import, so that subprocesses inherit it.
+os.environ.setdefault("COAXFLOW_STEPPER_KERNEL", "generic")
 
-from coaxflow.inputs import Step
-from coaxflow.models.poc import Flapping, PocCoaxialRotor
-from coaxflow.solvers import solve
-from coaxflow.system import steady_state
-from coaxflow.trim import pitch_for_loads
+import numpy as np  # noqa: E402
+import pytest  # noqa: E402
+
+from coaxflow.inputs import Step  # noqa: E402
+from coaxflow.models.poc import Flapping, PocCoaxialRotor  # noqa: E402
+from coaxflow.solvers import solve  # noqa: E402
+from coaxflow.system import steady_state  # noqa: E402
+from coaxflow.trim import pitch_for_loads  # noqa: E402
 
 FLAP = Flapping(lock_number=5.0, p_squared=1.08)
 

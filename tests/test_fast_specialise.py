@@ -89,3 +89,31 @@ def test_unknown_kernel_is_refused_by_name():
         fast_trajectory(build_plan(s, 0.05, np.zeros(1)), np.zeros((5, 2)), kernel="fastest")
     with pytest.raises(ValueError, match="got 'fastest'"):  # from_config hands the choice on
         Stepper.from_config(EXAMPLE, kernel="fastest")
+
+
+@pytest.mark.filterwarnings("ignore::coaxflow.solvers._fast_specialise.KernelBuildWarning")
+def test_the_stepper_defaults_to_the_specialised_kernel(monkeypatch, tmp_path):
+    s = PocCoaxialRotor(k=1.0, h=2.0, spacing=1.0, flapping=FLAP).system()
+    monkeypatch.delenv("COAXFLOW_STEPPER_KERNEL", raising=False)
+    st = Stepper(s, dt=0.05)
+    assert st.kernel == "specialised" and st._kern is not spec.K
+    u = np.tile([0.1, 0.12], (200, 1))
+    ref = Stepper(s, dt=0.05, kernel="generic").run(u)
+    assert _rel(st.run(u), ref) < 1e-13
+    monkeypatch.setenv("COAXFLOW_STEPPER_KERNEL", "generic")
+    assert Stepper(s, dt=0.05).kernel == "generic"
+    monkeypatch.setenv("COAXFLOW_STEPPER_KERNEL", "fastest")
+    with pytest.raises(ValueError, match="COAXFLOW_STEPPER_KERNEL must be one of"):
+        Stepper(s, dt=0.05)
+
+
+def test_the_first_build_of_a_size_is_announced_once(monkeypatch, tmp_path):
+    monkeypatch.setenv("COAXFLOW_KERNEL_CACHE", str(tmp_path / "fresh"))
+    header = spec._header(_fractional_plan()[0])
+    with pytest.warns(spec.KernelBuildWarning, match=r"^compiling the step kernel specialised to this model's sizes"):
+        path = spec.module_file(header, "k" * 20)
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        assert spec.module_file(header, "k" * 20) == path  # cached: no second announcement

@@ -38,7 +38,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from coaxflow.solvers.fast import BAD_INPUT, KERNELS, OK, build_plan, kernel_for
+from coaxflow.solvers.fast import BAD_INPUT, KERNELS, OK, build_plan, default_kernel, kernel_for
 from coaxflow.system import DelaySystem
 from coaxflow.trim import operating_point
 
@@ -134,17 +134,20 @@ class Stepper:
         Output names of the system (``"V_U"``, ``"V_L"``, ``"F_U"``, ...) and/or state labels
         (``"b_U"``, ...); default :func:`default_outputs`.  Multi-row outputs (stations) are
         flattened; :attr:`labels` names every entry of the returned vector.
-    kernel : "generic" or "specialised"
-        The compiled step: one kernel for every model (``"generic"``), or the same kernel
-        compiled for this model's sizes (``"specialised"``: about half the time per step at
-        N = 10, after a one-off compilation of about 14 s, cached on disk; see
-        :mod:`coaxflow.solvers._fast_specialise`).
+    kernel : "specialised", "generic" or None
+        The compiled step: the kernel compiled for this model's sizes (``"specialised"``: about
+        half the time per step at N = 10, after a one-off compilation of about 15 s per model
+        size, cached on disk and announced by a :class:`~coaxflow.solvers._fast_specialise.KernelBuildWarning`;
+        see :mod:`coaxflow.solvers._fast_specialise`), or one kernel for every model
+        (``"generic"``: no compilation).  None (the default): ``$COAXFLOW_STEPPER_KERNEL`` if set,
+        else ``"specialised"``.
     """
 
     def __init__(self, system: DelaySystem, *, dt: float, terminal="zero", steady_input=None, outputs=None,
-                 kernel: str = "generic"):
-        if kernel not in KERNELS:
+                 kernel: str | None = None):
+        if kernel is not None and kernel not in KERNELS:
             raise ValueError(f"kernel must be one of {KERNELS}, got {kernel!r}")
+        kernel = default_kernel() if kernel is None else kernel
         nc = system.n_costates
         if isinstance(terminal, str):
             if terminal == "zero":
@@ -187,7 +190,7 @@ class Stepper:
         self.trim_pitch: np.ndarray | None = None
 
     @classmethod
-    def from_config(cls, config, *, outputs=None, check_stability: bool = True, kernel: str = "generic") -> "Stepper":
+    def from_config(cls, config, *, outputs=None, check_stability: bool = True, kernel: str | None = None) -> "Stepper":
         """A stepper built from a config (a :class:`~coaxflow.config.Config`, a mapping of tables
         or a TOML path): its model, ``solver.dt``, terminal condition, and the trimmed pitch as the
         initial steady input (``u(0⁺)`` and, for ``terminal = "steady"``, the steady co-state of the

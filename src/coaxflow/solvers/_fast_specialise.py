@@ -32,6 +32,7 @@ import os
 import re
 import sys
 import threading
+import warnings
 from pathlib import Path
 from types import ModuleType
 
@@ -41,7 +42,7 @@ from coaxflow.paths import atomic_path, cache_directory, trusted_entry
 from coaxflow.solvers import _fast_kernel as K
 from coaxflow.solvers import _fast_layout as L
 
-__all__ = ["specialised_kernel", "kernel_for", "cache_dir", "module_file", "KERNELS"]
+__all__ = ["specialised_kernel", "kernel_for", "default_kernel", "cache_dir", "module_file", "KERNELS", "KernelBuildWarning"]
 
 #: The kernel choices of :func:`coaxflow.solvers.fast.fast_trajectory` and the stepper.
 KERNELS = ("generic", "specialised")
@@ -51,6 +52,10 @@ _HEADER_READ = re.compile(r"\bI\[((?:I|O|S|T)_[A-Z0-9]+)\]")
 _MARK = "\n@intrinsic"  # the kernel's functions start here; the header constants come before
 _LOCK = threading.Lock()
 _LOADED: dict[str, ModuleType] = {}
+
+
+class KernelBuildWarning(UserWarning):
+    """A specialised step kernel is being generated and compiled (the first time for its sizes)."""
 
 
 def cache_dir() -> Path:
@@ -97,6 +102,8 @@ def module_file(header: np.ndarray, key: str) -> Path:
     one is there: a symbolic link, or a file of another user, is replaced, never imported."""
     path = cache_directory(cache_dir(), "kernel cache") / f"fastk_{key}.py"
     if not trusted_entry(path):
+        warnings.warn(f"compiling the step kernel specialised to this model's sizes (once per size, about 15 s; cached in "
+                      f"{path.parent}; kernel='generic' skips it)", KernelBuildWarning, stacklevel=4)
         with atomic_path(path) as tmp:  # atomic: a concurrent process sees all of it or nothing
             tmp.write_text(_source(header), encoding="utf-8")
     return path
@@ -125,8 +132,19 @@ def specialised_kernel(plan) -> ModuleType:
         return module
 
 
-def kernel_for(plan, kernel: str) -> ModuleType:
-    """The kernel module for ``kernel`` (one of :data:`KERNELS`) and ``plan``."""
+def default_kernel() -> str:
+    """The stepper's kernel when none is named: ``$COAXFLOW_STEPPER_KERNEL`` if set (one of
+    :data:`KERNELS`), else ``"specialised"`` (real time with defaults, issue 25)."""
+    name = os.environ.get("COAXFLOW_STEPPER_KERNEL", "specialised")
+    if name not in KERNELS:
+        raise ValueError(f"COAXFLOW_STEPPER_KERNEL must be one of {KERNELS}, got {name!r}")
+    return name
+
+
+def kernel_for(plan, kernel: str | None) -> ModuleType:
+    """The kernel module for ``kernel`` (one of :data:`KERNELS`; None: :func:`default_kernel`) and ``plan``."""
+    if kernel is None:
+        kernel = default_kernel()
     if kernel == "generic":
         return K
     if kernel == "specialised":

@@ -74,13 +74,13 @@ from tqdm.auto import tqdm
 
 from coaxflow.solvers._fast_layout import BAD_INPUT, OK
 from coaxflow.solvers._fast_plan import FastPlan, build_plan, step_grid, window_steps
-from coaxflow.solvers._fast_specialise import KERNELS, kernel_for
+from coaxflow.solvers._fast_specialise import KERNELS, default_kernel, kernel_for
 from coaxflow.solvers.base import Solver
 from coaxflow.solvers.trajectory import Trajectory
 from coaxflow.system import DelaySystem
 
 __all__ = ["FastSolver", "build_plan", "window_steps", "step_grid", "FastPlan", "fast_trajectory", "CHUNK_SECONDS", "KERNELS",
-           "kernel_for", "OK", "BAD_INPUT"]
+           "kernel_for", "default_kernel", "OK", "BAD_INPUT"]
 
 #: A compiled run returns to Python about this often (interrupts, progress bar).
 CHUNK_SECONDS = 0.5
