@@ -7,6 +7,14 @@ import os
 os.environ.setdefault("COAXFLOW_STEPPER_KERNEL", "generic")
 
 import numpy as np  # noqa: E402
+from hypothesis import settings  # noqa: E402
+
+# Property tests draw the same examples in every run (a CI run must not fail on an example no
+# earlier run met: test_geometry's round trip did, at the edge of its tolerance). Explore with
+# `HYPOTHESIS_PROFILE=explore python -m pytest` when changing a property or the code under it.
+settings.register_profile("ci", derandomize=True, deadline=None)
+settings.register_profile("explore", max_examples=1000, deadline=None)
+settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "ci"))
 import pytest  # noqa: E402
 
 from coaxflow.inputs import Step  # noqa: E402

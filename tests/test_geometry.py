@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from hypothesis import assume, given, settings
+from hypothesis import assume, example, given, settings
 from hypothesis import strategies as st
 
 from coaxflow.geometry import nu_on_disk, off_disk_coordinates, r_from_nu, to_cartesian, to_ellipsoidal
@@ -28,6 +28,7 @@ def test_round_trip_ellipsoidal_cartesian_ellipsoidal():
     assert np.max(np.abs(dpsi)) < 1e-9
 
 
+@example(x=0.0, y=0.001538, z=30.0)  # found by hypothesis: beyond the plain bound, within the intrinsic one
 @settings(max_examples=200, deadline=None)
 @given(
     x=st.floats(-50, 50),
@@ -36,11 +37,15 @@ def test_round_trip_ellipsoidal_cartesian_ellipsoidal():
 )
 def test_round_trip_cartesian(x, y, z):
     # Near the axis √(1−ν²) ≈ ρ/√(1+η²) cannot be recovered from ν to better than
-    # ε/(1−ν²) relative, an intrinsic limit of (ν, η) as coordinates; exclude ρ < 1e-3.
+    # ε/(1−ν²) relative, an intrinsic limit of (ν, η) as coordinates: ρ then carries an error of
+    # about ε(1+η²)/ρ (measured 0.2–0.43 of it at ρ = 1e-3 … 1.5e-3, |z| = 10 … 50, where it exceeds
+    # the plain bound: 3.3e-11 at (0, 0.0015, 30)). Exclude ρ < 1e-3 and allow twice that limit.
     assume(x * x + y * y >= 1e-6)
     p = np.array([x, y, z])
-    q = np.array(to_cartesian(*to_ellipsoidal(x, y, z)), dtype=float)
-    assert np.max(np.abs(q - p)) <= 1e-12 * (1 + np.linalg.norm(p))
+    nu, eta, psi = to_ellipsoidal(x, y, z)
+    q = np.array(to_cartesian(nu, eta, psi), dtype=float)
+    intrinsic = 2.0 * np.finfo(float).eps * (1.0 + eta**2) / np.hypot(x, y)
+    assert np.max(np.abs(q - p)) <= 1e-12 * (1 + np.linalg.norm(p)) + intrinsic
 
 
 def test_sign_convention_z_down_nu_positive_above():
