@@ -161,7 +161,7 @@ class FloquetMode(Root):
 
     @property
     def per_revolution(self) -> float:
-        """Amplitude factor per revolution (2π of Ωt), e^{2π Re s} = |μ|^{2π/T}."""
+        """Amplitude factor per revolution (2π of Ωt), ``e^{2π Re s} = |μ|^{2π/T}``."""
         return float(math.exp(2.0 * math.pi * self.value.real))
 
     @property

@@ -1,0 +1,7 @@
+"""
+Proof of concept against its closed form
+========================================
+
+placeholder
+"""
+print(1)
