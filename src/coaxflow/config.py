@@ -229,7 +229,39 @@ class OutputConfig(_Strict):
 
 
 class Config(_Strict):
-    """A whole run: model, trim, solver and output settings."""
+    """A whole run: model, trim, solver and output settings (one table each, as in the TOML file).
+
+    Built by :func:`parse_config` (a mapping) or :func:`load_config` (a TOML file); every key, its
+    type, range and default is in the JSON schema (``coaxflow schema``, or
+    ``Config.model_json_schema(by_alias=True)``) and in the user guide's configuration page.
+
+    Parameters
+    ----------
+    model : ModelConfig
+        The ``[model]`` table; ``kind`` selects the model (``"poc-single"``, ``"poc-coaxial"``,
+        ``"infinite-blade"``, ``"finite-blade"``) and with it the other keys.
+    trim : TrimConfig
+        The ``[trim]`` table: how the pitch inputs are found (``mode``) and their targets.
+    input : InputConfig
+        The ``[input]`` table: the pitch signal about the trim (``shape = "step"`` by default).
+    solver : SolverConfig
+        The ``[solver]`` table: ``method``, step ``dt`` and final time ``t_end`` (both in Ωt,
+        nondimensional time), co-state ``terminal`` condition.
+    output : OutputConfig
+        The ``[output]`` table: radial stations ``r`` (r/R), azimuths ``psi_deg`` (degrees).
+
+    See Also
+    --------
+    parse_config, load_config, coaxflow.simulation.run
+
+    Examples
+    --------
+    >>> from coaxflow import parse_config
+    >>> cfg = parse_config({"model": {"kind": "poc-single", "k": 1.0, "spacing": 2.0},
+    ...                     "trim": {"mode": "pitch", "theta_U": 1.0}})
+    >>> cfg.model.kind, cfg.solver.method, cfg.solver.dt
+    ('poc-single', 'fast', 0.05)
+    """
 
     model: ModelConfig
     trim: TrimConfig = TrimConfig()
@@ -449,9 +481,37 @@ def _check_integers(data, where: str = "") -> None:
 def parse_config(data: dict, *, time_steps: bool = True) -> Config:
     """Validate a configuration mapping (as read from TOML).
 
-    ``time_steps=False`` is for the commands that take no time step (trim, stability, response,
-    performance): ``solver.dt`` and ``solver.t_end`` are then only range-checked, never held
-    against the delay, the period or each other (and never moved onto a grid)."""
+    Parameters
+    ----------
+    data : dict
+        Tables ``model``, ``trim``, ``input``, ``solver``, ``output`` (only ``model`` is required),
+        as :func:`tomllib.loads` returns them.
+    time_steps : bool, default True
+        ``False`` is for the commands that take no time step (trim, stability, response,
+        performance): ``solver.dt`` and ``solver.t_end`` are then only range-checked, never held
+        against the delay, the period or each other (and never moved onto a grid).
+
+    Returns
+    -------
+    Config
+        The validated, immutable configuration.
+
+    Raises
+    ------
+    ConfigError
+        One line naming the first invalid field and its allowed values.
+
+    Examples
+    --------
+    >>> from coaxflow import ConfigError, parse_config
+    >>> parse_config({"model": {"kind": "poc-single", "k": 1.0}}).model.k
+    1.0
+    >>> try:
+    ...     parse_config({"model": {"kind": "poc-single", "k": -1.0}})
+    ... except ConfigError as err:
+    ...     print(str(err).split(":")[0])
+    model.k
+    """
     if not isinstance(data, dict):
         raise ConfigError(f"config: expected a mapping of tables ([model], [solver], ...), got {type(data).__name__}")
     _check_integers(data)
@@ -490,7 +550,24 @@ def read_toml(path: str | Path, what: str = "configuration") -> dict:
 
 
 def load_config(path: str | Path, *, time_steps: bool = True) -> Config:
-    """Read and validate a TOML configuration file (UTF-8); ``time_steps`` as in :func:`parse_config`."""
+    """Read and validate a TOML configuration file (UTF-8); ``time_steps`` as in :func:`parse_config`.
+
+    Parameters
+    ----------
+    path : str or Path
+        A UTF-8 TOML file (at most a few MiB), e.g. one of the repository's ``examples/*.toml``.
+    time_steps : bool, default True
+        As in :func:`parse_config`.
+
+    Returns
+    -------
+    Config
+
+    Raises
+    ------
+    ConfigError
+        The file cannot be read, is not UTF-8 TOML, or a field is invalid (one line naming it).
+    """
     return parse_config(read_toml(path), time_steps=time_steps)
 
 

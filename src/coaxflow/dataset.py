@@ -104,6 +104,13 @@ class PeriodicSample(CaseReduction):
 def chapter7_recipe(*, quick: bool = False) -> Recipe:
     """The Chapter 7 dataset (§7.2) on the finite-blade model (Chapter 5).
 
+    ``quick=True`` gives a small grid of the same recipe (for tests and examples); :func:`build`
+    runs a recipe as a sweep, :func:`to_rows` turns the result into table rows.
+
+    >>> r = chapter7_recipe(quick=True)
+    >>> r.columns
+    ('spacing', 'sigma', 'lock_number')
+
     Choices the dissertation leaves open, with the Chapter 5 fixed parameters where it states them
     (§5.3: θ_U = θ_L = 0.1605, γ = 5, p² = 1.08, σ = 0.1, axial flow with climb η = 0.1):
 

@@ -101,12 +101,40 @@ def induced_velocity(x, y, z, load: Mapping, *, skew: float = 0.0, harmonics: in
                      flow: float = 1.0, method: Method = "states") -> np.ndarray:
     """Normal induced velocity w (positive down, per ΩR) of one rotor at points (x, y, z).
 
-    ``x, y, z``: flow-frame coordinates in rotor radii (arrays that broadcast; x aft, z up, disk in
-    z = 0).  ``load``: steady pressure load {(m, n): τ} (see :func:`load_vector`).  ``skew``: wake skew
-    angle χ in rad, |χ| < π/2.  ``harmonics`` M and ``states`` N: the inflow basis (n = m+1..m+N for
-    m = 0..M).  ``flow``: the freestream V (per ΩR, > 0).  ``method``: "states" (the model's
-    representation, module docstring) or "exact" (the exact linearised field).  Returns an array of
-    the broadcast shape.
+    Parameters
+    ----------
+    x, y, z : array_like
+        Flow-frame coordinates in rotor radii (arrays that broadcast; x aft, z up, disk in z = 0).
+    load : mapping
+        Steady pressure load {(m, n): τ} (see :func:`load_vector`).
+    skew : float, default 0.0
+        Wake skew angle χ in rad, |χ| < π/2 (eq. 2.8).
+    harmonics, states : int
+        The inflow basis: harmonics M and states per harmonic N (n = m+1..m+N for m = 0..M).
+    flow : float, default 1.0
+        The freestream V (per ΩR, > 0).
+    method : {"states", "exact", "galerkin-below"}
+        "states" (the model's representation, module docstring), "exact" (the exact linearised
+        field) or "galerkin-below" (Galerkin velocities at the adjoint points below the disk).
+
+    Returns
+    -------
+    numpy.ndarray
+        w at the points, of the broadcast shape.
+
+    References
+    ----------
+    C. Seidel, dissertation (2020): eqs. 2.40, 2.42, 2.44, 2.45, 4.12, 5.27.
+
+    Examples
+    --------
+    In axial flow the disk velocity of the load τ on (m, n) = (0, 1) is τ/V times its shape:
+
+    >>> import numpy as np
+    >>> from coaxflow.flowfield import induced_velocity
+    >>> w = induced_velocity(np.array([0.0, 0.5]), 0.0, 0.0, {(0, 1): 0.2}, harmonics=0, states=1)
+    >>> w.shape, bool(np.all(w > 0))
+    ((2,), True)
     """
     chi, basis, V = _check(skew, harmonics, states, flow, method)
     tau = load_vector(load, basis)

@@ -170,7 +170,32 @@ def substeps(step: float, max_dt: float, delay: float, *, period: float | None =
     ``step/m ≤ max_dt`` that the stepper accepts (for periodic coefficients of period ``period``:
     a sub-step that divides it, so the step must be a rational multiple of the period), trying
     up to 16× the fewest (and at most ``max_window`` sub-steps per delay).  Raises ``ValueError``
-    naming the communication step."""
+    naming the communication step.
+
+    Parameters
+    ----------
+    step : float
+        The host's communication step (Ωt), > 0.
+    max_dt : float
+        The largest sub-step (``solver.dt``, Ωt).
+    delay : float
+        The co-state window d̄ (Ωt); a sub-step must be at most d̄/4.
+    period : float, optional
+        Period of periodic coefficients (finite blades, Ωt).
+    max_window : int
+        Most sub-steps per delay.
+
+    Returns
+    -------
+    int
+
+    Examples
+    --------
+    >>> substeps(0.1, 0.05, 1.0)
+    2
+    >>> substeps(0.1, 0.5, 0.2)  # the delay 0.2 allows sub-steps of at most 0.05
+    2
+    """
     if not (math.isfinite(step) and step > 0):
         raise ValueError(f"communication step: must be positive and finite, got {step}")
     m0 = max(1, math.ceil(step / max_dt * (1.0 - 1e-12)))

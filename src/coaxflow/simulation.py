@@ -282,6 +282,38 @@ def trim(config, *, model=None, system=None, check_stability: bool = True) -> Tr
     A pitch (rad) beyond :data:`PITCH_MAX_RAD` raises :class:`ConfigError`, beyond
     :data:`PITCH_WARN_RAD` warns (:class:`PitchRangeWarning`); with ``check_stability`` an
     unstable system warns (:class:`UnstableSystemWarning`) that the steady state is never reached.
+
+    Parameters
+    ----------
+    config : Config, mapping or path
+        The configuration; only ``[model]`` and ``[trim]`` matter here.
+    model, system : optional
+        An already built model (:func:`coaxflow.models.build_model`) and its delay system, to
+        skip building them again.
+    check_stability : bool, default True
+        Warn when the system has a characteristic root with positive real part.
+
+    Returns
+    -------
+    Trim
+        ``pitch``: the control inputs (θ_U, θ_L; rad, or the model's scaled units for the
+        proof-of-concept kinds, whose pitch is the nondimensional θ of eq. 3.13); ``steady``: the
+        steady (or periodic steady) state with its co-states and terminal values.
+
+    References
+    ----------
+    C. Seidel, dissertation (2020): App. D (steady equations, load-sharing trim), eqs. 6.1-6.3
+    (wind turbines).
+
+    Examples
+    --------
+    Proof-of-concept load sharing, Table 3-1 at d = 1 (θ_U = 1.06, θ_L = 1.94 printed):
+
+    >>> from coaxflow import trim
+    >>> tr = trim({"model": {"kind": "poc-coaxial", "k": 1.0, "h": 1.0, "spacing": 1.0},
+    ...            "trim": {"mode": "load-sharing", "total_lift": 1.0}})
+    >>> [round(float(p), 4) for p in tr.pitch]
+    [1.0616, 1.9384]
     """
     config = as_config(config)
     if model is None and needs_operating_point(config):
@@ -373,6 +405,51 @@ def run(config, *, progress: bool = False, check_stability: bool = True, max_byt
     of the system (:class:`UnstableSystemWarning`).  A run whose values leave
     ±:data:`DIVERGENCE_LIMIT` raises :class:`DivergenceError`.  ``preflight(size)``, if given, is
     called with the :class:`ResultSize` before any work (the command line checks the disk there).
+
+    Parameters
+    ----------
+    config : Config, mapping or path
+        The configuration (every table; see :class:`~coaxflow.config.Config`).
+    progress : bool, default False
+        A progress bar on stderr while the solver runs.
+    check_stability : bool, default True
+        Warn (:class:`UnstableSystemWarning`) when the delay system is unstable.
+    max_bytes : float
+        Largest result (bytes) the run may produce; :class:`ConfigError` beyond it.
+    preflight : callable, optional
+        ``preflight(size)`` with the :class:`ResultSize`, before any work.
+
+    Returns
+    -------
+    xarray.Dataset
+        Time ``t`` (Ωt, nondimensional) as the leading dimension; states ``alpha_X`` and co-states
+        ``delta_X`` per rotor X (U upper, L lower), velocities ``V_*`` (per ΩR, positive down),
+        loads ``F_*``, the pitch, and the configuration and provenance as attributes (the schema is
+        in docs/results.md).
+
+    Raises
+    ------
+    ConfigError
+        Invalid configuration, pitch beyond :data:`PITCH_MAX_RAD` or a result larger than
+        ``max_bytes``.
+    DivergenceError
+        A value left ±:data:`DIVERGENCE_LIMIT` (reported with the time it happened).
+
+    References
+    ----------
+    C. Seidel, dissertation (2020): the model equations of Chapters 3-6 (see docs/models.md).
+
+    Examples
+    --------
+    The single-state rotor of §3.1.1 in closed form (eqs. 3.33-3.34): the inflow state rises to
+    θ/(k + 1).
+
+    >>> from coaxflow import run
+    >>> ds = run({"model": {"kind": "poc-single", "k": 1.0, "spacing": 2.0},
+    ...           "trim": {"mode": "pitch", "theta_U": 1.0},
+    ...           "solver": {"method": "closed-form", "dt": 0.05, "t_end": 8.0}})
+    >>> ds.sizes["t"], round(float(ds.V_U[-1]), 4)
+    (161, 0.5)
     """
     config = as_config(config)
     op = operating_point(config) if needs_operating_point(config) else None  # the momentum flow: with the trim

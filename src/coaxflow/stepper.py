@@ -139,6 +139,31 @@ class Stepper:
         compiled for this model's sizes (``"specialised"``: about half the time per step at
         N = 10, after a one-off compilation of about 14 s, cached on disk; see
         :mod:`coaxflow.solvers._fast_specialise`).
+
+    See Also
+    --------
+    coaxflow.fmu.build_fmu : the same stepper inside an FMI 2.0 co-simulation FMU.
+
+    References
+    ----------
+    C. Seidel, dissertation (2020): eqs. 2.45 and 3.4 (the co-state window), §3.2.4 (terminal
+    conditions), eqs. 4.65-4.66 (steady co-state).
+
+    Examples
+    --------
+    A host loop: one call per step of size ``solver.dt``, the pitch (rad or the model's units)
+    in, the outputs (:attr:`labels`) out.
+
+    >>> from coaxflow.stepper import Stepper
+    >>> st = Stepper.from_config({"model": {"kind": "poc-coaxial", "k": 1.0, "spacing": 0.5},
+    ...                           "trim": {"mode": "pitch", "theta_U": 1.0, "theta_L": 1.0},
+    ...                           "solver": {"dt": 0.05, "t_end": 2.0}})
+    >>> st.labels
+    ('V_U', 'V_L')
+    >>> for _ in range(40):
+    ...     y = st.step(st.trim_pitch)
+    >>> round(st.t, 6), y.shape
+    (2.0, (2,))
     """
 
     def __init__(self, system: DelaySystem, *, dt: float, terminal="zero", steady_input=None, outputs=None,

@@ -70,6 +70,35 @@ def poc_load_sharing_pitch(*, k: float, h: float, q: float, total: float = 1.0) 
     With ``F_U = F_L = α_U = α_L = δ_U = F/2`` (D.15), eq. 3.19 gives ``θ_U = ½F(1 + k + q)`` and
     eq. 3.26 gives ``θ_L = ½F(1 + k + 2h − q)``; for ``h = k`` this is ``½F(1 + 3k − q)`` — the
     printed D.17 has ``+q``, a sign error (docs/errata.md; Table 3-1 confirms ``−q``).
+
+    Parameters
+    ----------
+    k : float
+        Inflow feedback of each rotor (eq. 3.13), ≥ 0.
+    h : float
+        Cross feedback on the lower rotor (eq. 3.26), ≥ 0.
+    q : float
+        The delayed wake factor ``e^{−λd}`` (λ = 2π/3, d the spacing in radii), in (0, 1].
+    total : float, default 1.0
+        Total lift F = F_U + F_L (nondimensional).
+
+    Returns
+    -------
+    (float, float)
+        θ_U and θ_L (nondimensional pitch of eq. 3.13).
+
+    References
+    ----------
+    C. Seidel, dissertation (2020): eqs. 3.19, 3.26, D.15-D.17 and Table 3-1.
+
+    Examples
+    --------
+    Table 3-1 at d = 1 (printed: 1.06, 1.94):
+
+    >>> import math
+    >>> th = poc_load_sharing_pitch(k=1.0, h=1.0, q=math.exp(-2 * math.pi / 3))
+    >>> [round(t, 4) for t in th]
+    [1.0616, 1.9384]
     """
     half = 0.5 * total
     return half * (1.0 + k + q), half * (1.0 + k + 2.0 * h - q)

@@ -52,5 +52,24 @@ def on_register(listener) -> None:
 
 
 def build_model(config) -> RotorModel:
-    """The model object for a validated :class:`~coaxflow.config.Config`."""
+    """The model object for a validated :class:`~coaxflow.config.Config`.
+
+    Parameters
+    ----------
+    config : Config
+        A validated configuration; ``config.model.kind`` picks the class from :data:`MODELS`.
+
+    Returns
+    -------
+    RotorModel
+        The model; ``model.system()`` assembles its :class:`~coaxflow.system.DelaySystem`.
+
+    Examples
+    --------
+    >>> from coaxflow import parse_config
+    >>> from coaxflow.models import build_model
+    >>> model = build_model(parse_config({"model": {"kind": "poc-coaxial", "k": 1.0, "spacing": 0.5}}))
+    >>> type(model).__name__, model.system().delay
+    ('PocCoaxialRotor', 0.5)
+    """
     return MODELS[config.model.kind].from_config(config)

@@ -145,6 +145,30 @@ def solve(
         Step and final time (nondimensional, Ωt).
     model : optional
         The model, for ``method = "closed-form"``.
+
+    Returns
+    -------
+    Trajectory
+        States, co-state windows and outputs on the grid ``t = 0, dt, …, t_end``.
+
+    Raises
+    ------
+    ValueError
+        Unknown method, or ``t_end`` not a whole multiple of ``dt``.
+    StepSizeError
+        ``dt`` not accepted by the method for this delay (and period).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from coaxflow import parse_config
+    >>> from coaxflow.models import build_model
+    >>> from coaxflow.solvers import solve
+    >>> system = build_model(parse_config({"model": {"kind": "poc-single", "k": 1.0}})).system()
+    >>> traj = solve(system, inputs=lambda t: np.ones((np.size(t), 1)), terminal=np.zeros(1),
+    ...              method="march", dt=0.05, t_end=1.0)
+    >>> traj.t.shape
+    (21,)
     """
     try:
         solver = SOLVERS[method]

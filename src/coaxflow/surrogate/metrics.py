@@ -27,7 +27,13 @@ def l2_norm(pred, true) -> float:
 
 
 def rmse(pred, true) -> float:
-    """√(Σ(pred − true)²/n)."""
+    """√(Σ(pred − true)²/n): the root-mean-square error over the rows (units of the target, per ΩR).
+
+    Examples
+    --------
+    >>> rmse([1.0, 2.0], [1.0, 4.0]), l2_norm([1.0, 2.0], [1.0, 4.0])
+    (1.4142135623730951, 2.0)
+    """
     e = _residual(pred, true)
     return float(np.sqrt(np.mean(e**2))) if e.size else math.nan
 

@@ -91,6 +91,25 @@ def sweep(
     Raises :class:`ConfigError` (naming the key) for an invalid sweep and :class:`CheckpointError`
     for an unusable checkpoint before any case runs.  A case that fails does not raise: its
     ``status`` is ``"failed"`` and ``message`` says why.
+
+    Returns
+    -------
+    xarray.Dataset
+        The cases' results stacked along one dimension per swept key (named by the key's last
+        part), with ``theta_*``, ``delay``, ``status`` and ``message`` per case.
+
+    Examples
+    --------
+    Two values of the inflow feedback k of the single-state rotor, in this process; the steady
+    inflow is θ/(k + 1) (eq. 3.33):
+
+    >>> from coaxflow import sweep
+    >>> base = {"model": {"kind": "poc-single", "k": 1.0, "spacing": 2.0},
+    ...         "trim": {"mode": "pitch", "theta_U": 1.0},
+    ...         "solver": {"method": "closed-form", "dt": 0.05, "t_end": 4.0}}
+    >>> ds = sweep(base, {"model.k": [0.5, 1.0]}, workers=1, progress=False)
+    >>> ds.V_U.isel(t=-1).values.round(4).tolist(), ds.status.values.tolist()
+    ([0.6667, 0.5], ['ok', 'ok'])
     """
     plan = _plan(config, axes, reduce)
     if batch_size is not None and (isinstance(batch_size, bool) or not isinstance(batch_size, int) or batch_size < 1):
