@@ -61,7 +61,7 @@ __all__ = ["CostateWindow", "CostateModes", "decay_matrices", "MODAL_CONDITION_M
 
 #: Largest cond₂ of Λ's unit-column eigenvector matrix for which the modal form is used.
 MODAL_CONDITION_MAX = 1e8
-#: Eigenvalues count as real when every |Im μ| is at most this times max(1, max|μ|).
+#: Eigenvalues count as real when every ``|Im μ|`` is at most this times ``max(1, max|μ|)``.
 REAL_SPECTRUM_TOL = 1e-12
 
 _SERIES = 1.0 / np.array([math.factorial(k + 1) for k in range(30)], dtype=float)  # 1/(k+1)!

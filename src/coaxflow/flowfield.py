@@ -108,7 +108,7 @@ def induced_velocity(x, y, z, load: Mapping, *, skew: float = 0.0, harmonics: in
     load : mapping
         Steady pressure load {(m, n): τ} (see :func:`load_vector`).
     skew : float, default 0.0
-        Wake skew angle χ in rad, |χ| < π/2 (eq. 2.8).
+        Wake skew angle χ in rad, ``|χ| < π/2`` (eq. 2.8).
     harmonics, states : int
         The inflow basis: harmonics M and states per harmonic N (n = m+1..m+N for m = 0..M).
     flow : float, default 1.0

@@ -62,7 +62,7 @@ __all__ = [
 
 #: How every C_T and C_Q here is normalised (labels, long_names, docs).
 NORMALISATION = "per one disk area: C_T = T/(ρπR²(ΩR)²), C_Q = Q/(ρπR²(ΩR)²R)"
-#: Relative torque mismatch |C_Q,U − C_Q,L|/C_Q,U a torque-balance trim must reach.
+#: Relative torque mismatch ``|C_Q,U − C_Q,L|/C_Q,U`` a torque-balance trim must reach.
 TORQUE_TOLERANCE = 1e-10
 #: Relative residual of the momentum mass flows at which the fixed point is converged.
 FLOW_TOLERANCE = 1e-10
@@ -583,8 +583,8 @@ def operating_point(config, *, order: int = DEFAULT_ORDER, start: MassFlow | Non
     ``freestream = "momentum"``: the mass flow z = (λ_X, λ_m,X) of each rotor is the fixed point
     z = F(z) of "build the model with z, trim it, take the disk means of the steady state"
     (:func:`disk_mean_flow`): Newton's method with a finite-difference Jacobian and Broyden
-    updates, with step halving; converged when |F(z) − z| ≤ 1e-10 |z| (or, when no step reduces it
-    any more, ≤ 1e-8 |z|: the round-off floor of an ill-conditioned basis).  ``start``: a first guess
+    updates, with step halving; converged when ``|F(z) − z| ≤ 1e-10 |z|`` (or, when no step reduces it
+    any more, ``≤ 1e-8 |z|``: the round-off floor of an ill-conditioned basis).  ``start``: a first guess
     (else momentum theory); ``jacobian``: of z ↦ F(z) − z at it (e.g. a neighbouring point's
     ``flow_jacobian``; else by finite differences).  Raises :class:`OperatingPointError` when it does not converge and
     :class:`~coaxflow.models.massflow.MassFlowError` when the flow through a disk reverses.

@@ -46,7 +46,7 @@ __all__ = [
     "PitchRangeWarning", "DIVERGENCE_LIMIT", "PITCH_WARN_RAD", "PITCH_MAX_RAD", "MAX_RESULT_BYTES", "pitch_in_radians",
 ]
 
-#: Largest |state| or |co-state| a run may reach.  The variables are nondimensional and of order
+#: Largest ``|state|`` or ``|co-state|`` a run may reach.  The variables are nondimensional and of order
 #: one (velocities per ΩR, pitch in rad); at 1e12 a double keeps about 4 significant digits of
 #: an order-one part, so a run beyond it has lost the physics to the growing mode (and is still
 #: far from overflow at 1.8e308).

@@ -30,7 +30,7 @@ graded toward their ends by s = δ (eᵗ − 1)² (δ the distance of that end f
 1/√s end singularity to a smooth integrand; 16-point Gauss–Legendre panels of width ≤ 0.7 in t; the tail
 [S, ∞) by s = S/τ (about 110 nodes per point).  Measured (tests/test_skew.py, 400 points, basis
 M = 3, N = 3, a quarter of them within 1e-6..0.1 of the rim): against a rule with about 2.5× the
-nodes, ≤ 1.3e-11 absolute (|g| ≤ 3.5) for |χ| ≤ 60° and ≤ 4.3e-12 at 80°, the near-rim points
+nodes, ≤ 1.3e-11 absolute (``|g| ≤ 3.5``) for ``|χ| ≤ 60°`` and ≤ 4.3e-12 at 80°, the near-rim points
 included (≤ 2.6e-12 there); against the independent scipy/mpmath oracle of tests/test_flowfield.py
 ≤ 2.4e-12 at 60° (30 points farther than 0.02 from the rim); at χ = 0 the same rule reproduces
 Φ to ≤ 4e-13 on every point.
@@ -84,7 +84,7 @@ def _check_chi(chi: float) -> float:
 def wake_direction(chi: float) -> np.ndarray:
     """Unit vector f = (sin χ, 0, −cos χ) along which the freestream and the wake move (Eq. 2.8).
 
-    Flow frame (x aft, z up); χ in rad, |χ| < π/2.  Dimensionless.
+    Flow frame (x aft, z up); χ in rad, ``|χ| < π/2``.  Dimensionless.
     """
     chi = _check_chi(chi)
     return np.array([math.sin(chi), 0.0, -math.cos(chi)])
@@ -464,7 +464,7 @@ def field_shapes(basis: InflowBasis, chi: float, points, *, states: Sequence[int
     gₙ = Φₙ exactly (on the disk :func:`~coaxflow.coupling.on_disk_shapes`, elsewhere
     :func:`~coaxflow.coupling.off_disk_shapes`, bit-identical).  ``points`` (..., 3): flow-frame
     (x aft, y, z up) in rotor radii with z ≥ 0 (the plane outside the disk included); χ in rad,
-    |χ| < π/2.  ``states``: optional indices into the basis (default: all).  Returns
+    ``|χ| < π/2``.  ``states``: optional indices into the basis (default: all).  Returns
     points.shape[:-1] + (number of states,), dimensionless and read-only; results are cached per
     (basis, χ, points, states).  Accuracy and method: module docstring.  Cost (measured): 3000
     points, M = 6, N = 2 (26 states) at χ = 30° or 60°, 0.5–0.7 s of CPU time (1.2–1.9 s wall on the shared

@@ -135,7 +135,7 @@ def skewed_coupling(basis: InflowBasis, spacing: float, chi_upper: float, chi_lo
 
     ``chi_upper`` is the wake skew of the upper rotor (it carries the flow below it, eq. 2.44) and
     ``chi_lower`` that of the lower rotor (its field at the upper disk; default: the same), rad,
-    |χ| < π/2.  ``harmonics``: the azimuth harmonics kept (default the basis' M; module docstring).
+    ``|χ| < π/2``.  ``harmonics``: the azimuth harmonics kept (default the basis' M; module docstring).
     Cached per arguments.
     """
     chi_lower = chi_upper if chi_lower is None else chi_lower

@@ -58,7 +58,7 @@ class Root:
 
     @property
     def damping_ratio(self) -> float:
-        """ζ = −σ/|s| (1 for a real decaying root)."""
+        """ζ = ``−σ/|s|`` (1 for a real decaying root)."""
         a = abs(self.value)
         return float(-self.value.real / a) if a > 0 else 0.0
 

@@ -96,7 +96,8 @@ def sweep(
     -------
     xarray.Dataset
         The cases' results stacked along one dimension per swept key (named by the key's last
-        part), with ``theta_*``, ``delay``, ``status`` and ``message`` per case.
+        part, or by the whole key with ``_`` for ``.`` when that name is taken, e.g.
+        ``trim_C_T``), with ``theta_*``, ``delay``, ``status`` and ``message`` per case.
 
     Examples
     --------

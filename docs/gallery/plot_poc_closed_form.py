@@ -1,7 +1,0 @@
-"""
-Proof of concept against its closed form
-========================================
-
-placeholder
-"""
-print(1)
