@@ -67,3 +67,23 @@ def test_the_walk_finds_the_known_modules():
 def test_the_reader_sees_an_entry_and_ignores_options():
     text = ".. autosummary::\n   :toctree: generated\n\n   coaxflow.config\n\nProse coaxflow.fake\n"
     assert autosummary_entries(text) == {"coaxflow.config"}
+
+
+def test_the_configuration_page_lists_every_key_of_the_schema():
+    # docs/_ext/coaxflow_schema.py renders the guide's key tables from the JSON schema at build time
+    import importlib.util
+
+    from coaxflow.config import Config
+
+    path = API_DIR.parent / "_ext" / "coaxflow_schema.py"
+    spec = importlib.util.spec_from_file_location("coaxflow_schema_ext", path)
+    ext = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(ext)
+    schema = Config.model_json_schema(by_alias=True)
+    text = ext.render(schema)
+    for name, definition in schema["$defs"].items():
+        assert f"({name})" in text
+        for key in definition.get("properties", {}):
+            assert f"| `{key}` |" in text, f"{name}.{key} missing from the configuration page"
+    for table in schema["properties"]:
+        assert f"[{table}]" in text

@@ -62,6 +62,8 @@ def _default(prop: dict, required: bool) -> str:
     if "default" not in prop:
         return ""
     value = prop["default"]
+    if value is None:
+        return "unset"
     if isinstance(value, dict):
         return "(table)"
     return f"`{json.dumps(value, ensure_ascii=False)}`"
@@ -93,8 +95,14 @@ def render(schema: dict) -> str:
             text = _type(prop)
         lines.append(f"| `[{key}]` | {_cell(text)} |")
     lines.append("")
-    for name, definition in defs.items():
-        lines += _table(name, definition)
+    titles = {}
+    for key, prop in top.items():
+        if "$ref" in prop:
+            titles[_ref_name(prop["$ref"])] = f"[{key}]"
+        for kind, ref in prop.get("discriminator", {}).get("mapping", {}).items():
+            titles[_ref_name(ref)] = f'[{key}] kind = "{kind}"'
+    for name in [n for n in titles if n in defs] + [n for n in defs if n not in titles]:
+        lines += _table(f"{titles.get(name, name)} ({name})", defs[name])
     return "\n".join(lines)
 
 
