@@ -578,6 +578,31 @@ def build_fmu(config, out, *, name: str | None = None) -> Path:
     Python part and its binary; the host needs Python with coaxflow installed (module doc).
     ``name`` (default: the stem of ``out``) becomes the model name with every character that is
     not a letter, digit or ``_`` replaced by ``_`` (at most 80 characters).
+
+    Parameters
+    ----------
+    config : Config
+        A validated configuration (:func:`coaxflow.config.parse_config`); its ``solver.dt`` is the
+        largest sub-step (Ωt) of a communication step (:func:`substeps`).
+    out : str or Path
+        The FMU file to write.
+    name : str, optional
+        The FMI model name.
+
+    Returns
+    -------
+    Path
+        ``out``.
+
+    Examples
+    --------
+    >>> import tempfile, pathlib
+    >>> from coaxflow import parse_config
+    >>> cfg = parse_config({"model": {"kind": "poc-single", "k": 1.0}, "trim": {"mode": "pitch", "theta_U": 1.0}})
+    >>> with tempfile.TemporaryDirectory() as tmp:
+    ...     path = build_fmu(cfg, pathlib.Path(tmp) / "rotor.fmu")
+    ...     print(path.name, path.stat().st_size > 0)
+    rotor.fmu True
     """
     from pythonfmu import FmuBuilder
 
