@@ -58,7 +58,7 @@ class Root:
 
     @property
     def damping_ratio(self) -> float:
-        """ζ = −σ/|s| (1 for a real decaying root)."""
+        """ζ = ``−σ/|s|`` (1 for a real decaying root)."""
         a = abs(self.value)
         return float(-self.value.real / a) if a > 0 else 0.0
 
@@ -161,7 +161,7 @@ class FloquetMode(Root):
 
     @property
     def per_revolution(self) -> float:
-        """Amplitude factor per revolution (2π of Ωt), e^{2π Re s} = |μ|^{2π/T}."""
+        """Amplitude factor per revolution (2π of Ωt), ``e^{2π Re s} = |μ|^{2π/T}``."""
         return float(math.exp(2.0 * math.pi * self.value.real))
 
     @property
