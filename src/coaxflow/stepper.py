@@ -141,6 +141,7 @@ class Stepper:
         see :mod:`coaxflow.solvers._fast_specialise`), or one kernel for every model
         (``"generic"``: no compilation).  None (the default): ``$COAXFLOW_STEPPER_KERNEL`` if set,
         else ``"specialised"``.
+
     See Also
     --------
     coaxflow.fmu.build_fmu : the same stepper inside an FMI 2.0 co-simulation FMU.
