@@ -4,16 +4,16 @@ Each configuration is measured in a fresh interpreter (``python -m coaxflow.setu
 one JSON line on stdout), so that the imports are paid as a user pays them.  The stages follow
 :func:`coaxflow.simulation.run` with the public functions it uses:
 
-``import``   the modules a run needs (``coaxflow.simulation``, the fast solver, xarray, the netCDF writer);
-``config``   :func:`coaxflow.config.load_config`;
-``model``    the model and its :class:`~coaxflow.system.DelaySystem` (with ``freestream = "momentum"``
-             the operating point, which solves the mass flow with the trim: then ``trim`` is 0);
-``trim``     :func:`coaxflow.simulation.trim` without its stability check;
-``stability`` the pre-run check, :func:`coaxflow.analysis.stability_warning`;
-``plan``     :func:`coaxflow.solvers.fast.build_plan` (the step operators);
-``first step`` the compiled loop on one step (numba's cache loaded, or compiled);
-``steps``    the compiled loop over the whole run (``per_step_us`` = its time per step);
-``result``   :func:`coaxflow.solution.to_dataset` and the netCDF file (in a private temporary folder).
+* ``import``: the modules a run needs (``coaxflow.simulation``, the fast solver, xarray, the netCDF writer);
+* ``config``: :func:`coaxflow.config.load_config`;
+* ``model``: the model and its :class:`~coaxflow.system.DelaySystem` (with ``freestream = "momentum"``
+  the operating point, which solves the mass flow with the trim: then ``trim`` is 0);
+* ``trim``: :func:`coaxflow.simulation.trim` without its stability check;
+* ``stability``: the pre-run check, :func:`coaxflow.analysis.stability_warning`;
+* ``plan``: :func:`coaxflow.solvers.fast.build_plan` (the step operators);
+* ``first step``: the compiled loop on one step (numba's cache loaded, or compiled);
+* ``steps``: the compiled loop over the whole run (``per_step_us`` = its time per step);
+* ``result``: :func:`coaxflow.solution.to_dataset` and the netCDF file (in a private temporary folder).
 
 Wall seconds, one run each (the machine's load shows in them; compare rows of one table).
 """
