@@ -61,7 +61,7 @@ from coaxflow.matrices import galerkin
 from coaxflow.skew import adjoint_points, field_shapes
 from coaxflow.velocity import VelocityMaps
 
-__all__ = ["SkewedCoupling", "skewed_coupling", "skewed_velocity_maps", "skewed_wake_velocity_maps", "KINDS", "SIGNALS"]
+__all__ = ["SkewedCoupling", "skewed_coupling", "project_fields", "skewed_velocity_maps", "skewed_wake_velocity_maps", "KINDS", "SIGNALS"]
 
 #: The projections (see the module table).
 KINDS = ("load", "load_mu", "flap", "flap_mu")
@@ -169,6 +169,22 @@ def skewed_coupling(basis: InflowBasis, spacing: float, chi_upper: float, chi_lo
         ("lower", "costate"): field_shapes(basis, chi_upper, c) @ to_hat["upper"],  # c
         ("lower", "terminal"): -(g_d @ to_hat["upper"]),  # −d
     }
+    cos, sin, tail = project_fields(basis, fields, nu, r, w, n_psi, K)
+    return SkewedCoupling(basis=basis, spacing=d, chi_upper=float(chi_upper), chi_lower=float(chi_lower), harmonics=K,
+                          tail=tail, cos=MappingProxyType(cos), sin=MappingProxyType(sin))  # fmt: skip
+
+
+def project_fields(basis: InflowBasis, fields: Mapping[tuple[str, str], np.ndarray], nu, r, w, n_psi: int,
+                   harmonics: int) -> tuple[dict, dict, float]:
+    """Fourier series in ψ of the radial projections (module table) of fields sampled on a polar grid.
+
+    ``fields[(side, signal)]`` has shape (n_r · n_psi, basis.size): the field of each state at the
+    grid points (r̄ from the rule ``nu, r, w`` of :func:`coaxflow.coupling.theta_rule`, outer index;
+    ψ_j = 2πj/n_psi, inner index).  Returns read-only ``cos``, ``sin`` mappings keyed
+    (side, kind, signal) with shape (harmonics + 1, rows, basis.size), and the tail: the largest
+    neglected harmonic relative to the largest kept (:attr:`SkewedCoupling.tail`).
+    """
+    K = int(harmonics)
     cos, sin = {}, {}
     for (side, signal), G in fields.items():
         for kind, samples in _projections(basis, G, nu, r, w, r.size, n_psi).items():
@@ -180,8 +196,7 @@ def skewed_coupling(basis: InflowBasis, spacing: float, chi_upper: float, chi_lo
     sin = {k: freeze(v) for k, v in sin.items()}
     for v in (*cos.values(), *sin.values()):
         v.setflags(write=False)
-    return SkewedCoupling(basis=basis, spacing=d, chi_upper=float(chi_upper), chi_lower=float(chi_lower), harmonics=K,
-                          tail=tail, cos=MappingProxyType(cos), sin=MappingProxyType(sin))  # fmt: skip
+    return cos, sin, tail
 
 
 def skewed_velocity_maps(basis: InflowBasis, spacing: float, chi_upper: float, r, psi_deg, roles=("U", "L"),

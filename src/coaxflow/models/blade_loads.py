@@ -23,6 +23,7 @@ from coaxflow.models.massflow import MassFlow, mass_flow_operator
 from coaxflow.skew import mass_flow as mass_flow_vector
 from coaxflow.skew_coupling import skewed_coupling, skewed_wake_velocity_maps
 from coaxflow.system import DelaySystem, LinearForm, SampledForm, SignalSpace
+from coaxflow.tandem_coupling import offset_coupling
 
 if TYPE_CHECKING:
     from coaxflow.models.finite import FiniteBladeCoaxial
@@ -66,7 +67,9 @@ class BladeAssembly:
         # the other rotor's field cut at M + Q harmonics of the blade azimuth (the model's own M and, for each
         # loaded harmonic m ≤ M, its first blade-passage alias Q + m; docs/forward-flight.md)
         self.skewed = skewed_coupling(basis, float(m.spacing), self.chi, harmonics=int(m.harmonics) + self.Q) \
-            if (self.chi != 0.0 and R == 2) else None  # fmt: skip
+            if (self.chi != 0.0 and R == 2 and not m.offset_pair) else None  # fmt: skip
+        if m.offset_pair:  # tandem, side by side (docs/tandem.md): the same series, fields off the other axis
+            self.skewed = offset_coupling(basis, float(m.spacing), m.offset, self.chi, harmonics=int(m.harmonics) + self.Q)
         self.cp = coupling(basis, m.spacing, geometry=geom)
         self.alpha = {X: sp.x(slice(j * S, (j + 1) * S)) for j, X in enumerate(roles)}
         self.aUd = sp.xd(slice(0, S))
@@ -121,9 +124,11 @@ class BladeAssembly:
             return Az @ own, load, flap_term
         sc = self.skewed
         side, signals = ("upper", {"alpha_other": self.alpha[L]}) if X == U else \
-            ("lower", {"alpha_delayed": self.aUd, "costate": self.c, "terminal": self.T})  # fmt: skip
+            ("lower", {"alpha_delayed": self.aUd, "costate": self.c, "terminal": self.T, "alpha_other": self.alpha[U]})  # fmt: skip
         load = flap_term = None
         for name, form in signals.items():
+            if (side, "load", name) not in sc.cos:  # the coaxial pair has no "alpha_other" below; spacing 0 only it
+                continue
             term = (sc.matrices(side, "load", name, psi) + col(mu * s) * sc.matrices(side, "load_mu", name, psi)) @ form
             load = term if load is None else load + term
             if flap:
@@ -146,7 +151,7 @@ class BladeAssembly:
         mu, eta_in, col = m.advance_ratio, self.eta, _col
         A, A2, A3, A4 = cp.A[:, None], cp.A2[:, None], cp.A3[:, None], cp.A4[:, None]
         Bt, Bt2 = cp.Bt[None, :], cp.Bt2[None, :]
-        direction = {X: (1 if j == 0 else -1) for j, X in enumerate(self.roles)}  # Eqs. (5.10), (5.11)
+        direction = dict(zip(self.roles, m.directions))  # Eqs. (5.10), (5.11); rotation = "same": +1
         ref = TWIST_REFERENCE
         loads, flaps, b_out, bd_out = {}, {}, {}, {}
         for X in self.roles:

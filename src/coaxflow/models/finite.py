@@ -81,6 +81,7 @@ from coaxflow.models.poc import Flapping
 from coaxflow.skew import skew_angle
 from coaxflow.skew_coupling import skewed_velocity_maps
 from coaxflow.system import DelaySystem
+from coaxflow.tandem_coupling import check_offset, offset_velocity_maps
 from coaxflow.velocity import VelocityMaps
 
 __all__ = ["FiniteBladeCoaxial", "FiniteBladeModel", "SkewedWakeWarning", "mbc_modes", "DEFAULT_FREESTREAM", "MAX_COND_M", "CYCLIC_KEYS"]
@@ -92,6 +93,13 @@ SKEWED_VELOCITY_HARMONICS = 16
 DEFAULT_FREESTREAM = 0.1
 #: Largest cond₂(M) of the Galerkin mass matrix a configuration may ask for (docs/matrices.md).
 MAX_COND_M = 1e11
+
+
+def in_plane_delay(blades: int) -> float:
+    """The delay d̄ of a pair side by side in one plane (spacing 0): no block reads the delayed signals
+    (the co-state terms cancel, :mod:`coaxflow.tandem_coupling`), so the window length is a placeholder,
+    the blade period 2π/Q (Ωt)."""
+    return 2.0 * math.pi / int(blades)
 
 
 def wind_turbine_flow(climb: float) -> float:
@@ -111,7 +119,9 @@ class FiniteBladeModel(BladeKeys, ModelTable):
     freestream: Flow | None = Field(None, description='Flow through the disks v (per ΩR), in (0, 10]; default 0.1, or η + ν for a wind-turbine trim; delay d̄ = d/v. Or "momentum": each rotor\'s Peters–He mass flow from its own mean induced flow (solved with the trim).')
     climb: Real = Field(0.0, ge=-1, le=1, description="Climb (or wind) speed η through the disks (per ΩR), in [-1, 1].")
     advance_ratio: Real = Field(0.0, ge=0, le=1, description="Advance ratio μ (per ΩR), in [0, 1].")
-    spacing: Real = Field(1.0, gt=0, le=100, description="Rotor spacing d, or the isolated rotor's depth for V_below (rotor radii), in (0, 100].")
+    spacing: Real = Field(1.0, ge=0, le=100, description="Rotor spacing d, or the isolated rotor's depth for V_below (rotor radii), in (0, 100]; 0 only for two rotors whose disks do not overlap (offset).")
+    offset: tuple[Real, Real] = Field((0.0, 0.0), description="Horizontal position [x, y] of the second rotor's hub relative to the first's (rotor radii, the first rotor's frame: x aft, y towards psi = 90 deg), each in [-100, 100]; [0, 0]: coaxial. Tandem and side-by-side rotors, docs/tandem.md.")
+    rotation: Literal["counter", "same"] = Field("counter", description='Sense of rotation of the second rotor: "counter" (opposite to the first, eqs. 5.10-5.11) or "same".')
 
     skew: Literal["auto", "off"] = Field("auto", description='Wake skew in edgewise flow: "auto" (the skewed inflow L̃(χ), mass flow and coupling, χ = atan(μ/v), when μ > 0) or "off" (the printed μ terms only, axial inflow matrices).')
 
@@ -121,6 +131,16 @@ class FiniteBladeModel(BladeKeys, ModelTable):
     @model_validator(mode="after")
     def _flow(self):
         check_flow(self.freestream)
+        return self
+
+    @model_validator(mode="after")
+    def _offset(self):
+        offset = tuple(float(v) for v in self.offset)
+        if self.rotors == 1 and (offset != (0.0, 0.0) or self.rotation != "counter"):
+            raise ValueError("offset: an offset or a rotation sense needs two rotors (rotors = 2)")
+        if self.spacing == 0.0 and self.rotors == 1:
+            raise ValueError("spacing: an isolated rotor's depth for V_below must be in (0, 100]")
+        check_offset(offset, self.spacing)  # finite, in range; spacing 0 only for disks that do not overlap
         return self
 
     @model_validator(mode="after")
@@ -151,6 +171,8 @@ class FiniteBladeModel(BladeKeys, ModelTable):
     def delay_for(self, trim_mode: str) -> float | None:
         """d̄ = d/v (None for ``"momentum"``: d/λ_U, known once the operating point is solved)."""
         v = self.flow(trim_mode)
+        if self.spacing == 0.0:
+            return in_plane_delay(self.blades)
         return None if v == MOMENTUM else self.spacing / v
 
     def check(self, config) -> None:
@@ -169,6 +191,13 @@ class FiniteBladeModel(BladeKeys, ModelTable):
         if cyclic and (self.rotors != 2 or config.trim.mode == "torque-balance"):
             raise ValueError("trim.cyclic: cyclic pitch is implemented for two rotors and the load-sharing, pitch and wind-turbine "
                              f"trims (got rotors = {self.rotors}, mode = '{config.trim.mode}')")
+        if tuple(self.offset) != (0.0, 0.0):
+            if self.freestream == MOMENTUM:
+                raise ValueError('model.freestream: "momentum" with an offset (tandem or side-by-side rotors) is not '
+                                 "implemented; give a number")
+            if not self.blade_geometry().neutral_loads:
+                raise ValueError("model.taper: the offset coupling is written for the default blade (taper = 1, "
+                                 "root_cutout = 0, tip_loss = 1)")
         if self.skew == "auto" and self.advance_ratio > 0:
             if self.freestream == MOMENTUM:
                 raise ValueError('model.freestream: "momentum" in skewed flow (advance_ratio > 0) is not implemented; '
@@ -235,6 +264,11 @@ class FiniteBladeCoaxial(ModelBase):
     cyclic_trim : {"given", "zero-flapping"}
         "given": the cyclics are fixed inputs; "zero-flapping": they are trim inputs (zero mean
         first-harmonic flapping of each rotor).
+    offset : (float, float)
+        Horizontal position (x₀, y₀) of the second rotor's hub relative to the first's (rotor radii, x
+        aft, y towards ψ = 90°); (0, 0): coaxial.  Tandem and side by side: docs/tandem.md.
+    rotation : {"counter", "same"}
+        The second rotor's sense of rotation relative to the first's.
     """
 
     blades: int = 3
@@ -253,6 +287,8 @@ class FiniteBladeCoaxial(ModelBase):
     skew: Literal["auto", "off"] = "auto"
     cyclic: tuple[float, float, float, float] | None = None
     cyclic_trim: Literal["given", "zero-flapping"] = "given"
+    offset: tuple[float, float] = (0.0, 0.0)
+    rotation: Literal["counter", "same"] = "counter"
 
     kind: ClassVar[str] = "finite-blade"
     config_table: ClassVar[type] = FiniteBladeModel
@@ -286,7 +322,7 @@ class FiniteBladeCoaxial(ModelBase):
                    freestream=v, climb=m.climb, advance_ratio=m.advance_ratio, spacing=m.spacing,
                    flapping=Flapping.from_config(m), stations=Stations.from_config(config.output),
                    roles=roles[: m.rotors], geometry=m.blade_geometry(), skew=m.skew, cyclic=cyclic,
-                   cyclic_trim=tr.cyclic)  # fmt: skip
+                   cyclic_trim=tr.cyclic, offset=tuple(float(v) for v in m.offset), rotation=m.rotation)  # fmt: skip
 
     @property
     def inputs(self) -> tuple[str, ...]:
@@ -316,7 +352,14 @@ class FiniteBladeCoaxial(ModelBase):
             v = getattr(self, name)
             if int(v) != v or v < lo:
                 raise ValueError(f"{name} must be an integer >= {lo}, got {v}")
-        for name in ("sigma", "lift_slope", "spacing"):
+        object.__setattr__(self, "offset", check_offset(self.offset, self.spacing))
+        if self.rotation not in ("counter", "same"):
+            raise ValueError(f"rotation must be 'counter' or 'same', got {self.rotation!r}")
+        if len(self.roles) == 1 and (self.offset != (0.0, 0.0) or self.rotation != "counter"):
+            raise ValueError("offset: an offset or a rotation sense needs two rotors")
+        if self.offset != (0.0, 0.0) and (isinstance(self.freestream, MassFlow) or not self.geometry.neutral_loads):
+            raise ValueError("offset: the offset coupling is written for a prescribed flow and the default blade")
+        for name in ("sigma", "lift_slope") + (("spacing",) if self.spacing != 0.0 else ()):
             v = getattr(self, name)
             if not (v > 0 and math.isfinite(v)):
                 raise ValueError(f"{name} must be positive and finite, got {v}")
@@ -356,9 +399,22 @@ class FiniteBladeCoaxial(ModelBase):
     @property
     def delay(self) -> float:
         """d̄ = d / v (d/λ_U with the momentum flow): the time the upper rotor's wake takes to convect over the spacing."""
+        if self.spacing == 0.0:  # side by side in one plane: no delayed block (tandem_coupling)
+            return in_plane_delay(self.blades)
         if isinstance(self.freestream, MassFlow):
             return self.spacing / self.freestream.convection
         return self.spacing / self.freestream
+
+    @property
+    def offset_pair(self) -> bool:
+        """True for hubs offset horizontally (tandem, side by side): the couplings of tandem_coupling."""
+        return self.offset != (0.0, 0.0)
+
+    @property
+    def directions(self) -> tuple[int, ...]:
+        """dψ_q/dt of each rotor's blades in the fixed frame: +1 for the first (eq. 5.10), −1 for a
+        counter-rotating second rotor (eq. 5.11), +1 for ``rotation = "same"``."""
+        return (1, -1 if self.rotation == "counter" else 1)[: len(self.roles)]
 
     @property
     def blade_period(self) -> float:
@@ -462,13 +518,15 @@ class FiniteBladeCoaxial(ModelBase):
         """Disk velocities at fixed-frame points (r̄, ψ in deg), eqs. 5.15-5.16 and 5.27-5.30."""
         if len(self.roles) == 1:
             return single_velocity_maps(self.basis, r, psi_deg, self.roles[0])
+        if self.offset_pair:  # tandem, side by side: the fields off the other rotor's axis
+            return offset_velocity_maps(self.basis, self.spacing, self.offset, self.chi, r, psi_deg, self.roles)
         if self.chi == 0.0:
             return coaxial_velocity_maps(self.basis, self.spacing, r, psi_deg, self.roles)
         return skewed_velocity_maps(self.basis, self.spacing, self.chi, r, psi_deg, self.roles)  # Eqs. (2.44), (5.29)
 
     def rotor_blades(self) -> tuple[RotorBlades, ...]:
         """Each rotor's Q blades (the lower rotor counter-rotates, eqs. 5.10-5.11), with its per-blade flapping outputs."""
-        return tuple(RotorBlades(role=X, direction=1 if j == 0 else -1, blades=int(self.blades), sigma=self.sigma,
+        return tuple(RotorBlades(role=X, direction=self.directions[j], blades=int(self.blades), sigma=self.sigma,
                                  lift_slope=self.lift_slope, geometry=self.geometry, climb=float(self.climb),
                                  advance_ratio=float(self.advance_ratio), pitch_input=j,
                                  flap=(f"b_{X}", f"bdot_{X}") if self.flapping else None, harmonics=self.velocity_harmonics,
@@ -480,7 +538,8 @@ class FiniteBladeCoaxial(ModelBase):
         """The azimuthal harmonics of the disk velocities: M in axial flow; in skewed flow the other rotor's
         field has every harmonic (a k⁻² tail from the wake boundary), resolved to :data:`SKEWED_VELOCITY_HARMONICS`."""
         M = int(self.harmonics)
-        return M if (self.chi == 0.0 or len(self.roles) == 1) else max(M, SKEWED_VELOCITY_HARMONICS)
+        separable = (self.chi == 0.0 and not self.offset_pair) or len(self.roles) == 1
+        return M if separable else max(M, SKEWED_VELOCITY_HARMONICS)
 
     def harmonic_bound(self) -> int:
         """An upper bound on the harmonic degree of any coefficient (for exact sampling)."""
