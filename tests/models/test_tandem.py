@@ -263,3 +263,38 @@ def test_periodic_steady_state_is_the_long_run_of_a_tandem_pair():
     coax = _model(offset=(0.0, 0.0)).system()  # the check sees the offset: the coaxial pair (constant
     x0 = steady_state(coax, coax.full_input((0.1, 0.12))).x  # coefficients at M = 1, Q = 3) settles elsewhere
     assert np.abs(x0 - ps.x_at(tt)).min(axis=0).max() > 100 * max(err_x, 1e-8) * np.abs(ps.x).max()
+
+
+# ------------------------------------------------------------------ the study
+def test_the_tandem_study_is_registered_and_refuses_a_linked_folder_before_any_work(tmp_path):
+    from coaxflow.paths import UnsafePathError
+    from coaxflow.studies import STUDIES
+
+    target = tmp_path / "elsewhere"
+    target.mkdir()
+    figs = tmp_path / "figs"
+    figs.symlink_to(target, target_is_directory=True)
+    with pytest.raises(UnsafePathError, match="is a symbolic link"):
+        STUDIES["tandem"](figs, quick=True)
+    assert list(target.iterdir()) == []
+
+
+@pytest.mark.slow
+def test_the_tandem_study_quick_writes_its_figures_and_summary(tmp_path):
+    """``coaxflow reproduce tandem --quick`` (about 100 s): the figures, the summary, and the physics
+    it shows — the rear rotor pays for its thrust in the front rotor's skewed wake, a side-by-side pair
+    shares alike, the interference fades towards the isolated rotor."""
+    import json
+
+    from coaxflow.studies import STUDIES
+
+    written = STUDIES["tandem"](tmp_path, quick=True)
+    names = {p.name for p in written}
+    assert {"tandem_01_contours.png", "tandem_02_share_and_penalty.png", "tandem_03_isolated_limit.png",
+            "tandem_summary.json"} <= names  # fmt: skip
+    s = json.loads((tmp_path / "tandem_summary.json").read_text())
+    pairs = {(tuple(r["offset"]), r["mu"]): r for r in s["pairs"]}
+    assert pairs[(1.7, 0.0), 0.1]["induced_penalty_L"] > 0.3 > pairs[(1.7, 0.0), 0.1]["induced_penalty_U"]
+    assert pairs[(0.0, 2.2), 0.1]["thrust_share_L_equal_pitch"] == pytest.approx(0.5, abs=1e-12)
+    far = [r for r in s["sweeps"] if r["pair"] == "tandem" and r["distance"] >= 5.0]
+    assert all(abs(r["induced_penalty_L"]) < 1e-3 for r in far)
