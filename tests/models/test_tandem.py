@@ -236,13 +236,31 @@ def test_side_by_side_counter_rotating_pair_is_a_mirror_image(mu, M, N):
 
 def test_fast_matches_march_on_a_tandem_run():
     """Tandem (1.7 R aft, 0.1 R below, overlap) at μ = 0.1, Q = 3, M = 1, N = 1 with flapping, 80 steps per
-    blade period over two periods: measured 3.0e-8 (V_U) and 7.9e-8 (V_L) relative; bound 1e-6."""
+    blade period over two periods: ``fast`` against ``march`` measured 3.0e-8 (V_U) and 7.9e-8 (V_L)
+    relative, bound 1e-6; ``convolution`` (second order) 1.2e-7 and 3.9e-7, bound 2e-6."""
     s = _model(advance_ratio=0.1).system()
     u = WithFixed(Step((0.1, 0.12)), tuple(s.fixed_values))
     zero = np.zeros(s.n_costates)
-    runs = {m: solve(s, inputs=u, terminal=zero, method=m, dt=T3 / 80, t_end=2 * T3) for m in ("fast", "march")}
+    runs = {m: solve(s, inputs=u, terminal=zero, method=m, dt=T3 / 80, t_end=2 * T3) for m in ("fast", "march", "convolution")}
     for X in ("U", "L"):
         assert _rel(runs["fast"].output(s, f"V_{X}"), runs["march"].output(s, f"V_{X}")) <= 1e-6
+        assert _rel(runs["convolution"].output(s, f"V_{X}"), runs["march"].output(s, f"V_{X}")) <= 2e-6
+
+
+def test_the_stepper_and_a_run_of_a_side_by_side_pair_agree():
+    """The compiled stepper takes a side-by-side pair in one plane (spacing 0: the placeholder delay, no
+    delayed block) and steps it as ``run`` does (hover: the coupling is built in 0.1 s)."""
+    from coaxflow.stepper import Stepper
+
+    cfg = parse_config(_cfg(offset=[0.0, 2.2], spacing=0.0, states=2))
+    assert cfg.delay == pytest.approx(T3)
+    ds = coaxflow.run(cfg, check_stability=False)
+    stepper = Stepper.from_config(cfg, check_stability=False)
+    Y = stepper.run(np.tile([0.1, 0.12], (ds.sizes["t"] - 1, 1)))
+    for name in ("V_U", "V_L"):
+        j = stepper.labels.index(f"{name}[r=0.7,psi=0]")
+        ref = ds[name].sel(r=0.7, psi=0.0).values[1:]
+        np.testing.assert_allclose(Y[:, j], ref, rtol=0, atol=1e-10 * np.abs(ref).max())
 
 
 def test_periodic_steady_state_is_the_long_run_of_a_tandem_pair():
