@@ -13,6 +13,7 @@ runs and 155,540 rows.  The choices the dissertation leaves open are made in
 
 from __future__ import annotations
 
+import copy
 import datetime as _dt
 import json
 import math
@@ -25,10 +26,10 @@ import xarray as xr
 from coaxflow._io import atomic_path
 from coaxflow._version import __version__
 from coaxflow.config import Config, parse_config
-from coaxflow.sweep import CaseReduction, evaluate_case, one_blas_thread, plan_sweep, sweep, with_overrides
+from coaxflow.sweep import CaseReduction, SweepPlan, evaluate_case, one_blas_thread, plan_sweep, sweep, with_overrides
 
 __all__ = ["Recipe", "RECIPES", "chapter7_recipe", "chapter7_refined_recipe", "sample_final", "sample_cases", "to_rows", "build", "write_parquet", "config_toml",
-           "PeriodicSample"]
+           "PeriodicSample", "Fidelity", "CasesPlan", "plan_cases", "at_fidelity"]
 
 #: Velocities sampled per case (when the run has them): ψ = 0, final time and last-revolution mean.
 SAMPLED = ("V_L", "V_U")
@@ -43,6 +44,8 @@ class Recipe:
     axes: dict
     notes: dict = field(default_factory=dict)
     reduce: object = None  # per-case evaluation: a CaseReduction such as PeriodicSample(), or sample_final (None: sample_final)
+    #: the fidelity (harmonics M, fraction of the grid and its seed); None: the recipe as written
+    fidelity: "Fidelity | None" = None
 
     @property
     def columns(self) -> tuple[str, ...]:
@@ -180,6 +183,108 @@ def chapter7_refined_recipe(*, quick: bool = False) -> Recipe:
     return Recipe(base.name.replace("chapter7", "chapter7-refined", 1), base.base, axes, notes, reduce=base.reduce)
 
 
+@dataclass(frozen=True)
+class Fidelity:
+    """How much of a recipe to compute: ``harmonics`` M of the inflow, and a random ``fraction`` of
+    its grid's cases drawn with ``seed`` (§8.2's dense low-harmonic and sparse high-harmonic sets).
+
+    The chosen cases are the first ⌈fraction·n⌉ of ``numpy.random.default_rng(seed).permutation(n)``
+    over the grid's n cases (C order), so with one seed a smaller fraction's cases are part of a
+    larger one's.  ``fraction = 1`` is the whole grid.
+    """
+
+    harmonics: int = 3
+    fraction: float = 1.0
+    seed: int = 0
+
+    def __post_init__(self):
+        M, F, S = self.harmonics, self.fraction, self.seed
+        if isinstance(M, bool) or not isinstance(M, (int, np.integer)) or not 0 <= M <= 40:
+            raise ValueError(f"harmonics: must be a whole number in [0, 40] (the model's range), got {M!r}")
+        if isinstance(F, bool) or not isinstance(F, (int, float)) or not (0.0 < F <= 1.0):  # False for NaN
+            raise ValueError(f"fraction: must be in (0, 1], got {F!r}")
+        if isinstance(S, bool) or not isinstance(S, (int, np.integer)) or S < 0:
+            raise ValueError(f"seed: must be a whole number >= 0, got {S!r}")
+
+    def cases(self, n: int) -> tuple[int, ...]:
+        """The indices (C order over the grid of ``n`` cases, increasing) this fidelity computes."""
+        if self.fraction >= 1.0:
+            return tuple(range(n))
+        k = max(1, math.ceil(self.fraction * n - 1e-9))
+        return tuple(int(i) for i in np.sort(np.random.default_rng(self.seed).permutation(n)[:k]))
+
+    def record(self, n: int) -> dict:
+        """What the provenance says about this fidelity (``fidelity_json``)."""
+        return {"harmonics": int(self.harmonics), "fraction": float(self.fraction),
+                "seed": int(self.seed) if self.fraction < 1.0 else None,
+                "n_grid_cases": int(n), "n_cases_chosen": len(self.cases(n))}
+
+
+def at_fidelity(recipe: Recipe, fidelity: Fidelity) -> Recipe:
+    """``recipe`` at ``fidelity``: its base configuration with ``model.harmonics`` = M, and (for a
+    fraction below 1) only the chosen cases of its grid built (:func:`build`)."""
+    base = copy.deepcopy(recipe.base)
+    base["model"]["harmonics"] = int(fidelity.harmonics)
+    notes = dict(recipe.notes)
+    if "states" in notes:
+        notes["states"] = notes["states"].replace("M = 3 harmonics", f"M = {int(fidelity.harmonics)} harmonics")
+    if fidelity.fraction < 1.0:
+        notes["fraction"] = (f"a random {fidelity.fraction:g} of the grid's cases: the first ceil(fraction * n) of "
+                             f"numpy.random.default_rng({fidelity.seed}).permutation(n), n = the grid's cases in C order")
+    name = recipe.name if fidelity.harmonics == 3 else f"{recipe.name}-m{int(fidelity.harmonics)}"
+    return Recipe(name, base, recipe.axes, notes, reduce=recipe.reduce, fidelity=fidelity)
+
+
+@dataclass(frozen=True)
+class CasesPlan(SweepPlan):
+    """A :class:`~coaxflow.sweep.SweepPlan` over a list of cases, not a product of axes.
+
+    One axis, ``sample`` (the case's position in the list); :meth:`overrides` gives a case's own
+    values by dotted key, so the engine's messages name them.  Built by :func:`plan_cases`.
+    """
+
+    cases: tuple = ()
+
+    def overrides(self, k: int) -> dict:
+        return dict(self.cases[k])
+
+
+def plan_cases(base: dict, cases, *, reduce=None) -> CasesPlan:
+    """A sweep plan of the given cases (mappings from dotted keys to values) on the base mapping:
+    every case validated before any work, with a fingerprint of its own (for checkpoints).
+    Raises :class:`~coaxflow.config.ConfigError` naming the first case a configuration rejects."""
+    import hashlib
+
+    from coaxflow.config import ConfigError
+    from coaxflow.sweep import CHECKPOINT_FORMAT, Axis
+    from coaxflow.sweep.plan import reduce_name
+
+    cases = tuple(dict(c) for c in cases)
+    if not cases:
+        raise ConfigError("cases: no cases given")
+    configs = []
+    for c in cases:
+        try:
+            configs.append(parse_config(with_overrides(base, c)))
+        except ConfigError as err:
+            raise ConfigError(f"case {', '.join(f'{k}={v!r}' for k, v in c.items())}: {err}") from None
+    n = len(cases)
+    axis = Axis(key="sample", dim="sample", values=tuple(range(n)), labels=np.arange(n))
+    rname = reduce_name(reduce)
+    ident = {"format": CHECKPOINT_FORMAT, "version": __version__, "cases": [c.model_dump(by_alias=True, mode="json") for c in configs],
+             "list": [sorted(c.items()) for c in cases], "reduce": rname}
+    digest = hashlib.sha256(json.dumps(ident, sort_keys=True, default=str).encode()).hexdigest()
+    return CasesPlan(base=copy.deepcopy(dict(base)), axes=(axis,), configs=tuple(configs), fingerprint=digest,
+                     reduce_name=rname, cases=cases)
+
+
+def _grid_cases(recipe: Recipe) -> list[dict]:
+    import itertools
+
+    keys = list(recipe.axes)
+    return [dict(zip(keys, combo)) for combo in itertools.product(*recipe.axes.values())]
+
+
 #: The per-case evaluation of the datasets (a module-level instance, so workers can unpickle it).
 PERIODIC_SAMPLE = PeriodicSample()
 
@@ -258,16 +363,32 @@ def build(recipe: Recipe, *, workers=None, scheduler=None, checkpoint=None, resu
     """Run the recipe's sweep with :func:`sample_final` on the workers; return ``(rows, result)``.
 
     ``rows`` is a :class:`pandas.DataFrame` with one row per (case, r) of the cases that ran;
-    ``result`` the stacked sweep Dataset (its ``status`` says which cases failed).
+    ``result`` the stacked sweep Dataset (its ``status`` says which cases failed).  A recipe at a
+    :class:`Fidelity` with a fraction below 1 runs only the chosen cases of its grid
+    (:func:`plan_cases`); its result has one dimension, ``sample``.
     """
     reduce = recipe.reduce or sample_final
-    plan = plan_sweep(recipe.base, recipe.axes, reduce=reduce)
+    plan = recipe_plan(recipe)
     result = sweep(plan, workers=workers, scheduler=scheduler, checkpoint=checkpoint, resume=resume, progress=progress, reduce=reduce)
     rows, _ = to_rows(result)
     ok = (result.status == "ok").to_dataframe(name="ok").reset_index()
     rows = rows.merge(ok, on=list(result.status.dims))
     rows = rows[rows.pop("ok")].reset_index(drop=True)
+    if isinstance(plan, CasesPlan):  # the sample index -> the case's axis values
+        sample = rows.pop("sample").to_numpy()
+        for key, col in zip(recipe.axes, recipe.columns):
+            values = np.array([float(c[key]) for c in plan.cases])
+            rows.insert(1 + list(recipe.columns).index(col), col, values[sample])
     return rows, result
+
+
+def recipe_plan(recipe: Recipe):
+    """The sweep plan of a recipe: its whole grid, or the chosen cases of its :class:`Fidelity`."""
+    reduce = recipe.reduce or sample_final
+    if recipe.fidelity is None or recipe.fidelity.fraction >= 1.0:
+        return plan_sweep(recipe.base, recipe.axes, reduce=reduce)
+    grid = _grid_cases(recipe)
+    return plan_cases(recipe.base, [grid[i] for i in recipe.fidelity.cases(len(grid))], reduce=reduce)
 
 
 def sample_cases(recipe: Recipe, cases, *, progress: bool = False):
@@ -312,6 +433,8 @@ def provenance(recipe: Recipe, result: xr.Dataset) -> dict[str, str]:
         "psi_deg": "0.0",
         "n_cases": str(int(result.attrs["n_cases"])),
         "notes_json": json.dumps(recipe.notes),
+        "fidelity_json": json.dumps((recipe.fidelity or Fidelity(int(recipe.base["model"].get("harmonics", 3)))).record(
+            math.prod(len(v) for v in recipe.axes.values()))),
         "reproduce": (
             "coaxflow run of base_config_toml with " + ", ".join(recipe.axes) + " set to a row's "
             + ", ".join(recipe.columns) + " gives that row's V_L at psi = 0, t = t_sample, r = the row's r"

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import inspect
 import json
 import math
 from pathlib import Path
@@ -50,6 +51,7 @@ def train(
     trees: Annotated[Optional[int], typer.Option("--trees", help="xgboost: number of trees (NT).")] = None,
     param: Annotated[Optional[list[str]], typer.Option("--param", "-p", help="Any hyperparameter as NAME=VALUE (repeatable).")] = None,
     features: Annotated[Optional[str], typer.Option("--features", help="Comma-separated feature columns (default r,spacing,sigma,lock_number).")] = None,
+    high: Annotated[Optional[Path], typer.Option("--high", help="multi-fidelity: the high-fidelity dataset (e.g. `coaxflow dataset chapter7 --harmonics 12 --fraction 0.1`); DATA is then the low-fidelity one, and --split applies to HIGH.")] = None,
 ):
     """Train a model on one split of a dataset; print its test metrics as one line of JSON."""
     from coaxflow import surrogate as sg
@@ -71,11 +73,21 @@ def train(
                 flag = {"max_depth": "--max-depth", "learning_rate": "--learning-rate", "trees": "--trees"}.get(key, f"--param {key}")
                 raise InputError(f"{flag}: model {model!r} has no hyperparameter {key} "
                                   f"(it has {', '.join(cls.PARAMS)})")
+        needs_low = "low" in inspect.signature(cls.fit).parameters
+        if high is None and needs_low:
+            raise InputError(f"--high: model {model!r} needs the high-fidelity dataset as well (DATA is the low-fidelity one)")
+        if high is not None and not needs_low:
+            raise InputError(f"--high: model {model!r} trains on one dataset (only multi-fidelity takes --high)")
         out = output_path(out)
-        if out.exists() and data.exists() and out.resolve() == data.resolve():
-            raise InputError("--out: must not be the dataset itself")
-        frame = sg.read_table(data)
-        est, scores = sg.train(frame, model, sp, seed=seed, features=feats, **hyper)
+        for given in (data, high):
+            if given is not None and out.exists() and given.exists() and out.resolve() == given.resolve():
+                raise InputError("--out: must not be a dataset itself")
+        low = None
+        if high is not None:
+            low, frame = sg.read_table(data), sg.read_table(high)
+        else:
+            frame = sg.read_table(data)
+        est, scores = sg.train(frame, model, sp, seed=seed, features=feats, low=low, **hyper)
         sg.save(est, out)
     except sg.SurrogateError as err:
         raise InputError(str(err)) from None

@@ -107,6 +107,22 @@ def sweep(
     raise typer.Exit(1)
 
 
+def _fidelity(recipe, harmonics: int | None, fraction: float | None, seed: int | None):
+    """``--harmonics``, ``--fraction``, ``--seed`` as a :class:`~coaxflow.dataset.Fidelity` (checked)."""
+    from coaxflow.dataset import Fidelity
+
+    if harmonics is not None and not 0 <= harmonics <= 40:
+        raise InputError(f"--harmonics: must be a whole number in [0, 40] (the model's range), got {harmonics}")
+    if fraction is not None and not (0.0 < fraction <= 1.0):  # False for NaN
+        raise InputError(f"--fraction: must be in (0, 1], got {fraction:g}")
+    if seed is not None and fraction is None:
+        raise InputError("--seed: only used with --fraction (it seeds the draw of the cases)")
+    if seed is not None and seed < 0:
+        raise InputError(f"--seed: must be a whole number >= 0, got {seed}")
+    M = int(recipe.base["model"].get("harmonics", 3)) if harmonics is None else harmonics
+    return Fidelity(harmonics=M, fraction=1.0 if fraction is None else float(fraction), seed=0 if seed is None else seed)
+
+
 @app.command()
 @guard
 def dataset(
@@ -117,14 +133,18 @@ def dataset(
     workers: Annotated[int | None, typer.Option("--workers", "-w", help="Local worker processes (default: the cores; 1 runs in this process).")] = None,
     scheduler: Annotated[str | None, typer.Option("--scheduler", help="Run on a Dask distributed cluster, e.g. tcp://host:8786.")] = None,
     resume: Annotated[bool, typer.Option("--resume", help="Finish an interrupted build from DATA.parquet.parts/.")] = False,
+    harmonics: Annotated[int | None, typer.Option("--harmonics", help="Highest inflow harmonic M of every case, in [0, 40] (default: the recipe's, 3).")] = None,
+    fraction: Annotated[float | None, typer.Option("--fraction", help="Build only a random fraction F in (0, 1] of the grid's cases (drawn with --seed).")] = None,
+    seed: Annotated[int | None, typer.Option("--seed", help="Seed of --fraction's draw (integer >= 0; default 0).")] = None,
 ):
     """Build a dataset of sampled runs (one row per case and radial station) on the sweep engine."""
-    from coaxflow.dataset import RECIPES, build, config_toml, provenance, write_parquet
-    from coaxflow.sweep import plan_sweep
+    from coaxflow.dataset import RECIPES, at_fidelity, build, config_toml, provenance, recipe_plan, write_parquet
 
     if name not in RECIPES:
         raise InputError(f"NAME: unknown dataset {name!r}; choose one of {', '.join(sorted(RECIPES))}")
     recipe = RECIPES[name](quick=quick)
+    if harmonics is not None or fraction is not None or seed is not None:
+        recipe = at_fidelity(recipe, _fidelity(recipe, harmonics, fraction, seed))
     if print_config:
         typer.echo(config_toml(recipe.base), nl=False)
         return
@@ -139,7 +159,7 @@ def dataset(
     if workers is not None and scheduler is not None:
         raise InputError("--workers: not used with --scheduler (the cluster's workers run the cases)")
     workers = cap_workers(workers)
-    plan = plan_sweep(recipe.base, recipe.axes)  # every case valid before any work
+    plan = recipe_plan(recipe)  # every case valid before any work
     parts = parts_dir(out)
     try:
         rows, result = build(recipe, workers=workers, scheduler=scheduler, checkpoint=parts, resume=resume, progress=True)

@@ -29,7 +29,8 @@ def _library_versions(name: str) -> dict:
     import importlib.metadata as md
 
     out = {}
-    for lib in {"xgboost": ("xgboost",), "shape-gp": ("scikit-learn", "scipy"), "shape-rbf": ("scipy",)}.get(name, ()):
+    for lib in {"xgboost": ("xgboost",), "shape-gp": ("scikit-learn", "scipy"), "shape-rbf": ("scipy",),
+                     "multi-fidelity": ("scikit-learn", "scipy")}.get(name, ()):
         try:
             out[lib] = md.version(lib)
         except md.PackageNotFoundError:

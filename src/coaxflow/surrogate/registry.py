@@ -31,6 +31,9 @@ MODELS: dict[str, ModelInfo] = {
                   "inflow shape functions in r fitted per case, interpolated over (d, sigma, gamma) by an RBF spline (scipy)"),
         ModelInfo("shape-gp", "coaxflow.surrogate.shape_gp", "ShapeGPSurrogate",
                   "inflow shape functions in r fitted per case, interpolated over (d, sigma, gamma) by a Gaussian process (scikit-learn)"),
+        ModelInfo("multi-fidelity", "coaxflow.surrogate.multifidelity", "MultiFidelitySurrogate",
+                  "high = rho(x) * low + delta(x) (Kennedy-O'Hagan): a shape model of a dense low-harmonic table plus one "
+                  "of the discrepancy on a sparse high-harmonic table (train with --high)"),
     )
 }
 

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import inspect
+
 from coaxflow.surrogate.data import TARGET, SurrogateError, check_frame
 from coaxflow.surrogate.metrics import metrics
 from coaxflow.surrogate.registry import create
@@ -10,8 +12,11 @@ from coaxflow.surrogate.splits import parse_split
 __all__ = ["train", "evaluate"]
 
 
-def train(frame, model: str = "xgboost", split="random:0.2", *, seed: int = 0, features=None, **hyperparameters):
+def train(frame, model: str = "xgboost", split="random:0.2", *, seed: int = 0, features=None, low=None, **hyperparameters):
     """Fit ``model`` on the training rows of ``split`` and measure it on the test rows.
+
+    ``low``: the low-fidelity table of a model that needs one (``multi-fidelity``; then ``frame``
+    is the high-fidelity table, the one split); every one of its rows is used for training.
 
     Returns ``(trained model, metrics)``; the metrics (``l2_norm``, ``rmse``, ``max_abs``, ``rel_l2``,
     ``n_train``, ``n_test``) are also stored in the model's metadata with the split and seed.
@@ -21,7 +26,13 @@ def train(frame, model: str = "xgboost", split="random:0.2", *, seed: int = 0, f
     est = create(model, features=features, seed=seed, **hyperparameters)  # checks names before any work
     check_frame(frame, (*est.features, TARGET), what="data")
     train_mask, test_mask = sp.masks(frame, seed)
-    est.fit(frame[train_mask])
+    needs_low = "low" in inspect.signature(est.fit).parameters
+    if low is not None and not needs_low:
+        raise SurrogateError(f"--high: model {est.name!r} trains on one table (only multi-fidelity takes a low and a high one)")
+    if needs_low:
+        est.fit(frame[train_mask], low=low)
+    else:
+        est.fit(frame[train_mask])
     test = frame[test_mask]
     m = metrics(est.predict(test), test[TARGET].to_numpy(dtype=float), n_train=int(train_mask.sum()))
     source = frame.attrs.get("source")  # a DataFrame (check_frame) always has attrs
