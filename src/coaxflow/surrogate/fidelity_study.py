@@ -1,0 +1,90 @@
+"""Error against the high-fidelity fraction: the multi-fidelity model beside shape models (issue 27).
+
+:func:`compare` trains, for each fraction F of the high-fidelity cases (the first ⌈F·n⌉ of one
+seeded permutation, so the sets are nested, as :class:`coaxflow.dataset.Fidelity` draws them):
+
+* ``multi-fidelity``: every low-fidelity case plus those high cases;
+* ``(a) high only``: the shape model (the multi-fidelity model's ``delta_model``) on those high
+  cases alone;
+
+and once ``(b) all high``: the shape model on every high case given.  Each is measured on the
+held-out cases ``test`` (relative L2 over all their rows, and per case).  Training uses every row
+of the training cases.  ``data cost`` counts runs in units of one high-fidelity run, with the
+measured cost ratio of a low to a high run (``low_cost``).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+
+from coaxflow.surrogate.data import FEATURES, TARGET
+from coaxflow.surrogate.metrics import rel_l2
+from coaxflow.surrogate.registry import create
+
+__all__ = ["compare", "FRACTIONS", "case_errors"]
+
+FRACTIONS = (0.02, 0.05, 0.1, 0.2, 0.5)
+
+
+def _case_keys(frame):
+    return [c for c in FEATURES if c != "r"]
+
+
+def case_errors(pred, test) -> np.ndarray:
+    """Relative L2 over r̄ of each held-out case."""
+    keys = _case_keys(test)
+    out = []
+    e = np.asarray(pred) - test[TARGET].to_numpy()
+    for _, idx in test.groupby(keys).indices.items():
+        out.append(np.linalg.norm(e[idx]) / np.linalg.norm(test[TARGET].to_numpy()[idx]))
+    return np.asarray(out)
+
+
+def _score(model, test) -> dict:
+    pred = model.predict(test)
+    per = case_errors(pred, test)
+    return {"rel_l2": rel_l2(pred, test[TARGET].to_numpy()), "largest": float(per.max()), "median": float(np.median(per))}
+
+
+def compare(low, high, test, *, order, n_grid: int, fractions=FRACTIONS, low_cost: float = 1.0, options=None,
+            all_high: bool = True) -> dict:
+    """The table of :mod:`this module <coaxflow.surrogate.fidelity_study>`.
+
+    ``order``: the high cases (tuples of the case columns spacing, sigma, lock_number) in their
+    seeded draw order; a fraction F takes the first ⌈F·n_grid⌉ of them (``n_grid``: the cases of the
+    full high-fidelity grid, which ``order`` may cover only in part).  ``options``: hyperparameters
+    of the multi-fidelity model (its ``delta_model`` with the same shared ones is (a) and (b)).
+    """
+    options = dict(options or {})
+    mf_template = create("multi-fidelity", **options)
+    h = mf_template.hyperparameters
+    shape_options = {"harmonics": h["harmonics"], "blades": h["blades"], "states": h["states"], "freestream": h["freestream"],
+                     "decay_states": h["decay_states"], "phase_harmonics": h["phase_harmonics"]}
+    keys = _case_keys(high)
+    index = high.set_index(keys).index
+    rows = []
+    for F in fractions:
+        k = math.ceil(F * n_grid - 1e-9)
+        if k > len(order):
+            rows.append({"fraction": F, "high_cases": k, "available": False})
+            continue
+        chosen = index.isin(order[:k])
+        sub = high[chosen]
+        t0 = time.perf_counter()
+        mf = create("multi-fidelity", **options).fit(sub, low=low)
+        t_mf = time.perf_counter() - t0
+        alone = create(h["delta_model"], **shape_options).fit(sub)
+        low_cases = len(low.groupby(keys))
+        rows.append({"fraction": F, "high_cases": k, "available": True, "multi_fidelity": _score(mf, test),
+                     "high_only": _score(alone, test), "rho": mf.info["rho_coefficients"], "fit_seconds_mf": t_mf,
+                     "data_cost": k + low_cost * low_cases})
+    n_all = len(high.groupby(keys))
+    best = {"high_cases": n_all, "data_cost": n_all}
+    if all_high:
+        best.update(_score(create(h["delta_model"], **shape_options).fit(high), test))
+    return {"rows": rows, "all_high": best,
+            "low_cases": len(low.groupby(keys)), "test_cases": len(test.groupby(keys)), "options": options,
+            "low_cost": low_cost}
