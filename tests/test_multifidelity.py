@@ -21,7 +21,8 @@ from coaxflow.surrogate._shapes import RadialShapes
 
 RHO = 1.3
 R = np.round(np.linspace(0.0, 1.0, 21), 4)
-OPTIONS = {"low_model": "shape-rbf", "delta_model": "shape-rbf", "low_harmonics": 0, "harmonics": 0, "states": 2}
+OPTIONS = {"low_model": "shape-rbf", "delta_model": "shape-rbf", "low_harmonics": 0, "harmonics": 0, "states": 2,
+           "rho": "constant"}  # the pair's rho is a constant
 
 
 def _profiles(cases, level: str) -> pd.DataFrame:

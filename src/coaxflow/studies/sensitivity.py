@@ -202,7 +202,7 @@ class SobolPlan:
     seed: int = 0
 
 
-FULL = SobolPlan(sizes=(16, 32, 64, 128, 256))
+FULL = SobolPlan(sizes=(16, 32, 64))
 QUICK = SobolPlan(sizes=(4, 8), resamples=99)
 
 
@@ -339,7 +339,9 @@ def sensitivity_study(out_dir, *, progress: bool = False, quick: bool = False) -
                "factors": [{"name": f.name, "key": f.key, "range": list(f.levels) or [f.low, f.high]} for f in FACTORS],
                "feature_docs": FEATURE_DOCS, **_jsonable(result)}
     written.append(write_text_atomic(out / "sensitivity_summary.json", json.dumps(summary, indent=1) + "\n"))
-    table = [f"# Sobol indices (n = {result['sizes'][-1]['n']}, {result['cases']} distinct runs, {result['seconds']:.0f} s)", "",
+    last = result["sizes"][-1]
+    table = [f"# Sobol indices (n = {last['n']}, {last['evaluations']} evaluations; {result['cases']} distinct cases in "
+             f"sensitivity_cases.json, {result['seconds']:.0f} s of new runs)", "",
              *_table(result), ""]
     written.append(write_text_atomic(out / "sensitivity_table.md", "\n".join(table)))
     return written

@@ -24,7 +24,7 @@ from coaxflow.surrogate.data import FEATURES, TARGET
 from coaxflow.surrogate.metrics import rel_l2
 from coaxflow.surrogate.registry import create
 
-__all__ = ["compare", "FRACTIONS", "case_errors"]
+__all__ = ["compare", "study", "draw_order", "FRACTIONS", "case_errors"]
 
 FRACTIONS = (0.02, 0.05, 0.1, 0.2, 0.5)
 
@@ -62,7 +62,7 @@ def compare(low, high, test, *, order, n_grid: int, fractions=FRACTIONS, low_cos
     mf_template = create("multi-fidelity", **options)
     h = mf_template.hyperparameters
     shape_options = {"harmonics": h["harmonics"], "blades": h["blades"], "states": h["states"], "freestream": h["freestream"],
-                     "decay_states": h["decay_states"], "phase_harmonics": h["phase_harmonics"]}
+                     "decay_states": h["decay_states"], "phase_harmonics": mf_template.phase_harmonics}
     keys = _case_keys(high)
     index = high.set_index(keys).index
     rows = []
@@ -88,3 +88,32 @@ def compare(low, high, test, *, order, n_grid: int, fractions=FRACTIONS, low_cos
     return {"rows": rows, "all_high": best,
             "low_cases": len(low.groupby(keys)), "test_cases": len(test.groupby(keys)), "options": options,
             "low_cost": low_cost}
+
+
+def draw_order(axes: dict, seed: int = 0) -> list[tuple]:
+    """The cases of a recipe's grid (tuples of the axis values, C order) in the order
+    :class:`coaxflow.dataset.Fidelity` draws them with ``seed``: a fraction F is the first ⌈F·n⌉."""
+    import itertools
+
+    grid = list(itertools.product(*axes.values()))
+    return [grid[i] for i in np.random.default_rng(seed).permutation(len(grid))]
+
+
+def study(low, high, test, *, seed: int = 0, fractions=FRACTIONS, low_cost: float = 1.0, options=None, all_high: bool = True) -> dict:
+    """:func:`compare` on tables made by ``coaxflow dataset chapter7`` (``high`` at ``--fraction F
+    --seed seed`` with F at least the largest fraction, or the whole grid) and off-grid ``test`` rows
+    (e.g. :func:`coaxflow.dataset.sample_cases` of :func:`coaxflow.studies.chapter7.off_grid_cases`)."""
+    from coaxflow.dataset import chapter7_recipe
+
+    axes = chapter7_recipe().axes
+    have = set(map(tuple, high[[k.split(".")[-1] for k in axes]].drop_duplicates().to_numpy().tolist()))
+    drawn = draw_order(axes, seed)
+    order = [c for c in drawn if c in have]
+    if set(drawn[: len(order)]) != have:
+        from coaxflow.surrogate.data import SurrogateError
+
+        raise SurrogateError(f"high: its {len(have)} cases are not the first of the grid's draw with seed {seed} "
+                             "(build it with coaxflow dataset chapter7 --fraction F --seed SEED)")
+    n_grid = int(np.prod([len(v) for v in axes.values()]))
+    return compare(low, high, test, order=order, n_grid=n_grid, fractions=fractions, low_cost=low_cost, options=options,
+                   all_high=all_high)

@@ -12,7 +12,9 @@ recursive form of Le Gratiet and Garnier (2014), on the structured shape models 
    basis (``low_harmonics``, e.g. M = 3) trained on every low-fidelity row.
 2. **Scale** ρ(x) — least squares of the high rows on the low model's prediction at those rows:
    a constant (``rho = "constant"``, Kennedy–O'Hagan's choice), affine in the scaled case
-   parameters (``"linear"``), or fixed at 1 (``"one"``: a pure discrepancy model).  Estimated
+   parameters (``"linear"``, the default: on the Chapter 7 grid at M = 3 and 12, ρ falls by 0.24
+   across σ, and the held-out error at 10 % of the M = 12 cases was 1.29 % against 1.85 % with a
+   constant, measured; docs/surrogates.md §9), or fixed at 1 (``"one"``: a pure discrepancy model).  Estimated
    before δ (the recursive scheme's decoupling: ρ is the regression coefficient of the high
    level on the low one, δ what is left).
 3. **Discrepancy** δ — a shape model (``delta_model``) with the high table's basis (``harmonics``,
@@ -60,8 +62,9 @@ class MultiFidelitySurrogate(Surrogate):
         "states": Param(int, "auto", "states per harmonic N of both levels' shape bases, or 'auto'", low=1, high=20, auto=True),
         "freestream": Param(float, 0.1, "flow through the disks v of the data (delay phase)", low=1e-6),
         "decay_states": Param(int, 2, "states per harmonic N of the model that made the data (decay rates)", low=1, high=12),
-        "phase_harmonics": Param(int, 1, "K of the discrepancy model's delay-phase inputs cos, sin(k Q d/v)", low=0, high=8),
-        "rho": Param(str, "constant", "scale rho(x) of the low level: constant, linear in (d, sigma, gamma), or one",
+        "phase_harmonics": Param(int, "auto", "K of the discrepancy model's delay-phase inputs cos, sin(k Q d/v), k = 1..K; "
+                                 "'auto': M/Q of the high table (every blade-passage harmonic kQ <= M)", low=0, high=8, auto=True),
+        "rho": Param(str, "linear", "scale rho(x) of the low level: constant, linear in (d, sigma, gamma), or one",
                      choices=("constant", "linear", "one")),
     }
 
@@ -74,7 +77,13 @@ class MultiFidelitySurrogate(Surrogate):
         if which == "low":
             return create(h["low_model"], features=self.features, seed=self.seed, harmonics=h["low_harmonics"], **shared)
         return create(h["delta_model"], features=self.features, seed=self.seed, harmonics=h["harmonics"],
-                      phase_harmonics=h["phase_harmonics"], **shared)
+                      phase_harmonics=self.phase_harmonics, **shared)
+
+    @property
+    def phase_harmonics(self) -> int:
+        """K of the discrepancy model: the hyperparameter, or for 'auto' M/Q (1 at least, 8 at most)."""
+        K = self.hyperparameters["phase_harmonics"]
+        return min(8, max(1, self.hyperparameters["harmonics"] // self.hyperparameters["blades"])) if K == "auto" else K
 
     def fit(self, frame, *, low=None) -> "MultiFidelitySurrogate":
         """Train on the high-fidelity rows ``frame`` and the low-fidelity rows ``low`` (both with the
