@@ -153,3 +153,19 @@ def test_registered_and_in_the_cli(problem, tmp_path):
     res = runner.invoke(app, ["surrogate", "train", str(tmp_path / "low.parquet"), "--high", str(tmp_path / "high.parquet"),
                               "--model", "shape-rbf", "--out", str(tmp_path / "x.npz")])
     assert res.exit_code == 2 and "--high" in res.output
+
+
+def test_the_fraction_table_on_the_analytic_pair(problem):
+    from coaxflow.surrogate.fidelity_study import compare
+
+    low, _, test = problem
+    cases = list(low.groupby(["spacing", "sigma", "lock_number"]).indices)
+    high = _profiles(cases, "high")
+    order = [cases[i] for i in np.random.default_rng(0).permutation(len(cases))]
+    res = compare(low, high, test, order=order, n_grid=len(cases), fractions=(0.05, 0.1, 2.0), options=OPTIONS, low_cost=0.1)
+    rows = res["rows"]
+    assert [r["high_cases"] for r in rows] == [9, 18, 360] and not rows[2]["available"]
+    for r in rows[:2]:
+        assert r["multi_fidelity"]["rel_l2"] < r["high_only"]["rel_l2"] / 3, r
+        assert r["data_cost"] == pytest.approx(r["high_cases"] + 0.1 * len(cases))
+    assert res["all_high"]["high_cases"] == len(cases) and res["all_high"]["rel_l2"] < rows[0]["high_only"]["rel_l2"]

@@ -614,7 +614,8 @@ def _group_models(st: _Study, out, written, summary, *, off_grid=None):
     splits = ["random:0.2", *[f"intermediate:{s:g}" for s in p.steps]]
     fitted: dict[tuple[str, str], tuple] = {}
     results: dict[str, dict] = {}
-    for name in MODELS:
+    names = [n for n, info in MODELS.items() if info.levels == 1]  # the models of one table (not multi-fidelity)
+    for name in names:
         results[name] = {}
         for sp in splits:
             train, test = parse_split(sp).masks(st.f, SEED)
@@ -643,8 +644,7 @@ def _group_models(st: _Study, out, written, summary, *, off_grid=None):
     summary["models"] = results
     summary["better_than_xgboost"] = {
         sp: {name: results["xgboost"][sp]["l2_norm"] / max(results[name][sp]["l2_norm"], 1e-300)
-             for name in MODELS if name != "xgboost"} for sp in splits}
-    names = list(MODELS)
+             for name in names if name != "xgboost"} for sp in splits}
     # predicted vs actual on the intermediate values, side by side
     fig, axes = plt.subplots(1, len(names), figsize=(4.4 * len(names), 4.2), constrained_layout=True, squeeze=False)
     for ax, name in zip(axes[0], names):

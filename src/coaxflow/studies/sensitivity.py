@@ -202,7 +202,7 @@ class SobolPlan:
     seed: int = 0
 
 
-FULL = SobolPlan(sizes=(16, 32, 64))
+FULL = SobolPlan(sizes=(16, 32, 64, 128, 256))
 QUICK = SobolPlan(sizes=(4, 8), resamples=99)
 
 

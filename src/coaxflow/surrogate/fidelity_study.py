@@ -8,7 +8,8 @@ seeded permutation, so the sets are nested, as :class:`coaxflow.dataset.Fidelity
   cases alone;
 
 and once ``(b) all high``: the shape model on every high case given.  Each is measured on the
-held-out cases ``test`` (relative L2 over all their rows, and per case).  Training uses every row
+held-out cases ``test`` (relative L2 over all their rows, and per case; ``…_far``: the same over the
+cases with d ≥ :data:`NEAR` only).  Training uses every row
 of the training cases.  ``data cost`` counts runs in units of one high-fidelity run, with the
 measured cost ratio of a low to a high run (``low_cost``).
 """
@@ -43,10 +44,21 @@ def case_errors(pred, test) -> np.ndarray:
     return np.asarray(out)
 
 
+#: The spacing from which the near-rotor cases are counted apart (chapter7.md §4: the grid has only
+#: d = 0.1 and 0.2 around the fastest change of the delay phase and window decays).
+NEAR = 0.2
+
+
 def _score(model, test) -> dict:
     pred = model.predict(test)
     per = case_errors(pred, test)
-    return {"rel_l2": rel_l2(pred, test[TARGET].to_numpy()), "largest": float(per.max()), "median": float(np.median(per))}
+    far = test["spacing"].to_numpy() >= NEAR
+    out = {"rel_l2": rel_l2(pred, test[TARGET].to_numpy()), "largest": float(per.max()), "median": float(np.median(per))}
+    if far.any():
+        per_far = case_errors(pred[far], test[far])
+        out.update(rel_l2_far=rel_l2(pred[far], test[TARGET].to_numpy()[far]), largest_far=float(per_far.max()),
+                   cases_far=int(per_far.size))
+    return out
 
 
 def compare(low, high, test, *, order, n_grid: int, fractions=FRACTIONS, low_cost: float = 1.0, options=None,

@@ -20,6 +20,8 @@ class ModelInfo:
     module: str
     cls: str
     description: str
+    #: tables the model trains on: 1, or 2 (a low- and a high-fidelity one: ``fit(high, low=low)``)
+    levels: int = 1
 
 
 MODELS: dict[str, ModelInfo] = {
@@ -33,7 +35,7 @@ MODELS: dict[str, ModelInfo] = {
                   "inflow shape functions in r fitted per case, interpolated over (d, sigma, gamma) by a Gaussian process (scikit-learn)"),
         ModelInfo("multi-fidelity", "coaxflow.surrogate.multifidelity", "MultiFidelitySurrogate",
                   "high = rho(x) * low + delta(x) (Kennedy-O'Hagan): a shape model of a dense low-harmonic table plus one "
-                  "of the discrepancy on a sparse high-harmonic table (train with --high)"),
+                  "of the discrepancy on a sparse high-harmonic table (train with --high)", levels=2),
     )
 }
 
