@@ -61,7 +61,7 @@ __all__ = [
     "OFFSET_LIMIT",
 ]
 
-#: Largest |x₀|, |y₀| of an offset (rotor radii).
+#: Largest ``|x₀|``, ``|y₀|`` of an offset (rotor radii).
 OFFSET_LIMIT = 100.0
 #: Gauss–Legendre points per panel of the radial rule: the other disk's rim and wake boundary cross
 #: the receiving blade inside the disk, where the field has a square-root cusp (docs/tandem.md §4).
@@ -71,7 +71,7 @@ _N_PSI = 128
 
 
 def check_offset(offset, spacing: float) -> tuple[float, float]:
-    """The offset (x₀, y₀) as floats, checked: finite, |x₀|, |y₀| ≤ 100 R, and spacing 0 only when the
+    """The offset (x₀, y₀) as floats, checked: finite, ``|x₀|``, ``|y₀|`` ≤ 100 R, and spacing 0 only when the
     disks do not overlap (hub distance ≥ 2 R).  ``spacing`` d ≥ 0 in rotor radii."""
     try:
         x0, y0 = (float(v) for v in offset)
@@ -114,7 +114,7 @@ def in_wake(x, y, offset, spacing: float, chi: float) -> np.ndarray:
 def wake_share(offset, spacing: float, chi: float) -> float:
     """Share of the second disk inside the first rotor's wake: the wake's section at the second plane
     is the unit disk centred on (d tan χ, 0), so the share is the lens area of two unit disks
-    e = |(x₀ − d tan χ, y₀)| apart over π: (2 acos(e/2) − (e/2)√(4 − e²))/π for e < 2, else 0."""
+    e = ``|(x₀ − d tan χ, y₀)|`` apart over π: (2 acos(e/2) − (e/2)√(4 − e²))/π for e < 2, else 0."""
     x0, y0 = (float(v) for v in offset)
     e = min(math.hypot(x0 - float(spacing) * math.tan(chi), y0), 2.0)
     return (2.0 * math.acos(0.5 * e) - 0.5 * e * math.sqrt(max(4.0 - e * e, 0.0))) / math.pi
