@@ -92,19 +92,22 @@ def test_unknown_kernel_is_refused_by_name():
 
 
 @pytest.mark.filterwarnings("ignore::coaxflow.solvers._fast_specialise.KernelBuildWarning")
-def test_the_stepper_defaults_to_the_specialised_kernel(monkeypatch, tmp_path):
-    s = PocCoaxialRotor(k=1.0, h=2.0, spacing=1.0, flapping=FLAP).system()
+def test_the_stepper_defaults_to_the_specialised_kernel(monkeypatch):
+    # the periodic system of the stepper test above: its kernel is compiled there already
+    m = FiniteBladeCoaxial(blades=3, harmonics=3, states=2, sigma=0.09, lift_slope=5.9, freestream=0.13, climb=0.05,
+                           spacing=0.3, flapping=FLAP)  # fmt: skip
+    s = m.system()
+    dt = s.dynamics_period / 40
     monkeypatch.delenv("COAXFLOW_STEPPER_KERNEL", raising=False)
-    st = Stepper(s, dt=0.05)
-    assert st.kernel == "specialised" and st._kern is not spec.K
-    u = np.tile([0.1, 0.12], (200, 1))
-    ref = Stepper(s, dt=0.05, kernel="generic").run(u)
-    assert _rel(st.run(u), ref) < 1e-13
+    st = Stepper(s, dt=dt)
+    assert st.kernel == "specialised" and st._kern is Stepper(s, dt=dt, kernel="specialised")._kern is not spec.K
+    u = np.tile([0.16, 0.18], (200, 1))
+    assert _rel(st.run(u), Stepper(s, dt=dt, kernel="generic").run(u)) <= 1e-13
     monkeypatch.setenv("COAXFLOW_STEPPER_KERNEL", "generic")
-    assert Stepper(s, dt=0.05).kernel == "generic"
+    assert Stepper(s, dt=dt).kernel == "generic"
     monkeypatch.setenv("COAXFLOW_STEPPER_KERNEL", "fastest")
     with pytest.raises(ValueError, match="COAXFLOW_STEPPER_KERNEL must be one of"):
-        Stepper(s, dt=0.05)
+        Stepper(s, dt=dt)
 
 
 def test_the_first_build_of_a_size_is_announced_once(monkeypatch, tmp_path):

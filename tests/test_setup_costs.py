@@ -8,21 +8,9 @@ from pathlib import Path
 
 import pytest
 
-from coaxflow.setup_costs import STAGES, format_setup, setup_costs
+from coaxflow.setup_costs import STAGES, format_setup
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
-
-
-def test_stages_of_a_run_add_up_and_count_its_steps():
-    (rec,) = setup_costs([EXAMPLES / "poc_coaxial.toml"])
-    assert tuple(rec["seconds"]) == STAGES
-    assert all(v >= 0.0 for v in rec["seconds"].values())
-    assert rec["seconds"]["import"] > 0.0 and rec["seconds"]["result"] > 0.0
-    assert rec["total"] == pytest.approx(sum(rec["seconds"].values()), rel=1e-12)
-    assert rec["steps_count"] == 500  # t_end = 10, dt = 0.02 in the example
-    assert rec["per_step_us"] == pytest.approx(1e6 * rec["seconds"]["steps"] / 500, rel=1e-12)
-    table = format_setup([rec])
-    assert table.splitlines()[0].split()[:2] == ["config", "import"] and "poc_coaxial.toml" in table
 
 
 def test_cli_bench_setup_json_and_refusals(tmp_path):
@@ -34,7 +22,15 @@ def test_cli_bench_setup_json_and_refusals(tmp_path):
     res = CliRunner().invoke(app, ["bench", "--setup", "--config", str(EXAMPLES / "poc_coaxial.toml"), "--json", str(out)])
     assert res.exit_code == 0, res.output
     (rec,) = json.loads(out.read_text())
-    assert rec["kind"] == "poc-coaxial" and "first step" in rec["seconds"]
+    assert rec["kind"] == "poc-coaxial" and tuple(rec["seconds"]) == STAGES
+    assert all(v >= 0.0 for v in rec["seconds"].values())
+    assert rec["seconds"]["import"] > 0.0 and rec["seconds"]["result"] > 0.0
+    assert rec["total"] == pytest.approx(sum(rec["seconds"].values()), rel=1e-12)
+    assert rec["steps_count"] == 500  # t_end = 10, dt = 0.02 in the example
+    assert rec["per_step_us"] == pytest.approx(1e6 * rec["seconds"]["steps"] / 500, rel=1e-12)
+    table = format_setup([rec])
+    assert table.splitlines()[0].split()[:2] == ["config", "import"] and "poc_coaxial.toml" in table
+    assert "poc_coaxial.toml" in res.stdout and "µs/step" in res.stdout
     bad = CliRunner().invoke(app, ["bench", "--config", str(EXAMPLES / "poc_coaxial.toml")])
     assert bad.exit_code == 2 and bad.stderr.startswith("coaxflow: error: --config: only with --setup")
     missing = CliRunner().invoke(app, ["bench", "--setup", "--config", str(tmp_path / "nope.toml")])
