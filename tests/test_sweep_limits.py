@@ -59,3 +59,18 @@ def test_api_caps_local_workers_at_the_cores():
         warnings.simplefilter("error")
         b = make_backend(1, None, n_batches=50)
         assert isinstance(b, InProcess)
+
+
+def test_the_size_check_takes_a_momentum_flow_sweep():
+    """``freestream = "momentum"`` is solved with the trim: the estimate must not build the model
+    from the config alone (it refused to before the estimate used a stand-in flow value)."""
+    from pathlib import Path
+
+    from coaxflow.config import load_config
+
+    cfg = load_config(Path(__file__).resolve().parents[1] / "examples" / "harrington_rotor1.toml")
+    assert cfg.model.freestream == "momentum"
+    check_sweep_size([cfg] * 3)
+    plain = cfg.replace(model={"freestream": 0.1})
+    with pytest.raises(ConfigError, match="would stack to about"):
+        check_sweep_size([cfg] * (int(MAX_SWEEP_BYTES // estimate_result(plain).bytes) + 1))

@@ -267,11 +267,15 @@ def check_sweep_size(configs, limit: float = MAX_SWEEP_BYTES) -> None:
     """Refuse a sweep whose stacked result (every case's Dataset) is estimated above ``limit``
     bytes: the first case's size per step (coaxflow.simulation.estimate_result, one model build)
     scaled to each case's steps and stations."""
+    from coaxflow._schema import MOMENTUM
     from coaxflow.simulation import estimate_result
 
     if not configs:
         return
-    first = estimate_result(configs[0])
+    probe = configs[0]
+    if getattr(probe.model, "freestream", None) == MOMENTUM:  # solved with the trim; the sizes do not depend on the flow's value
+        probe = probe.replace(model={"freestream": 0.1})
+    first = estimate_result(probe)
 
     def stations(cfg) -> int:
         return len(cfg.output.r) * len(cfg.output.psi_deg)
