@@ -86,7 +86,7 @@ def test_result_carries_si_variables_beside_the_nondimensional_ones(results):
     for name in plain.data_vars:
         np.testing.assert_array_equal(ds[name].values, plain[name].values)
     assert not [v for v in plain.data_vars if v.endswith("_si") or v.startswith(("thrust", "torque", "power"))]
-    assert "time" not in plain.coords and ds.attrs["scale_omega_rad_per_s"] == 40.0
+    assert "time" not in plain and ds.attrs["scale_omega_rad_per_s"] == 40.0
 
 
 def test_performance_prints_and_returns_both(tmp_path):
@@ -105,3 +105,16 @@ def test_performance_prints_and_returns_both(tmp_path):
     text = CliRunner().invoke(app, ["performance", str(HARRINGTON), "--thrust", "0.002"])
     assert text.exit_code == 0 and "thrust in N, torque in N·m, power in W" in text.stdout
     assert f"{rec['thrust']:.5g}" in text.stdout
+
+
+def test_a_sweep_over_the_rotor_speed_keeps_each_case_s_time(tmp_path):
+    """The dimensional time differs between cases of different Ω: it is stacked per case."""
+    import coaxflow
+
+    base = {"model": {"kind": "infinite-blade", "states": 2, "spacing": 0.5}, "trim": {"C_T": 0.01},
+            "solver": {"dt": 0.05, "t_end": 2.0}, "rotor": {"radius": 5.0, "tip_speed": 200.0}}  # fmt: skip
+    ds = coaxflow.sweep(base, {"rotor.tip_speed": [150.0, 200.0]}, workers=1, progress=False)
+    assert ds["time"].dims == ("tip_speed", "t")
+    np.testing.assert_allclose(ds["time"].sel(tip_speed=150.0).values, ds["t"].values / 30.0, rtol=1e-15)
+    np.testing.assert_allclose(ds["time"].sel(tip_speed=200.0).values, ds["t"].values / 40.0, rtol=1e-15)
+    np.testing.assert_allclose(ds["V_L_si"].sel(tip_speed=150.0).values, 150.0 * ds["V_L"].sel(tip_speed=150.0).values, rtol=1e-15)

@@ -11,7 +11,7 @@ speed ΩR (m/s) or Ω (rad/s) and the density ρ (kg/m³) the same quantities ar
     Q = C_Q\,\rho\pi R^2(\Omega R)^2 R, \quad P = \Omega Q = C_P\,\rho\pi R^2(\Omega R)^3 .
 
 :func:`add_dimensional` adds them to a result (the nondimensional variables stay as they are):
-the coordinate ``time`` (s) along ``t``, ``<V>_si`` (m s-1) for every velocity ``V_*``, and
+the variable ``time`` (s) along ``t``, ``<V>_si`` (m s-1) for every velocity ``V_*``, and
 ``thrust_<X>`` (N), ``torque_<X>`` (N m), ``power_<X>`` (W) for each rotor ``X`` with their
 sums ``thrust``, ``torque``, ``power`` where the coefficients are in the result.
 """
@@ -96,7 +96,8 @@ def _rotor_roles(ds) -> list[str]:
 def add_dimensional(ds, scale: RotorScale):
     """``ds`` with SI variables beside the nondimensional ones (module docstring); a new Dataset."""
     out = ds.copy()
-    out = out.assign_coords(time=("t", np.asarray(ds["t"].values, dtype=float) / scale.omega))
+    # a variable, not a coordinate: a sweep stacks it per case (its Ω may differ between cases)
+    out["time"] = ("t", np.asarray(ds["t"].values, dtype=float) / scale.omega)
     out["time"].attrs.update(long_name="time t̄/Ω", units="s")
     for name in list(ds.data_vars):
         if name.startswith("V_") and not name.endswith("_si"):
@@ -119,7 +120,7 @@ def add_dimensional(ds, scale: RotorScale):
             out[what].attrs.update(long_name=f"total {what} of the rotors", units=out[f"{what}_{_rotor_roles(ds)[0]}"].attrs["units"])
     out.attrs.update(scale.attrs())
     out.attrs["summary"] = (str(ds.attrs.get("summary", "")) + f" Also dimensional (coaxflow.dimensional, R = {scale.radius:g} m, "
-                            f"ΩR = {scale.tip_speed:g} m/s, ρ = {scale.density:g} kg/m³): the coordinate time (s), velocities "
+                            f"ΩR = {scale.tip_speed:g} m/s, ρ = {scale.density:g} kg/m³): the variable time (s), velocities "
                             "<V>_si (m/s), thrust_<X> (N), torque_<X> (N m), power_<X> (W).").strip()
     return out
 
