@@ -15,6 +15,7 @@ from coaxflow.dimensional import ISA_DENSITY, RotorScale
 
 ROOT = Path(__file__).resolve().parent.parent
 HARRINGTON = ROOT / "examples" / "harrington_rotor1.toml"
+INF = {"model": {"kind": "infinite-blade", "states": 2}, "trim": {"C_T": 0.01}}
 
 
 def test_scale_factors_by_hand():
@@ -43,15 +44,20 @@ def test_scale_factors_by_hand():
 )
 def test_rotor_table_refuses_incomplete_or_out_of_range(rotor, where):
     with pytest.raises(ConfigError, match=rf"^{re.escape(where)}: "):
-        parse_config({"model": {"kind": "poc-coaxial"}, "rotor": rotor})
+        parse_config({**INF, "rotor": rotor})
+
+
+def test_the_proof_of_concept_has_no_dimensions():
+    with pytest.raises(ConfigError, match=r"^rotor\.radius: kind = 'poc-coaxial' is in scaled model units"):
+        parse_config({"model": {"kind": "poc-coaxial"}, "rotor": {"radius": 3.0, "omega": 30.0}})
 
 
 def test_density_defaults_to_isa_and_omega_or_tip_speed_agree():
-    a = parse_config({"model": {"kind": "poc-coaxial"}, "rotor": {"radius": 2.0, "omega": 30.0}})
-    b = parse_config({"model": {"kind": "poc-coaxial"}, "rotor": {"radius": 2.0, "tip_speed": 60.0}})
+    a = parse_config({**INF, "rotor": {"radius": 2.0, "omega": 30.0}})
+    b = parse_config({**INF, "rotor": {"radius": 2.0, "tip_speed": 60.0}})
     sa, sb = RotorScale.from_config(a.rotor), RotorScale.from_config(b.rotor)
     assert sa == sb and sa.density == ISA_DENSITY == 1.225
-    assert RotorScale.from_config(parse_config({"model": {"kind": "poc-coaxial"}}).rotor) is None
+    assert RotorScale.from_config(parse_config(INF).rotor) is None
 
 
 @pytest.fixture(scope="module")

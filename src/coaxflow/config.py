@@ -337,6 +337,9 @@ class Config(_Strict):
         if self.input.amplitude is not None and len(self.input.amplitude) != m.rotors:
             raise ValueError(f"input.amplitude: give {m.rotors} amplitude(s), one per rotor")
         m.check(self)
+        if self.rotor.dimensional and not MODELS[kind].disk_field:
+            raise ValueError(f"rotor.radius: kind = '{kind}' is in scaled model units (the proof of concept); "
+                             "dimensional results need a multi-state kind")
         n_st = len(self.output.r) * len(self.output.psi_deg)
         if n_st > MAX_GRID_STATIONS:
             raise ValueError(f"output.psi_deg: {len(self.output.r)} radii × {len(self.output.psi_deg)} azimuths = "
