@@ -202,7 +202,8 @@ def test_non_finite_results_raise_with_the_time():
 def test_ramp_corner_costs_second_order_as_documented():
     """A ramp's corner is a kink in the input that both holds cross: second order near it.
 
-    Measured (flapping POC, d = 1, ramp_time = 2, vs march at dt = 1/400, relative in V_L):
+    Measured (flapping POC, d = 1, ramp_time = 2, vs march at dt = 1/400, relative in V_L; the test
+    compares with march at dt = 1/200, itself within 1.0e-7 of dt = 1/400, at a quarter of the cost):
     fast 1.6e-4, 4.4e-5, 1.1e-5 and march 8.5e-6, 2.1e-6, 5.1e-7 for dt = 0.04, 0.02, 0.01.
     """
     from coaxflow.inputs import Ramp
@@ -210,11 +211,11 @@ def test_ramp_corner_costs_second_order_as_documented():
     s, pitch = _poc(1.0, FLAP)
     dT = steady_state(s, pitch).terminal
     u = Ramp(tuple(pitch), 2.0)
-    ref = solve(s, inputs=u, terminal=dT, method="march", dt=1 / 400, t_end=6.0).output(s, "V_L")[:, 0]
+    ref = solve(s, inputs=u, terminal=dT, method="march", dt=1 / 200, t_end=6.0).output(s, "V_L")[:, 0]  # 1.0e-7 from dt = 1/400
     errs = []
     for dt in (0.04, 0.02, 0.01):
         f = solve(s, inputs=u, terminal=dT, method="fast", dt=dt, t_end=6.0).output(s, "V_L")[:, 0]
-        errs.append(np.max(np.abs(f - ref[:: round(dt * 400)])) / np.max(np.abs(ref)))
+        errs.append(np.max(np.abs(f - ref[:: round(dt * 200)])) / np.max(np.abs(ref)))
     orders = np.log2(np.array(errs[:-1]) / np.array(errs[1:]))
     assert np.all((orders > 1.7) & (orders < 2.5)), orders
     assert errs[-1] < 2e-5
