@@ -88,3 +88,37 @@ class ScalarDelayProblem:
             return out
 
         return at
+
+
+def last_period_distance(system, pitch, *, periods: int, steps_per_period: int = 80):
+    """How far a ``fast`` run of a periodic system, started with its harmonic balance's terminal
+    co-state (``coaxflow.trim.periodic_steady_state``), is from that periodic state over its last
+    period: ``(err_x, err_c, ps, t)``, each error relative to the state's largest value."""
+    from coaxflow.inputs import Step, WithFixed
+    from coaxflow.solvers import solve
+    from coaxflow.trim import periodic_steady_state
+
+    T = system.dynamics_period
+    ps = periodic_steady_state(system, system.full_input(tuple(pitch)))
+    run = solve(system, inputs=WithFixed(Step(tuple(pitch)), tuple(system.fixed_values)), terminal=ps.terminal,
+                method="fast", dt=T / steps_per_period, t_end=periods * T)  # fmt: skip
+    last = slice(-(steps_per_period + 1), None)
+    t = run.t[last]
+    err_x = np.abs(run.x[last] - ps.x_at(t)).max() / np.abs(ps.x).max()
+    err_c = np.abs(run.costate[last] - ps.costate_at(t)).max() / np.abs(ps.costate).max()
+    return err_x, err_c, ps, t
+
+
+#: A small valid run configuration (proof of concept, convolution, 20 steps) for the command-line
+#: and path tests: the checks there are about files, not about the model.
+POC_CONFIG = """
+[model]
+kind = "poc-coaxial"
+spacing = 1.0
+k = 0.8
+h = 1.3
+[solver]
+method = "convolution"
+dt = 0.05
+t_end = 1.0
+"""

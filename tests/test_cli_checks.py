@@ -18,17 +18,9 @@ import sys
 
 import pytest
 
-GOOD = """
-[model]
-kind = "poc-coaxial"
-spacing = 1.0
-k = 0.8
-h = 1.3
-[solver]
-method = "convolution"
-dt = 0.05
-t_end = 1.0
-"""
+from tests.reference import POC_CONFIG
+
+GOOD = POC_CONFIG
 
 _PR_CAPBSET_DROP, _CAP_DAC_OVERRIDE, _CAP_DAC_READ_SEARCH = 24, 1, 2
 

@@ -28,18 +28,9 @@ import pytest
 
 from coaxflow import paths
 from coaxflow.paths import UnsafePathError
+from tests.reference import POC_CONFIG
 
-GOOD = """
-[model]
-kind = "poc-coaxial"
-spacing = 1.0
-k = 0.8
-h = 1.3
-[solver]
-method = "convolution"
-dt = 0.05
-t_end = 1.0
-"""
+GOOD = POC_CONFIG
 
 SWEEP = GOOD + """
 [sweep]

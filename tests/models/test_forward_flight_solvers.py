@@ -19,6 +19,7 @@ from coaxflow.inputs import Step, WithFixed
 from coaxflow.models import FiniteBladeCoaxial, Flapping
 from coaxflow.solvers import solve
 from coaxflow.trim import periodic_steady_state
+from tests.reference import last_period_distance
 
 FLAP = Flapping(5.0, 1.08)
 T3 = 2.0 * math.pi / 3.0
@@ -81,14 +82,7 @@ def test_periodic_steady_state_is_the_long_run_in_forward_flight(skewed_system):
     fast's discretisation (measured 1.1e-6 in x and 4.2e-7 in the co-state, relative; bounds 2e-5
     and 2e-6)."""
     _, s = skewed_system
-    u = s.full_input((0.1, 0.12))
-    ps = periodic_steady_state(s, u)
-    run = solve(s, inputs=WithFixed(Step((0.1, 0.12)), tuple(s.fixed_values)), terminal=ps.terminal, method="fast",
-                dt=T3 / 80, t_end=40 * T3)  # fmt: skip
-    last = slice(-80, None)
-    t = run.t[last]
-    err_x = np.abs(run.x[last] - ps.x_at(t)).max() / np.abs(ps.x).max()
-    err_c = np.abs(run.costate[last] - ps.costate_at(t)).max() / np.abs(ps.costate).max()
+    err_x, err_c, ps, t = last_period_distance(s, (0.1, 0.12), periods=40)
     assert err_x < 2e-5 and err_c < 2e-6, (err_x, err_c)
     # the check tells the skewed coupling apart: the printed-terms model settles elsewhere
     off = FiniteBladeCoaxial(**{**_skewed().__dict__, "skew": "off"})

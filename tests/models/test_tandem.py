@@ -29,6 +29,7 @@ from coaxflow.solvers import solve
 from coaxflow.system import steady_state
 from coaxflow.tandem_coupling import in_wake, offset_coupling, offset_fields, second_disk_points, wake_share
 from coaxflow.trim import periodic_steady_state
+from tests.reference import last_period_distance
 from tests.test_flowfield import oracle_w
 
 FLAP = Flapping(5.0, 1.08)
@@ -268,15 +269,7 @@ def test_periodic_steady_state_is_the_long_run_of_a_tandem_pair():
     Over the 30th, 60th, 90th blade period (80 steps per period) the difference falls 2.8e-5, 3.9e-9,
     8.9e-10 in x and 4.5e-6, 1.5e-8, 1.5e-8 in the co-state (relative; measured; at μ = 0.1 8.9e-10
     and 9.0e-9 at the 60th): the transient, then fast's discretisation.  Bounds 1e-8 and 1e-7."""
-    s = _model().system()
-    u = s.full_input((0.1, 0.12))
-    ps = periodic_steady_state(s, u)
-    run = solve(s, inputs=WithFixed(Step((0.1, 0.12)), tuple(s.fixed_values)), terminal=ps.terminal, method="fast",
-                dt=T3 / 80, t_end=90 * T3)  # fmt: skip
-    last = slice(-81, None)
-    tt = run.t[last]
-    err_x = np.abs(run.x[last] - ps.x_at(tt)).max() / np.abs(ps.x).max()
-    err_c = np.abs(run.costate[last] - ps.costate_at(tt)).max() / np.abs(ps.costate).max()
+    err_x, err_c, ps, tt = last_period_distance(_model().system(), (0.1, 0.12), periods=90)
     assert err_x < 1e-8 and err_c < 1e-7, (err_x, err_c)
     coax = _model(offset=(0.0, 0.0)).system()  # the check sees the offset: the coaxial pair (constant
     x0 = steady_state(coax, coax.full_input((0.1, 0.12))).x  # coefficients at M = 1, Q = 3) settles elsewhere
