@@ -74,3 +74,27 @@ def test_the_size_check_takes_a_momentum_flow_sweep():
     plain = cfg.replace(model={"freestream": 0.1})
     with pytest.raises(ConfigError, match="would stack to about"):
         check_sweep_size([cfg] * (int(MAX_SWEEP_BYTES // estimate_result(plain).bytes) + 1))
+
+
+def test_the_case_limit_is_exact():
+    from coaxflow.sweep.plan import _axes, _check_case_count
+
+    _check_case_count(_axes({"model.k": list(range(MAX_SWEEP_CASES)), "model.h": [1.0]}))
+    with pytest.raises(ConfigError, match=rf"^sweep: {MAX_SWEEP_CASES + 1} × 1 = {MAX_SWEEP_CASES + 1:,} cases"):
+        _check_case_count(_axes({"model.k": list(range(MAX_SWEEP_CASES + 1)), "model.h": [1.0]}))
+
+
+def test_the_stacked_estimate_is_the_sum_of_each_case_s_own_estimate():
+    """Cases that differ in stations, steps and co-state profiles: the scaled first-case estimate
+    against estimate_result of every case, built one by one (the limit set at that sum)."""
+    from coaxflow.config import parse_config
+
+    base = {"model": {"kind": "infinite-blade", "states": 4, "spacing": 0.5}, "trim": {"C_T": 0.01},
+            "solver": {"dt": 0.05, "t_end": 10.0}, "output": {"r": [0.5, 0.7], "psi_deg": [0.0], "profile_times": [2.0]}}  # fmt: skip
+    wide = {**base, "output": {"r": [0.1 * i for i in range(1, 10)], "psi_deg": [0.0, 90.0, 180.0], "profile_times": [2.0]},
+            "solver": {"dt": 0.05, "t_end": 30.0}}  # fmt: skip
+    configs = [parse_config(base)] + [parse_config(wide)] * 3
+    total = sum(estimate_result(c).bytes for c in configs)
+    check_sweep_size(configs, limit=total * (1 + 1e-12))
+    with pytest.raises(ConfigError, match="would stack to about"):
+        check_sweep_size(configs, limit=total * (1 - 1e-9))

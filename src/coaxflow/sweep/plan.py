@@ -263,31 +263,47 @@ def _check_case_count(ax) -> None:
                           "give fewer values or split the sweep")
 
 
+#: Most distinct case structures (kind, sizes, output grid) whose result size is estimated from a
+#: built model; further ones take the largest size per step met so far.
+_SIZE_PROBES = 16
+
+
+def _structure(cfg) -> tuple:
+    """What decides a case's result size per step: the kind, its sizes and the output grid (not
+    the spacing, the pitch or the other values a sweep usually varies)."""
+    m = cfg.model
+    sizes = tuple(getattr(m, k, None) for k in ("states", "harmonics", "blades", "rotors", "flapping"))
+    return (m.kind, sizes, cfg.output.model_dump_json(), cfg.rotor.dimensional)
+
+
 def check_sweep_size(configs, limit: float = MAX_SWEEP_BYTES) -> None:
     """Refuse a sweep whose stacked result (every case's Dataset) is estimated above ``limit``
-    bytes: the first case's size per step (coaxflow.simulation.estimate_result, one model build)
-    scaled to each case's steps and stations."""
+    bytes: :func:`coaxflow.simulation.estimate_result` of one case per distinct structure (a model
+    build each, at most :data:`_SIZE_PROBES`), times each case's own number of steps."""
     from coaxflow._schema import MOMENTUM
     from coaxflow.simulation import estimate_result
 
-    if not configs:
-        return
-    probe = configs[0]
-    if getattr(probe.model, "freestream", None) == MOMENTUM:  # solved with the trim; the sizes do not depend on the flow's value
-        probe = probe.replace(model={"freestream": 0.1})
-    first = estimate_result(probe)
-
-    def stations(cfg) -> int:
-        return len(cfg.output.r) * len(cfg.output.psi_deg)
-
-    s0 = stations(configs[0])
-    total = 0.0
+    sizes: dict[tuple, tuple[int, int]] = {}
+    total, first = 0.0, None
     for cfg in configs:
+        key = _structure(cfg)
+        if key not in sizes:
+            if len(sizes) < _SIZE_PROBES:
+                probe = cfg
+                if getattr(probe.model, "freestream", None) == MOMENTUM:  # solved with the trim; sizes do not depend on it
+                    probe = probe.replace(model={"freestream": 0.1})
+                est = estimate_result(probe)
+                sizes[key] = (est.per_step, est.profile_values)
+            else:
+                sizes[key] = max(sizes.values())
+        per_step, profile = sizes[key]
         steps = round(cfg.solver.t_end / cfg.solver.dt) + 1
-        total += 8.0 * (first.per_step * max(1.0, stations(cfg) / s0) * steps + first.profile_values)
+        bytes_ = 8.0 * (per_step * steps + profile)
+        first = bytes_ if first is None else first
+        total += bytes_
     if total > limit:
         raise ConfigError(f"sweep: {len(configs):,} cases would stack to about {total / 1e9:.3g} GB (limit {limit / 1e9:.3g} GB; "
-                          f"the first case alone {first.bytes / 1e6:.3g} MB); give fewer cases, a shorter solver.t_end, a larger "
+                          f"the first case alone {first / 1e6:.3g} MB); give fewer cases, a shorter solver.t_end, a larger "
                           "solver.dt or fewer [output] stations")
 
 
