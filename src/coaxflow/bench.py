@@ -142,6 +142,7 @@ def default_cases(*, quick: bool = False) -> tuple[list[BenchCase], list[str]]:
             f"finite-blade Q={Q} M={M} flapping d=1", build, dt=dt, t_fast=max(20 * dt, 2000.0 * scale),
             t_reference=10.0 + (5 * dt if quick else 2.0), pitch=(0.1605, 0.1605),
             methods=None if (refs and not quick) else ("fast",), terminal="zero",
+            stepper_dt=None if refs else dt, stepper_kernels=("specialised",),  # the default kernel (issue 25)
         ))  # fmt: skip
     # forward flight (issue 22): Q = 3, M = 6, N = 2, μ = 0.2 (χ = 63°), flapping, d = 0.25, 80 steps
     # per blade period; the stepper's real-time factor is the figure of merit (goal ≥ 100 at Ω = 40 rad/s)
@@ -214,21 +215,35 @@ def _time_fast(system, inputs, delta_T, dt, t_end, repeat) -> tuple[float, int, 
     return best, n, plan_s, best_cpu
 
 
-def _time_stepper(system, pitch, dt, t_end, repeat, kernel) -> tuple[float, int, float]:
-    """Best-of-``repeat`` wall and CPU time of :meth:`Stepper.run` over ``t_end`` (compilation excluded)."""
+def _time_stepper(system, pitch, dt, t_end, repeat, kernel, terminal="steady") -> dict:
+    """Best-of-``repeat`` wall and CPU time of :meth:`Stepper.run` over ``t_end`` (compilation
+    excluded), and in the same rounds, interleaved, the CPU time of the step's arithmetic floor
+    (:class:`coaxflow.solvers.floor.Floor`: the same multiply-adds as dense loops, outputs included).
+
+    Returns the record's fields: ``steps``, ``seconds``, ``us_per_step``, ``cpu_us_per_step``,
+    ``floor_us_per_step`` (CPU), ``floor_ratio`` (step / floor, CPU times), ``floor_macs``,
+    ``floor_kb`` (matrix data a step reads), ``floor_resident_mb`` (all its phases)."""
+    from coaxflow.solvers.floor import Floor, step_cost
     from coaxflow.stepper import Stepper
 
-    st = Stepper(system, dt=dt, terminal="steady", steady_input=pitch, kernel=kernel)
+    st = Stepper(system, dt=dt, terminal=terminal, steady_input=pitch, kernel=kernel)
+    cost = step_cost(st.plan)
+    floor = Floor(cost)
     n = max(1, round(t_end / dt))
     u = np.tile(np.asarray(pitch, dtype=float), (n, 1))
     st.run(u[:64])  # compile, or load numba's cache
-    best, best_cpu = math.inf, math.inf
+    floor.seconds_per_step(64, 1)  # compile the floor's loop
+    best, best_cpu, best_floor = math.inf, math.inf, math.inf
     for _ in range(max(1, repeat)):
         st.reset()
         t0, c0 = time.perf_counter(), time.process_time()
         st.run(u)
         best, best_cpu = min(best, time.perf_counter() - t0), min(best_cpu, time.process_time() - c0)
-    return best, n, best_cpu
+        best_floor = min(best_floor, floor.seconds_per_step(n, 1))
+    cpu_us, floor_us = 1e6 * best_cpu / n, 1e6 * best_floor
+    return dict(steps=n, seconds=best, us_per_step=1e6 * best / n, cpu_us_per_step=cpu_us, floor_us_per_step=floor_us,
+                floor_ratio=cpu_us / floor_us, floor_macs=cost.macs(), floor_kb=cost.streamed() / 1e3,
+                floor_resident_mb=cost.resident() / 1e6)  # fmt: skip
 
 
 def run_benchmarks(
@@ -250,7 +265,9 @@ def run_benchmarks(
     Cases with ``stepper_dt`` also time the real-time stepper's compiled loop
     (:meth:`~coaxflow.stepper.Stepper.run`) with each kernel (method ``"stepper"``, field
     ``kernel``, with ``cpu_us_per_step``; the specialised kernel is left out of ``quick`` runs,
-    for its one-off compilation).
+    for its one-off compilation) and, in the same rounds, the step's arithmetic floor
+    (:mod:`coaxflow.solvers.floor`): ``floor_us_per_step`` (CPU), ``floor_ratio`` (the step's
+    CPU time over the floor's), ``floor_macs``, ``floor_kb`` and ``floor_resident_mb``.
     The ``fast`` timing excludes the one-off precomputation (``plan_seconds``, also reported)
     and the numba compilation (warmed up first); it is the best of ``repeat`` runs.  A reference
     solver that fails (RK4 unstable at that step) gets a record with ``note`` and NaN figures.
@@ -306,12 +323,12 @@ def run_benchmarks(
             for kernel in tuple(k for k in case.stepper_kernels if not (quick and k == "specialised")):
                 dt = case.stepper_dt
                 rec = dict(base, method="stepper", kernel=kernel, dt=dt, window_steps=int(round(system.delay / dt)), group=case.group)
-                secs, steps, cpu = _time_stepper(system, pitch, dt, case.t_fast, repeat, kernel)
-                us = 1e6 * secs / steps
-                rec.update(steps=steps, seconds=secs, us_per_step=us, cpu_us_per_step=1e6 * cpu / steps,
-                           realtime_factor=(dt / OMEGA) / (us * 1e-6))  # fmt: skip
+                rec.update(_time_stepper(system, pitch, dt, case.t_fast, repeat, kernel, case.terminal))
+                us = rec["us_per_step"]
+                rec["realtime_factor"] = (dt / OMEGA) / (us * 1e-6)
                 records.append(rec)
-                say(f"{case.name:34s} {'stepper':12s} dt={dt:<6g} {us:12.2f} µs/step  RTF {rec['realtime_factor']:10.3g}  ({kernel} kernel)")
+                say(f"{case.name:34s} {'stepper':12s} dt={dt:<6g} {us:12.2f} µs/step  RTF {rec['realtime_factor']:10.3g}  "
+                    f"({kernel} kernel, {rec['floor_ratio']:.2f}× its floor)")
             gen = [r for r in records if r["case"] == case.name and r["method"] == "stepper"]
             if len(gen) == 2:  # the specialised kernel against the generic one, in this run
                 gen[1]["speedup"] = {"generic kernel (CPU time)": gen[0]["cpu_us_per_step"] / gen[1]["cpu_us_per_step"]}
@@ -357,12 +374,14 @@ def format_benchmarks(records: list[dict]) -> str:
         f"real-time factor at Ω = {OMEGA:g} rad/s (1 s of flight = {OMEGA:g} Ωt)",
         "",
         f"{'case':34s} {'n':>4s} {'nc':>4s} {'dt':>6s} {'d̄/dt':>6s} {'method':12s} {'µs/step':>12s} "
-        f"{'RTF':>10s}  fast speed-up",
+        f"{'RTF':>10s}  fast speed-up; stepper against its floor",
     ]
     for r in records:
         sp = r.get("note", "")[:40]
         if "speedup" in r:
             sp = ", ".join((f"{v:,.0f}× " if v >= 10 else f"{v:.2f}× ") + k for k, v in r["speedup"].items())
+        if "floor_ratio" in r:
+            sp = (sp + "; " if sp else "") + f"{r['floor_ratio']:.2f}× floor ({r['floor_us_per_step']:.2f} µs)"
         lines.append(
             f"{r['case']:34s} {r['n_states']:4d} {r['n_costates']:4d} {r['dt']:6g} {r['window_steps']:6d} "
             f"{_label(r):12s} {r['us_per_step']:12.2f} {r['realtime_factor']:10.3g}  {sp}"
@@ -372,6 +391,9 @@ def format_benchmarks(records: list[dict]) -> str:
         ratio, source = found
         longest = max(r["window_steps"] for r in records if r.get("group") == "window scan")
         lines += ["", f"window scan: cost per step ({source}) at d̄/dt = {longest} over d̄/dt = 200: {ratio:.2f}× (1.00 = cost independent of the delay)"]
+    if any("floor_ratio" in r for r in records):
+        lines += ["", "floor: the step's multiply-adds as dense vectorised loops (coaxflow.solvers.floor), CPU time, timed "
+                      "in the same rounds as the stepper; × floor = the stepper's CPU time over it"]
     return "\n".join(lines)
 
 

@@ -129,36 +129,56 @@ def standard_start(j: int, m: int, N: int, e: int) -> int:
     return s
 
 
-# The per-step helpers below (not the products) are inlined at numba's level: 6 % off a step at
-# N = 10, 3 % at N = 20 (measured in one run against calls); the products stay calls, inlined
-# they lose their vectorization (1.4-2.1× slower).
+# The per-step helpers below are inlined at numba's level: 6 % off a step at N = 10, 3 % at
+# N = 20 (measured in one run against calls).  The products (`_mv_cols`, four rows per pass over
+# the operand) are inlined too since issue 25: in the specialised kernel each call site then has
+# literal sizes (N = 10: 0.71× the time per step of the single-row products as calls, N = 20:
+# 0.64×, the generic kernel 0.92× and 0.88×; docs/performance.md, "The step against its
+# arithmetic floor").  Single-row products inlined had lost their vectorization (1.4-2.1× slower).
 # Reassociation lets LLVM vectorize the dot products (a few times faster); it changes round-off
 # only.  No 'nnan'/'ninf' flags: the non-finite checks below must keep working.
 _FM = {"reassoc", "contract"}
 
 
-@njit(cache=True, fastmath=_FM)
-def _mv(F, off, rows, cols, x, xo, y, yo, scale):
-    """``y[yo:yo+rows] += scale · M @ x[xo:xo+cols]`` with ``M`` row-major at ``F[off:]``."""
-    xb = np.uint64(xo)  # unsigned: no negative-index wraparound, so the dot vectorizes
-    for i in range(rows):
-        b = np.uint64(off + i * cols)
-        acc = 0.0
-        for k in range(np.uint64(cols)):
-            acc += F[b + k] * x[xb + k]
-        y[yo + i] += scale * acc
-
-
-@njit(cache=True, fastmath=_FM)
+@njit(cache=True, fastmath=_FM, inline="always")
 def _mv_cols(F, off, rows, ld, c0, cols, x, xo, y, yo, scale):
-    """``y += scale · M[:, c0:c0+cols] @ x[xo:]`` for a row-major ``M`` with ``ld`` columns."""
-    xb = np.uint64(xo)
-    for i in range(rows):
+    """``y += scale · M[:, c0:c0+cols] @ x[xo:]`` for a row-major ``M`` with ``ld`` columns.
+
+    Four rows at a time share each load of ``x`` (then the remaining rows one by one); each row's
+    dot product is the same sum (its order of summation is the compiler's, as before)."""
+    xb = np.uint64(xo)  # unsigned: no negative-index wraparound, so the dot vectorizes
+    n4 = rows - rows % 4
+    for i in range(0, n4, 4):
+        b0 = np.uint64(off + i * ld + c0)
+        b1 = b0 + np.uint64(ld)
+        b2 = b1 + np.uint64(ld)
+        b3 = b2 + np.uint64(ld)
+        a0 = 0.0
+        a1 = 0.0
+        a2 = 0.0
+        a3 = 0.0
+        for k in range(np.uint64(cols)):
+            xk = x[xb + k]
+            a0 += F[b0 + k] * xk
+            a1 += F[b1 + k] * xk
+            a2 += F[b2 + k] * xk
+            a3 += F[b3 + k] * xk
+        y[yo + i] += scale * a0
+        y[yo + i + 1] += scale * a1
+        y[yo + i + 2] += scale * a2
+        y[yo + i + 3] += scale * a3
+    for i in range(n4, rows):
         b = np.uint64(off + i * ld + c0)
         acc = 0.0
         for k in range(np.uint64(cols)):
             acc += F[b + k] * x[xb + k]
         y[yo + i] += scale * acc
+
+
+@njit(cache=True, fastmath=_FM)
+def _mv(F, off, rows, cols, x, xo, y, yo, scale):
+    """``y[yo:yo+rows] += scale · M @ x[xo:xo+cols]`` with ``M`` row-major at ``F[off:]``."""
+    _mv_cols(F, off, rows, cols, 0, cols, x, xo, y, yo, scale)
 
 
 @njit(cache=True, fastmath=_FM)
