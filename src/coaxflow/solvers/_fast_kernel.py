@@ -132,8 +132,8 @@ def standard_start(j: int, m: int, N: int, e: int) -> int:
 # The per-step helpers below are inlined at numba's level: 6 % off a step at N = 10, 3 % at
 # N = 20 (measured in one run against calls).  The products (`_mv_cols`, four rows per pass over
 # the operand) are inlined too since issue 25: in the specialised kernel each call site then has
-# literal sizes (N = 10: 0.71× the time per step of the single-row products as calls, N = 20:
-# 0.64×, the generic kernel 0.92× and 0.88×; docs/performance.md, "The step against its
+# literal sizes (N = 10: 0.68× the time per step of the single-row products as calls, N = 20:
+# 0.61×, the generic kernel 0.94× and 0.92×; docs/performance.md, "The step against its
 # arithmetic floor").  Single-row products inlined had lost their vectorization (1.4-2.1× slower).
 # Reassociation lets LLVM vectorize the dot products (a few times faster); it changes round-off
 # only.  No 'nnan'/'ninf' flags: the non-finite checks below must keep working.
