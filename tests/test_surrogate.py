@@ -234,6 +234,29 @@ def test_decay_inputs_carry_a_window_decay_between_the_grid_spacings():
     assert rel["excited"] < 0.4 * rel["none"], rel
 
 
+def test_resolved_decays_are_those_that_fall_at_most_e_fold_between_the_two_smallest_spacings():
+    from coaxflow.surrogate._shapes import resolved_rates, window_decay_rates
+
+    grid = np.round(np.arange(1, 21) * 0.1, 10)  # the Chapter 7 spacings: d₂ − d₁ = 0.1
+    rates = window_decay_rates(12, 3, 2)
+    assert resolved_rates(rates, grid) == tuple(mu for mu in rates if mu <= 10.0)
+    assert resolved_rates(rates, grid) == pytest.approx((2.0617269, 5.01, 6.87), rel=2e-3)
+    # the boundary: μ (d₂ − d₁) = 1 is kept, just above is not; the gap is that of the two smallest
+    assert resolved_rates((4.0, 4.0 + 1e-9), [0.5, 0.75, 3.0]) == (4.0,)
+    assert resolved_rates((4.0, 8.0), [3.0, 0.75, 0.5, 0.75]) == (4.0,)  # unsorted, repeated
+    assert resolved_rates((0.1,), [0.4, 0.4]) == ()  # one spacing resolves nothing
+
+
+def test_resolved_decays_are_what_a_fitted_model_uses_and_records():
+    train = _synthetic(spacings=(0.1, 0.2, 0.4, 0.7, 1.0), gammas=(5.0, 8.0))
+    from coaxflow.surrogate._shapes import window_decay_rates
+
+    rates = window_decay_rates(3, 3, 2)  # 2.06, 5.01, 6.87, 13.18: the last falls 3.7× from 0.1 to 0.2
+    m = sg.create("shape-rbf", decays="resolved", phase_harmonics=0).fit(train)
+    assert m.info["decay_rates_used"] == list(rates[:3])
+    assert sg.create("shape-rbf", decays="excited", phase_harmonics=0).fit(train).info["decay_rates_used"] == list(rates)
+
+
 def test_cases_whose_radii_leave_a_gap_are_not_extrapolated():
     from coaxflow.surrogate._shapes import largest_gap
 

@@ -42,7 +42,7 @@ import numpy as np
 from coaxflow.surrogate._base import Param, Surrogate
 from coaxflow.surrogate.data import SurrogateError
 
-__all__ = ["RadialShapes", "ShapeSurrogate"]
+__all__ = ["RadialShapes", "ShapeSurrogate", "resolved_rates"]
 
 _AUTO_CASES = 64
 _AUTO_FOLDS = 5
@@ -123,6 +123,23 @@ def window_decay_rates(harmonics: int, blades: int, states: int) -> tuple[float,
     return tuple(out)
 
 
+def resolved_rates(rates, spacings) -> tuple[float, ...]:
+    """The decay rates μ (per unit d) whose e^{−μd} the training spacings resolve.
+
+    Between the two smallest distinct spacings d₁ < d₂, where every decay changes fastest, an
+    input e^{−μd} falls by e^{−μ(d₂ − d₁)}.  A regressor sees such an input at only those two
+    values with anything between them; it interpolates it no better than it would a step.  So
+    only μ (d₂ − d₁) ≤ 1 is kept (at most e-fold between neighbours).  On the Chapter 7 grid
+    (d₂ − d₁ = 0.1) that keeps μ ≤ 10: 2.06, 5.01 and 6.87 of the M = 12 basis's ten rates.
+    A single spacing resolves no decay (the input would be a constant).
+    """
+    d = np.unique(np.asarray(spacings, dtype=float))
+    if d.size < 2:
+        return ()
+    gap = float(d[1] - d[0])
+    return tuple(float(mu) for mu in rates if mu * gap <= 1.0)
+
+
 def reference_radii(k: int) -> np.ndarray:
     """r̄ = sin θ at k points θ uniform in [0, π/2] (both ends included)."""
     return np.sin(np.linspace(0.0, 0.5 * math.pi, int(k)))
@@ -175,7 +192,9 @@ class ShapeSurrogate(Surrogate):
         "phase_harmonics": Param(int, 1, "K: cos, sin(k Q d/v), k = 1..K, join the regressor inputs when the "
                                  "basis has harmonics m > 0 (0: off)", low=0, high=8),
         "decays": Param(str, "excited", "co-state window decays e^(-mu d) as regressor inputs: 'excited' (mu of "
-                        "the harmonics m = 0, Q, 2Q, ... of the data's basis), or 'none'", choices=("excited", "none")),
+                        "the harmonics m = 0, Q, 2Q, ... of the data's basis), 'resolved' (those of them that fall by "
+                        "at most e-fold between the two smallest training spacings), or 'none'",
+                        choices=("excited", "resolved", "none")),
         "decay_states": Param(int, 2, "states per harmonic N of the model that made the data (its basis sets the "
                               "decay rates mu; Chapter 7: 2)", low=1, high=12),
     }
@@ -212,7 +231,7 @@ class ShapeSurrogate(Surrogate):
         self._rho = rho
         self._params = cases.params[keep]
         self._d_index = d_in_params
-        self._rates = self._decay_rates()
+        self._rates = self._decay_rates(self._params[:, d_in_params])
         Yref = np.vstack(profiles)
         self._set_regression(self._params, Yref)
         self.info.update(states_used=int(states), shape_functions=int(shapes.size), decay_rates_used=list(self._rates),
@@ -257,12 +276,17 @@ class ShapeSurrogate(Surrogate):
             self._lo, self._span = lo, np.where(hi > lo, hi - lo, 1.0)
         return ((P - self._lo) / self._span)[:, self._varying]
 
-    def _decay_rates(self) -> tuple[float, ...]:
-        """The μ of :func:`window_decay_rates` for this model's hyperparameters (empty if ``decays = 'none'``)."""
+    def _decay_rates(self, spacings: np.ndarray) -> tuple[float, ...]:
+        """The μ of :func:`window_decay_rates` for this model's hyperparameters (empty if ``decays = 'none'``).
+
+        ``decays = 'resolved'`` keeps the rates whose input e^{−μd} falls by at most e-fold between the
+        two smallest distinct training spacings d₁ < d₂, μ (d₂ − d₁) ≤ 1 (:func:`resolved_rates`).
+        """
         h = self.hyperparameters
         if h["decays"] == "none":
             return ()
-        return window_decay_rates(h["harmonics"], h["blades"], h["decay_states"])
+        rates = window_decay_rates(h["harmonics"], h["blades"], h["decay_states"])
+        return resolved_rates(rates, spacings) if h["decays"] == "resolved" else rates
 
     def _phase_frequency(self) -> float:
         """ω = Q/v (per unit d), or 0 when the basis is axisymmetric or the phase inputs are off.

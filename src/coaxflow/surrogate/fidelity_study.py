@@ -74,7 +74,7 @@ def compare(low, high, test, *, order, n_grid: int, fractions=FRACTIONS, low_cos
     mf_template = create("multi-fidelity", **options)
     h = mf_template.hyperparameters
     shape_options = {"harmonics": h["harmonics"], "blades": h["blades"], "states": h["states"], "freestream": h["freestream"],
-                     "decay_states": h["decay_states"], "phase_harmonics": mf_template.phase_harmonics}
+                     "decay_states": h["decay_states"], "decays": h["decays"], "phase_harmonics": mf_template.phase_harmonics}
     keys = _case_keys(high)
     index = high.set_index(keys).index
     rows = []

@@ -47,7 +47,7 @@ LEVEL_MODELS = ("shape-gp", "shape-rbf")
 
 #: Hyperparameters passed on to both levels' shape models (the low level takes ``low_harmonics``
 #: as its ``harmonics``).
-_SHARED = ("blades", "states", "freestream", "decay_states")
+_SHARED = ("blades", "states", "freestream", "decay_states", "decays")
 
 
 class MultiFidelitySurrogate(Surrogate):
@@ -62,6 +62,9 @@ class MultiFidelitySurrogate(Surrogate):
         "states": Param(int, "auto", "states per harmonic N of both levels' shape bases, or 'auto'", low=1, high=20, auto=True),
         "freestream": Param(float, 0.1, "flow through the disks v of the data (delay phase)", low=1e-6),
         "decay_states": Param(int, 2, "states per harmonic N of the model that made the data (decay rates)", low=1, high=12),
+        "decays": Param(str, "resolved", "window-decay inputs of both levels: 'resolved' (the rates the training "
+                        "spacings resolve), 'excited' (every rate of the basis) or 'none'",
+                        choices=("excited", "resolved", "none")),
         "phase_harmonics": Param(int, "auto", "K of the discrepancy model's delay-phase inputs cos, sin(k Q d/v), k = 1..K; "
                                  "'auto': M/Q of the high table (every blade-passage harmonic kQ <= M)", low=0, high=8, auto=True),
         "rho": Param(str, "linear", "scale rho(x) of the low level: constant, linear in (d, sigma, gamma), or one",
