@@ -169,3 +169,15 @@ def test_the_fraction_table_on_the_analytic_pair(problem):
         assert r["multi_fidelity"]["rel_l2"] < r["high_only"]["rel_l2"] / 3, r
         assert r["data_cost"] == pytest.approx(r["high_cases"] + 0.1 * len(cases))
     assert res["all_high"]["high_cases"] == len(cases) and res["all_high"]["rel_l2"] < rows[0]["high_only"]["rel_l2"]
+
+
+@pytest.mark.parametrize("low_harmonics, harmonics, low_k, delta_k", [(3, 12, 1, 4), (6, 12, 2, 4), (0, 6, 1, 2)])
+def test_each_level_gets_the_delay_phases_and_decays_of_its_own_table(low_harmonics, harmonics, low_k, delta_k):
+    """A level's shape model follows the blade-passage harmonics kQ ≤ M of its table (K = M/Q,
+    1 at least), and both levels take the window decays the multi-fidelity model is given."""
+    mf = sg.create("multi-fidelity", low_harmonics=low_harmonics, harmonics=harmonics, decays="excited")
+    low, delta = mf._level("low"), mf._level("delta")
+    assert (low.hyperparameters["harmonics"], delta.hyperparameters["harmonics"]) == (low_harmonics, harmonics)
+    assert (low.hyperparameters["phase_harmonics"], delta.hyperparameters["phase_harmonics"]) == (low_k, delta_k)
+    assert low.hyperparameters["decays"] == delta.hyperparameters["decays"] == "excited"
+    assert sg.create("multi-fidelity")._level("low").hyperparameters["decays"] == "resolved"  # the default

@@ -77,16 +77,21 @@ class MultiFidelitySurrogate(Surrogate):
 
         h = self.hyperparameters
         shared = {k: h[k] for k in _SHARED}
-        if which == "low":
-            return create(h["low_model"], features=self.features, seed=self.seed, harmonics=h["low_harmonics"], **shared)
+        if which == "low":  # its delay phases: every blade-passage harmonic kQ ≤ M of the low table
+            return create(h["low_model"], features=self.features, seed=self.seed, harmonics=h["low_harmonics"],
+                          phase_harmonics=self._auto_phases(h["low_harmonics"]), **shared)
         return create(h["delta_model"], features=self.features, seed=self.seed, harmonics=h["harmonics"],
                       phase_harmonics=self.phase_harmonics, **shared)
+
+    def _auto_phases(self, harmonics: int) -> int:
+        """M/Q for a table with M harmonics: 1 at least, 8 at most."""
+        return min(8, max(1, harmonics // self.hyperparameters["blades"]))
 
     @property
     def phase_harmonics(self) -> int:
         """K of the discrepancy model: the hyperparameter, or for 'auto' M/Q (1 at least, 8 at most)."""
         K = self.hyperparameters["phase_harmonics"]
-        return min(8, max(1, self.hyperparameters["harmonics"] // self.hyperparameters["blades"])) if K == "auto" else K
+        return self._auto_phases(self.hyperparameters["harmonics"]) if K == "auto" else K
 
     def fit(self, frame, *, low=None) -> "MultiFidelitySurrogate":
         """Train on the high-fidelity rows ``frame`` and the low-fidelity rows ``low`` (both with the
