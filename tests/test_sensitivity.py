@@ -28,6 +28,21 @@ def test_ishigami_indices_are_recovered_within_their_intervals():
     assert np.all(small["ST_high"] - small["ST_low"] > res["ST_high"][0] - res["ST_low"][0])  # intervals shrink with n
 
 
+def test_the_intervals_depend_on_the_plan_seed_only_not_on_what_ran_before():
+    dists = [stats.uniform(-np.pi, 2 * np.pi)] * 3
+    plan = SobolPlan(sizes=(64,), resamples=49)
+    np.random.seed(1)
+    a = sobol_indices_at(ishigami, 64, dists, plan)
+    np.random.seed(2)
+    state = np.random.get_state()
+    b = sobol_indices_at(ishigami, 64, dists, plan)
+    assert np.random.get_state()[1].tolist() == state[1].tolist()  # the caller's global state is left alone
+    for key in ("S1_low", "S1_high", "ST_low", "ST_high"):
+        np.testing.assert_array_equal(a[key], b[key])
+    other = sobol_indices_at(ishigami, 64, dists, SobolPlan(sizes=(64,), resamples=49, seed=plan.seed + 1))
+    assert not np.array_equal(other["ST_low"], a["ST_low"])
+
+
 def test_samples_become_cases_with_M_a_multiple_of_Q():
     x = np.array([[0.5, 1.9], [3.0, 4.0], [0.1, 0.05], [0.1, 0.15], [5.0, 8.0], [1.0, 2.0]])
     assert [f.name for f in FACTORS] == ["d", "Q", "v", "sigma", "gamma", "M/Q"]

@@ -206,6 +206,21 @@ FULL = SobolPlan(sizes=(16, 32, 64, 128, 256))
 QUICK = SobolPlan(sizes=(4, 8), resamples=99)
 
 
+def _seeded_bootstrap(res, plan: SobolPlan):
+    """``res.bootstrap`` drawn from a generator seeded with the plan's seed.
+
+    scipy's ``SobolResult.bootstrap`` takes no generator: its resamples come from numpy's global
+    state, so the intervals changed with whatever ran before (a test's width check passed alone and
+    failed in the suite).  The global state is seeded for the call and put back afterwards.
+    """
+    saved = np.random.get_state()
+    np.random.seed(plan.seed)
+    try:
+        return res.bootstrap(confidence_level=plan.confidence, n_resamples=plan.resamples)
+    finally:
+        np.random.set_state(saved)
+
+
 def sobol_indices_at(func, n: int, dists, plan: SobolPlan) -> dict:
     """First- and total-order indices and their bootstrap intervals at base sample size ``n``."""
     from scipy.stats import sobol_indices
@@ -216,7 +231,7 @@ def sobol_indices_at(func, n: int, dists, plan: SobolPlan) -> dict:
     with warnings.catch_warnings():  # an index that is exactly 0 (d_bar of Q, say) has a degenerate bootstrap
         warnings.simplefilter("ignore", RuntimeWarning)
         warnings.filterwarnings("ignore", message="The BCa confidence interval cannot be calculated")
-        boot = res.bootstrap(confidence_level=plan.confidence, n_resamples=plan.resamples)
+        boot = _seeded_bootstrap(res, plan)
     S1, ST = np.atleast_2d(res.first_order), np.atleast_2d(res.total_order)
 
     def ci(b):
