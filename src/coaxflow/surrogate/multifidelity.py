@@ -47,7 +47,7 @@ LEVEL_MODELS = ("shape-gp", "shape-rbf")
 
 #: Hyperparameters passed on to both levels' shape models (the low level takes ``low_harmonics``
 #: as its ``harmonics``).
-_SHARED = ("blades", "states", "freestream", "decay_states")
+_SHARED = ("blades", "states", "freestream", "decay_states", "decays")
 
 
 class MultiFidelitySurrogate(Surrogate):
@@ -62,6 +62,9 @@ class MultiFidelitySurrogate(Surrogate):
         "states": Param(int, "auto", "states per harmonic N of both levels' shape bases, or 'auto'", low=1, high=20, auto=True),
         "freestream": Param(float, 0.1, "flow through the disks v of the data (delay phase)", low=1e-6),
         "decay_states": Param(int, 2, "states per harmonic N of the model that made the data (decay rates)", low=1, high=12),
+        "decays": Param(str, "resolved", "window-decay inputs of both levels: 'resolved' (the rates the training "
+                        "spacings resolve), 'excited' (every rate of the basis) or 'none'",
+                        choices=("excited", "resolved", "none")),
         "phase_harmonics": Param(int, "auto", "K of the discrepancy model's delay-phase inputs cos, sin(k Q d/v), k = 1..K; "
                                  "'auto': M/Q of the high table (every blade-passage harmonic kQ <= M)", low=0, high=8, auto=True),
         "rho": Param(str, "linear", "scale rho(x) of the low level: constant, linear in (d, sigma, gamma), or one",
@@ -74,16 +77,21 @@ class MultiFidelitySurrogate(Surrogate):
 
         h = self.hyperparameters
         shared = {k: h[k] for k in _SHARED}
-        if which == "low":
-            return create(h["low_model"], features=self.features, seed=self.seed, harmonics=h["low_harmonics"], **shared)
+        if which == "low":  # its delay phases: every blade-passage harmonic kQ ≤ M of the low table
+            return create(h["low_model"], features=self.features, seed=self.seed, harmonics=h["low_harmonics"],
+                          phase_harmonics=self._auto_phases(h["low_harmonics"]), **shared)
         return create(h["delta_model"], features=self.features, seed=self.seed, harmonics=h["harmonics"],
                       phase_harmonics=self.phase_harmonics, **shared)
+
+    def _auto_phases(self, harmonics: int) -> int:
+        """M/Q for a table with M harmonics: 1 at least, 8 at most."""
+        return min(8, max(1, harmonics // self.hyperparameters["blades"]))
 
     @property
     def phase_harmonics(self) -> int:
         """K of the discrepancy model: the hyperparameter, or for 'auto' M/Q (1 at least, 8 at most)."""
         K = self.hyperparameters["phase_harmonics"]
-        return min(8, max(1, self.hyperparameters["harmonics"] // self.hyperparameters["blades"])) if K == "auto" else K
+        return self._auto_phases(self.hyperparameters["harmonics"]) if K == "auto" else K
 
     def fit(self, frame, *, low=None) -> "MultiFidelitySurrogate":
         """Train on the high-fidelity rows ``frame`` and the low-fidelity rows ``low`` (both with the
