@@ -30,8 +30,8 @@ from dataclasses import dataclass
 
 import numpy as np
 import xarray as xr
-from threadpoolctl import threadpool_limits
 
+from coaxflow.blas import one_blas_thread
 from coaxflow.config import Config, ConfigError, as_config, check_delay
 from coaxflow.inputs import Ramp, Sinusoid, Step, WithFixed
 from coaxflow.models import build_model
@@ -242,7 +242,7 @@ def _one_blas_thread(fn):
 
     @functools.wraps(fn)
     def wrapper(*args, **kwargs):
-        with threadpool_limits(1):
+        with one_blas_thread():
             return fn(*args, **kwargs)
 
     return wrapper

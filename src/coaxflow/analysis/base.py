@@ -6,6 +6,7 @@ import contextlib
 
 import numpy as np
 
+from coaxflow.blas import one_blas_thread
 from coaxflow.system import DelaySystem
 
 __all__ = ["AnalysisError", "AnalysisInputError", "ComplexResponse", "system_of", "as_system", "require_constant", "one_thread"]
@@ -73,11 +74,6 @@ def require_constant(system: DelaySystem) -> None:
 @contextlib.contextmanager
 def one_thread():
     """Small dense problems: multithreaded BLAS only adds overhead (7× on a loaded 2-core machine).
-    Uses threadpoolctl when it is installed (it comes with scikit-learn); otherwise a no-op."""
-    try:
-        from threadpoolctl import threadpool_limits
-    except ImportError:  # pragma: no cover - optional
-        yield
-        return
-    with threadpool_limits(1):
+    (:func:`coaxflow.blas.one_blas_thread`)."""
+    with one_blas_thread():
         yield

@@ -31,8 +31,8 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from threadpoolctl import threadpool_limits
 
+from coaxflow.blas import one_blas_thread
 from coaxflow.periodic import Harmonics
 from coaxflow.solvers import _fast_layout as layout
 from coaxflow.solvers._fast_moments import (
@@ -267,7 +267,7 @@ def build_plan(system: DelaySystem, dt: float, delta_T, outputs=(), *, window: s
     only cost (on a shared 2-core machine the build took 10-20× the CPU time with OpenBLAS's
     two threads, measured in one process).
     """
-    with threadpool_limits(1):
+    with one_blas_thread():
         return _build(system, dt, delta_T, tuple(outputs), window, modal)
 
 

@@ -23,8 +23,8 @@ from dataclasses import dataclass
 
 import numpy as np
 import xarray as xr
-from threadpoolctl import threadpool_limits
 
+from coaxflow import blas
 from coaxflow.config import Config
 from coaxflow.simulation import run
 from coaxflow.sweep.plan import is_case_scalar
@@ -73,11 +73,11 @@ def evaluate_case(config: Config, reduce: Callable[[xr.Dataset], xr.Dataset] | N
     return ds, scalars
 
 
-def one_blas_thread() -> threadpool_limits:
+def one_blas_thread():
     """A context in which BLAS uses one thread, as in the sweep's workers: a case evaluated in this
     process then gives the same numbers to the last bit (BLAS threads also only cost time on the
     small matrices of a case)."""
-    return threadpool_limits(1)
+    return blas.one_blas_thread()
 
 
 def one_line(err: BaseException) -> str:
