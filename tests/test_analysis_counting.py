@@ -303,3 +303,58 @@ def test_bound_at_an_eigenvalue_of_the_window_is_infinite():
     # σ = λ: (Λ − s)⁻¹ does not exist at y = 0; that point is simply not safe
     c = RootCounter(_scalar(-0.5, 0.2, 1.0, window=0.3, lam=1.3), 1.3)
     assert c.bound(np.array([0.0]))[0] == math.inf and np.isfinite(c.bound(np.array([0.5]))[0])
+
+
+def _coaxial_system():
+    from coaxflow.config import parse_config
+    from coaxflow.models import build_model
+
+    cfg = parse_config({"model": {"kind": "infinite-blade", "states": 4, "spacing": 1.0, "flapping": True, "lock_number": 5.0,
+                                  "p_squared": 1.08}, "trim": {"C_T": 0.01}})  # fmt: skip
+    return build_model(cfg).system()
+
+
+@pytest.mark.parametrize("sigma", [0.0, -0.05, 0.1])
+@pytest.mark.parametrize("which", ["coaxial", "window", "no delay term"])
+def test_the_bracketed_mask_is_the_bound_mask(which, sigma):
+    # safe() brackets the 2-norms before any SVD; the mask must be bound(y) <= SAFE_BOUND to the point
+    system = {"coaxial": _coaxial_system, "window": lambda: _scalar(-0.3, -1.2, 1.5, window=0.8, lam=1.5),
+              "no delay term": lambda: _scalar(-1.0, 0.0, 1.0)}[which]()  # fmt: skip
+    c = RootCounter(system, sigma)
+    ys = c.grid()
+    want = c.bound(ys) <= SAFE_BOUND
+    got = c.safe(ys)
+    assert got.dtype == bool and np.array_equal(got, want)
+    if which == "coaxial":
+        assert 0 < np.count_nonzero(want) < ys.size  # both kinds of points, near the limit too
+    assert c.evaluations == 2 * ys.size
+
+
+def test_the_norm_brackets_hold_and_are_tight_on_rank_one():
+    from coaxflow.analysis.counting import _frobenius_norms, _lower_norms, _schatten4_norms, _spectral_norms
+
+    rng = np.random.default_rng(3)
+    M = rng.standard_normal((200, 6, 6)) + 1j * rng.standard_normal((200, 6, 6))
+    M[:50] *= rng.uniform(0, 1, (50, 6, 1)) ** 8  # very unequal columns
+    M[0] = 0.0
+    two = _spectral_norms(M)
+    lo, f, s4 = _lower_norms(M), _frobenius_norms(M), _schatten4_norms(M)
+    assert lo[0] == two[0] == f[0] == 0.0
+    assert np.all(lo <= two * (1 + 1e-13)) and np.all(two <= s4 * (1 + 1e-13)) and np.all(s4 <= f * (1 + 1e-13))
+    r1 = rng.standard_normal((5, 6, 1)) @ rng.standard_normal((5, 1, 6))  # rank one: every bracket is exact
+    np.testing.assert_allclose(_lower_norms(r1), _spectral_norms(r1), rtol=1e-13)
+    np.testing.assert_allclose(_schatten4_norms(r1), _spectral_norms(r1), rtol=1e-13)
+
+
+def test_the_tracked_pieces_are_linspace_to_the_bit():
+    from coaxflow.analysis.counting import _subdivide
+
+    rng = np.random.default_rng(5)
+    for _ in range(50):
+        ys = np.sort(rng.uniform(0.0, 40.0, 30))
+        ys[7] = ys[8]  # an empty interval: one piece [a, a]
+        idx = np.sort(rng.choice(ys.size - 1, size=12, replace=False))
+        step = math.pi / rng.uniform(0.2, 6.0)
+        parts = [np.linspace(ys[i], ys[i + 1], max(2, int(math.ceil((ys[i + 1] - ys[i]) / step)) + 1)) for i in idx]
+        a, b = _subdivide(ys[idx], ys[idx + 1], step)
+        assert np.array_equal(a, np.concatenate([p[:-1] for p in parts])) and np.array_equal(b, np.concatenate([p[1:] for p in parts]))

@@ -104,16 +104,55 @@ class RootCounter:
         only fast factor along the line, ``e^{−iyd̄}``, enters through its modulus.  Vectorised in ``y``."""
         y = np.asarray(y, dtype=float)
         self._spend(y.size)
-        s = self.sigma + 1j * y
-        nrm = lambda M: np.linalg.norm(M, 2, axis=(1, 2))  # noqa: E731
         try:
-            R = np.linalg.inv((s + self.alpha)[:, None, None] * self.I[None] - self.Ab[None])
-            bound = nrm(R @ self.Adb[None]) * self.decay + self.alpha * nrm(R)
-            if self.window:
-                RE = R @ self.Eb[None] @ np.linalg.inv(self.ch.Lam[None] - s[:, None, None] * self.Inc[None])
-                bound = bound + nrm(RE @ self.KGb[None]) * self.decay + nrm(RE @ self.PKGb[None])
+            terms = self._terms(y)
         except np.linalg.LinAlgError:
             return np.full(y.shape, np.inf)
+        return self._combine(terms, _spectral_norms)
+
+    def safe(self, y) -> np.ndarray:
+        """``bound(y) <= SAFE_BOUND``, the same mask for less (issue 25: the SVDs were 85 % of the
+        sweep's cost).  Each 2-norm is bracketed first, ``‖uᴴM‖/‖u‖ ≤ ‖M‖₂`` with ``u = M e_j``
+        (``e_j`` the largest column) below, ``‖M‖_F`` and then ``‖MᴴM‖_F^{1/2}`` above; only where
+        the bound's brackets straddle the limit (by more than a relative 1e-9, far above their
+        round-off) are the singular values computed, as :meth:`bound` computes them."""
+        y = np.asarray(y, dtype=float)
+        self._spend(y.size)
+        try:
+            terms = self._terms(y)
+        except np.linalg.LinAlgError:
+            return np.zeros(y.shape, dtype=bool)
+        out = np.zeros(y.shape, dtype=bool)
+        with np.errstate(all="ignore"):  # an overflow leaves a bracket non-finite: open, decided below
+            lower = self._combine(terms, _lower_norms)
+            open_ = np.flatnonzero(~(lower * (1.0 - 1e-9) > SAFE_BOUND))
+            for upper in (_frobenius_norms, _schatten4_norms):
+                if open_.size:
+                    held = self._combine([M[open_] for M in terms], upper) * (1.0 + 1e-9) <= SAFE_BOUND
+                    out[open_[held]] = True
+                    open_ = open_[~held]
+        if open_.size:
+            try:
+                out[open_] = self._combine([M[open_] for M in terms], _spectral_norms) <= SAFE_BOUND
+            except np.linalg.LinAlgError:
+                return np.zeros(y.shape, dtype=bool)
+        return out
+
+    def _terms(self, y: np.ndarray) -> list[np.ndarray]:
+        """The stacks ``R A_d``, ``R`` (and ``R E (Λ−s)⁻¹KG``, ``R E (Λ−s)⁻¹e^{−Λd̄}KG``) of :meth:`bound`."""
+        s = self.sigma + 1j * y
+        R = np.linalg.inv((s + self.alpha)[:, None, None] * self.I[None] - self.Ab[None])
+        terms = [R @ self.Adb[None], R]
+        if self.window:
+            RE = R @ self.Eb[None] @ np.linalg.inv(self.ch.Lam[None] - s[:, None, None] * self.Inc[None])
+            terms += [RE @ self.KGb[None], RE @ self.PKGb[None]]
+        return terms
+
+    def _combine(self, terms: list, norm) -> np.ndarray:
+        """The bound of eq. 2.7 from ``norm`` of each of :meth:`_terms` (in :meth:`bound`'s order)."""
+        bound = norm(terms[0]) * self.decay + self.alpha * norm(terms[1])
+        if self.window:
+            bound = bound + norm(terms[2]) * self.decay + norm(terms[3])
         return np.where(np.isfinite(bound), bound, np.inf)
 
     def far_bound(self, r: float) -> float:
@@ -177,7 +216,7 @@ class RootCounter:
         where the bound holds (``safe``), tracked phases over the others, the tail from its start."""
         step0 = math.pi / self.ch.d
         total = 0.0
-        lo: list[np.ndarray] = []
+        lo: list[int] = []  # the stretches [ys[i], ys[i+1]] to track
         i = 0
         tail = False
         while i < ys.size - 1:
@@ -194,13 +233,13 @@ class RootCounter:
                     i = j
                     continue
             # [ys[i], ys[i+1]] has an end point where the bound does not hold: track it
-            a_, b_ = float(ys[i]), float(ys[i + 1])
-            lo.append(np.linspace(a_, b_, max(2, int(math.ceil((b_ - a_) / step0)) + 1)))
+            lo.append(i)
             i += 1
         if not tail:
             raise AnalysisError(f"argument-principle count at Re s = {self.sigma:g}: the perturbation bound never held")
         if lo:
-            total += self.tracked(np.concatenate([p[:-1] for p in lo]), np.concatenate([p[1:] for p in lo]))
+            idx = np.asarray(lo)
+            total += self.tracked(*_subdivide(ys[idx], ys[idx + 1], step0))
         return total
 
     def count(self) -> RootCount:
@@ -208,13 +247,57 @@ class RootCounter:
         if self.ch.n == 0:
             return RootCount(0, self.sigma, 0.0, 0)
         ys = self.grid()
-        safe = self.bound(ys) <= SAFE_BOUND
+        safe = self.safe(ys)
         z = -self.phase_change(ys, safe) / math.pi
         zr = round(z)
         if abs(z - zr) > 0.05 or zr < 0:
             raise AnalysisError(f"argument-principle count at Re s = {self.sigma:g} did not come out whole ({z:.3f})")
         Y = float(ys[np.flatnonzero(~safe)[-1] + 1]) if np.any(~safe) else 0.0
         return RootCount(int(zr), self.sigma, Y, self.evaluations)
+
+
+def _subdivide(a: np.ndarray, b: np.ndarray, step: float) -> tuple[np.ndarray, np.ndarray]:
+    """The pieces of the intervals [a_k, b_k] cut evenly into ⌈(b_k − a_k)/step⌉ (at least one):
+    their left and right ends, in order.  The points are ``np.linspace(a_k, b_k, m_k + 1)``'s to
+    the bit (j·h_k + a_k, the last b_k), built at once instead of one call per interval."""
+    m = np.maximum(1, np.ceil((b - a) / step).astype(np.int64))  # pieces per interval
+    start = np.concatenate([[0], np.cumsum(m + 1)[:-1]])
+    k = np.arange(int(np.sum(m + 1)), dtype=float) - np.repeat(start, m + 1)
+    delta = b - a
+    h = delta / m
+    zero = np.repeat(h == 0, m + 1)  # linspace's denormal case: (j/m)·Δ
+    y = np.where(zero, k / np.repeat(m, m + 1) * np.repeat(delta, m + 1), k * np.repeat(h, m + 1)) + np.repeat(a, m + 1)
+    last = start + m
+    y[last] = b
+    first = np.ones(y.size, dtype=bool)
+    first[last] = False
+    after = np.ones(y.size, dtype=bool)
+    after[start] = False
+    return y[first], y[after]
+
+
+def _spectral_norms(M: np.ndarray) -> np.ndarray:
+    """The 2-norm of each matrix of a stack (its largest singular value)."""
+    return np.linalg.norm(M, 2, axis=(1, 2))
+
+
+def _lower_norms(M: np.ndarray) -> np.ndarray:
+    """``‖uᴴM‖/‖u‖ ≤ ‖M‖₂`` with ``u = M e_j``, ``e_j`` the largest column, for each matrix of a
+    stack (0 for a zero matrix)."""
+    j = np.argmax(np.sum(M.real**2 + M.imag**2, axis=1), axis=1)
+    u = np.take_along_axis(M, j[:, None, None], axis=2)[:, :, 0]
+    nu = np.linalg.norm(u, axis=1)
+    return np.where(nu > 0, np.linalg.norm((np.conj(u)[:, None, :] @ M)[:, 0, :], axis=1) / np.where(nu > 0, nu, 1.0), 0.0)
+
+
+def _frobenius_norms(M: np.ndarray) -> np.ndarray:
+    """``‖M‖_F ≥ ‖M‖₂`` for each matrix of a stack."""
+    return np.sqrt(np.sum(M.real**2 + M.imag**2, axis=(1, 2)))
+
+
+def _schatten4_norms(M: np.ndarray) -> np.ndarray:
+    """``‖MᴴM‖_F^{1/2} ≥ ‖M‖₂`` (the Schatten 4-norm) for each matrix of a stack."""
+    return np.sqrt(_frobenius_norms(np.conj(np.swapaxes(M, 1, 2)) @ M))
 
 
 def count_roots(config_or_system, sigma: float = 0.0, *, max_evaluations: int = 200_000) -> RootCount:
