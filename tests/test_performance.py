@@ -16,6 +16,7 @@ from scipy.integrate import quad
 from typer.testing import CliRunner
 
 import coaxflow
+import coaxflow.simulation  # coaxflow.simulation.trimmed below (the package imports it lazily)
 from coaxflow.basis import InflowBasis
 from coaxflow.cli import app
 from coaxflow.config import ConfigError, load_config, parse_config
@@ -225,6 +226,9 @@ def test_blade_element_thrust_is_the_models_thrust_in_steady_state_and_over_a_ru
         model_ct = float(np.ravel(op.trim.steady.output(s, f"C_T_{r.role}"))[0])
         assert r.C_T == pytest.approx(model_ct, rel=rel)
         assert r.C_Qi > 0 and r.C_Q0 > 0
+    for block in (1, 3 * 240, 10**9):  # the blade-element blocks do not change a bit
+        other = trajectory_performance(op.model, s, tr, block=block)
+        assert all(np.array_equal(other[k], run[k], equal_nan=True) for k in run)
     blade_ct = sum(tr.output(s, f"C_T_{X}")[:, 0] for X in op.model.roles)
     np.testing.assert_allclose(run["C_T"], blade_ct, rtol=0, atol=rel_run * np.abs(blade_ct).max())
     assert set(run) == {f"{q}_{X}" for q in ("C_Q", "C_Qi", "C_Q0", "FM") for X in op.model.roles} | {"C_T", "C_Q", "FM"}

@@ -55,3 +55,22 @@ def test_missing_signals_and_unknown_totals_are_named():
         maps.evaluate({k: np.zeros(2) for k in maps.signals if k != "delta_U_terminal"})
     with pytest.raises(ValueError, match="V_XX"):
         VelocityMaps(r=np.zeros(1), psi_deg=np.zeros(1), components={"V_UU": {"alpha_U": np.zeros((1, 2))}}, totals={"V_U": ("V_XX",)})
+
+
+def test_only_the_named_velocities_are_the_same_numbers():
+    # evaluate(names=...) sums in place; every bit must be that of the full evaluation, with a
+    # history against a terminal value that broadcasts
+    maps = _maps()
+    rng = np.random.default_rng(5)
+    sig = {name: rng.normal(size=(7, 2)) for name in maps.signals}
+    sig["delta_U_terminal"] = rng.normal(size=2)
+    full = maps.evaluate(sig)
+    for names in (["V_U", "V_L"], ["V_LU"], ["V_L", "V_LL", "V_UU"]):
+        only = maps.evaluate(sig, names=names)
+        assert list(only) == names
+        for name in names:
+            assert only[name].shape == full[name].shape == (7, 4) and np.array_equal(only[name], full[name])
+    one = {k: v[0] for k, v in sig.items() if k != "delta_U_terminal"} | {"delta_U_terminal": sig["delta_U_terminal"]}
+    assert np.array_equal(maps.evaluate(one, names=["V_L"])["V_L"], maps.evaluate(one)["V_L"])  # one instant
+    with pytest.raises(KeyError, match="V_XY"):
+        maps.evaluate(sig, names=["V_XY"])

@@ -173,13 +173,30 @@ def blade_element_coefficients(blade, r, w_lift, w_drag, theta, UT, UP) -> tuple
     s = g.chord(r)
     th = theta + g.pitch_offset(r)
     a, half_sigma = blade.lift_slope, 0.5 * blade.sigma
-    lift = th * UT * UT - UP * UT  # U_T² c_l / a
-    C_T = half_sigma * a * np.mean((lift * s) @ w_lift, axis=-1)
-    C_Qi = half_sigma * a * np.mean(((th * UT - UP) * UP * s * r) @ w_lift, axis=-1)
+    # the products in the order written (th U_T U_T − U_P U_T, ...), each once and in place: the
+    # arrays are (time × blades × radii), so temporaries, not the arithmetic, cost (issue 25)
+    tu = np.multiply(th, UT, out=np.empty(np.broadcast_shapes(np.shape(th), np.shape(UT), np.shape(UP))))
+    lift = tu * UT
+    lift -= UP * UT  # U_T² c_l / a
+    lift *= s
+    C_T = half_sigma * a * np.mean(lift @ w_lift, axis=-1)
+    ua = np.subtract(tu, UP, out=tu)  # U_T α = th U_T − U_P
+    q = ua * UP
+    q *= s
+    q *= r
+    C_Qi = half_sigma * a * np.mean(q @ w_lift, axis=-1)
     d0, d1, d2 = g.drag
-    ua = th * UT - UP  # U_T α
-    drag = d0 * UT * UT + d1 * ua * UT + d2 * ua * ua  # U_T² c_d(α)
-    C_Q0 = half_sigma * np.mean((drag * s * r) @ w_drag, axis=-1)
+    drag = np.multiply(d0, UT, out=lift)
+    drag *= UT
+    q = np.multiply(d1, ua, out=q)
+    q *= UT
+    drag += q
+    q = np.multiply(d2, ua, out=q)
+    q *= ua
+    drag += q  # U_T² c_d(α) = d0 U_T² + d1 U_T α U_T + d2 (U_T α)²
+    drag *= s
+    drag *= r
+    C_Q0 = half_sigma * np.mean(drag @ w_drag, axis=-1)
     return C_T, C_Qi, C_Q0
 
 
@@ -216,15 +233,17 @@ class _Sampler:
         Q = max(int(blade.blades), 1)
         return blade.direction * (t[:, None] + 2.0 * math.pi * np.arange(Q)[None, :] / Q)
 
-    def inflow(self, sig: dict, t: np.ndarray) -> dict[str, np.ndarray]:
-        """w at the blade elements of each rotor, role → (nt, nq, nr)."""
-        V = self.maps.evaluate(sig)
+    def inflow(self, sig: dict, t: np.ndarray, roles=None) -> dict[str, np.ndarray]:
+        """w at the blade elements of each rotor (or of ``roles``), role → (nt, nq, nr) (read only:
+        may be a broadcast view)."""
+        blades = [b for b in self.blades if roles is None or b.role in roles]
+        V = self.maps.evaluate(sig, names=[f"V_{blade.role}" for blade in blades])
         nr, J = self.r.size, self.psi_grid.size
         out = {}
-        for blade in self.blades:
+        for blade in blades:
             field_ = V[f"V_{blade.role}"].reshape(-1, nr, J)
             if J == 1:
-                out[blade.role] = np.broadcast_to(field_[:, None, :, 0], (field_.shape[0], max(blade.blades, 1), nr)).copy()
+                out[blade.role] = np.broadcast_to(field_[:, None, :, 0], (field_.shape[0], max(blade.blades, 1), nr))  # read only
                 continue
             psi = self.blade_azimuths(blade, t)  # (nt, nq)
             dpsi = psi[:, :, None] - self.psi_grid[None, None, :]
@@ -242,7 +261,8 @@ class _Sampler:
         UP = blade.climb + w
         if flap is not None:
             b, bd = flap
-            UP = UP + bd[:, :, None] * r[None, None, :] + mu * (b * np.cos(psi))[:, :, None]
+            UP += bd[:, :, None] * r[None, None, :]
+            UP += mu * (b * np.cos(psi))[:, :, None]
         return UT, UP
 
 
@@ -319,10 +339,18 @@ def steady_performance(model, system, steady, *, order: int = DEFAULT_ORDER) -> 
     return _performance_of(sampler, smp.UT, smp.UP, smp.u)
 
 
-def trajectory_performance(model, system, traj, *, order: int = DEFAULT_ORDER, values: int = 2_000_000) -> dict[str, np.ndarray]:
+def trajectory_performance(model, system, traj, *, order: int = DEFAULT_ORDER, values: int = 2_000_000,
+                           block: int = 65_536) -> dict[str, np.ndarray]:
     """The performance variables of a run (:data:`PERFORMANCE_VARIABLES`) at every time node: the blade
-    sums at that instant (no averaging), per one disk area.  The time nodes are taken in chunks of
-    about ``values`` disk-velocity values each (memory)."""
+    sums at that instant (no averaging), per one disk area.
+
+    The disk velocities are taken in chunks of about ``values`` values each (memory; the bits of
+    their matrix products depend on the rows taken at once), the blade-element integrals in blocks
+    of about ``block`` values, whose results do not depend on the blocks: their temporaries (0.5 MB
+    each) are then reused from the heap and stay in the cache.  Over a whole chunk every temporary
+    was a fresh mapping, and its page faults (7,500 for the 1,200 steps of 4 states per rotor with
+    flapping) cost 30 ms, three times the arithmetic (issue 25).
+    """
     sampler = _Sampler(model, system, order)
     nt = traj.t.size
     chunk = max(16, values // (sampler.r.size * sampler.psi_grid.size))
@@ -333,15 +361,19 @@ def trajectory_performance(model, system, traj, *, order: int = DEFAULT_ORDER, v
         sl = slice(a, min(a + chunk, nt))
         t, x = traj.t[sl], traj.x[sl]
         sig = sampler.signals(x, traj.x_delay[sl], traj.costate[sl], traj.terminal)
-        w = sampler.inflow(sig, t)
         cache = {n: traj.output(system, n)[sl] for n in flap_names if n in system.outputs}
         get = _getter(sampler, system, x, cache.__getitem__)
-        for blade in sampler.blades:
-            UT, UP = sampler.upwash(blade, w[blade.role], t, _flap_history(sampler, blade, get))
-            theta = traj.u[sl, blade.pitch_input][:, None, None]
-            C_T, C_Qi, C_Q0 = blade_element_coefficients(blade, sampler.r, sampler.w_lift, sampler.w_drag, theta, UT, UP)
-            X = blade.role
-            out[f"C_T_{X}"][sl], out[f"C_Qi_{X}"][sl], out[f"C_Q0_{X}"][sl] = C_T, C_Qi, C_Q0
+        for blade in sampler.blades:  # one rotor's velocities at a time (fewer arrays at once)
+            w = sampler.inflow(sig, t, (blade.role,))
+            flap = _flap_history(sampler, blade, get)
+            rows = max(1, block // (sampler.r.size * max(int(blade.blades), 1)))
+            for b0 in range(0, t.size, rows):
+                bl = slice(b0, min(b0 + rows, t.size))
+                UT, UP = sampler.upwash(blade, w[blade.role][bl], t[bl], None if flap is None else (flap[0][bl], flap[1][bl]))
+                theta = traj.u[sl, blade.pitch_input][bl, None, None]
+                C_T, C_Qi, C_Q0 = blade_element_coefficients(blade, sampler.r, sampler.w_lift, sampler.w_drag, theta, UT, UP)
+                X, at = blade.role, slice(a + bl.start, a + bl.stop)
+                out[f"C_T_{X}"][at], out[f"C_Qi_{X}"][at], out[f"C_Q0_{X}"][at] = C_T, C_Qi, C_Q0
     roles = [b.role for b in sampler.blades]
     for X in roles:
         out[f"C_Q_{X}"] = out[f"C_Qi_{X}"] + out[f"C_Q0_{X}"]

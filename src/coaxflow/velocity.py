@@ -77,14 +77,26 @@ class VelocityMaps:
         if missing:
             raise KeyError(f"velocity maps need the signals {', '.join(missing)}")
 
-    def evaluate(self, signals: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
+    def evaluate(self, signals: Mapping[str, np.ndarray], names=None) -> dict[str, np.ndarray]:
         """The velocities from signal arrays of shape (..., size): each result has shape (..., npts).
 
         Signals of different leading shapes broadcast (a terminal value over ``state`` against a
-        history over (``t``, ``state``)).
+        history over (``t``, ``state``)).  ``names``: only these velocities (components or totals),
+        the same numbers summed in place, so a long history holds fewer arrays at once.
         """
         self._require(signals)
-        return self._assemble(lambda s, mat: np.asarray(signals[s], dtype=float) @ mat.T)
+        term = lambda s, mat: np.asarray(signals[s], dtype=float) @ mat.T  # noqa: E731
+        if names is None:
+            return self._assemble(term)
+        return {name: self._only(term, name) for name in names}
+
+    def _only(self, term, name: str) -> np.ndarray:
+        """One velocity, as :meth:`_assemble` sums it (the same left folds), accumulated in place."""
+        if name in self.totals:
+            return functools.reduce(_add_into, (self._only(term, p) for p in self.totals[name]))
+        if name not in self.components:
+            raise KeyError(f"no velocity {name!r} in the maps (they give {', '.join(self.names)})")
+        return functools.reduce(_add_into, (term(s, mat) for s, mat in self.components[name].items()))
 
     def evaluate_pointwise(self, signals: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
         """The velocities when each point has its own signal values: ``signals[s]`` of shape
@@ -106,3 +118,11 @@ class VelocityMaps:
         "delta_U": sp.c(), …}``).
         """
         return self._assemble(lambda s, mat: mat @ selectors[s])
+
+
+def _add_into(acc: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """``acc + b``, into ``acc`` (a fresh product of :meth:`VelocityMaps._only`) when it has the sum's shape."""
+    if acc.shape == np.broadcast_shapes(acc.shape, b.shape):
+        acc += b
+        return acc
+    return acc + b
