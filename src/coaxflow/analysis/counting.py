@@ -30,6 +30,11 @@ __all__ = ["RootCount", "RootCounter", "count_roots", "unstable_root_count"]
 
 #: The perturbation bound that makes a stretch of the line safe: ‖X‖ ≤ 1/2 (eq. 2.7).
 SAFE_BOUND = 0.5
+#: Bytes of one stack of n × n complex matrices, one per point of the line, taken at once (113
+#: points at n = 12, 8 at n = 44): such stacks are reused from the heap, where 500 points at once
+#: (1.1 MB at n = 12) were fresh mappings each, whose page faults cost as much as the arithmetic
+#: (issue 25).
+BLOCK_BYTES = 2**18
 
 
 @dataclass(frozen=True)
@@ -112,31 +117,65 @@ class RootCounter:
 
     def safe(self, y) -> np.ndarray:
         """``bound(y) <= SAFE_BOUND``, the same mask for less (issue 25: the SVDs were 85 % of the
-        sweep's cost).  Each 2-norm is bracketed first, ``‖uᴴM‖/‖u‖ ≤ ‖M‖₂`` with ``u = M e_j``
-        (``e_j`` the largest column) below, ``‖M‖_F`` and then ``‖MᴴM‖_F^{1/2}`` above; only where
-        the bound's brackets straddle the limit (by more than a relative 1e-9, far above their
-        round-off) are the singular values computed, as :meth:`bound` computes them."""
+        sweep's cost).  Each 2-norm is bracketed first, by the largest column and ``‖M‖_F``, then
+        where that leaves the bound open by ``‖uᴴM‖/‖u‖`` with ``u = M e_j`` (``e_j`` the largest
+        column) and ``‖MᴴM‖_F^{1/2}``; only where the bound's brackets still straddle the limit
+        (by more than a relative 1e-9, far above their round-off) are the singular values
+        computed, as :meth:`bound` computes them.  The points are taken a few at a time (:data:`BLOCK_BYTES`)
+        (each matrix is computed on its own either way)."""
         y = np.asarray(y, dtype=float)
         self._spend(y.size)
-        try:
-            terms = self._terms(y)
-        except np.linalg.LinAlgError:
-            return np.zeros(y.shape, dtype=bool)
         out = np.zeros(y.shape, dtype=bool)
-        with np.errstate(all="ignore"):  # an overflow leaves a bracket non-finite: open, decided below
-            lower = self._combine(terms, _lower_norms)
-            open_ = np.flatnonzero(~(lower * (1.0 - 1e-9) > SAFE_BOUND))
-            for upper in (_frobenius_norms, _schatten4_norms):
-                if open_.size:
-                    held = self._combine([M[open_] for M in terms], upper) * (1.0 + 1e-9) <= SAFE_BOUND
-                    out[open_[held]] = True
-                    open_ = open_[~held]
-        if open_.size:
-            try:
-                out[open_] = self._combine([M[open_] for M in terms], _spectral_norms) <= SAFE_BOUND
-            except np.linalg.LinAlgError:
+        block = self._block()
+        for a in range(0, y.size, block):
+            part = self._safe_block(y[a : a + block])
+            if part is None:  # a singular resolvent: unsafe everywhere, as bound() says then
                 return np.zeros(y.shape, dtype=bool)
+            out[a : a + block] = part
         return out
+
+    def _block(self) -> int:
+        """Points per stack (:data:`BLOCK_BYTES`)."""
+        return max(4, BLOCK_BYTES // (16 * self.ch.n**2))
+
+    def _safe_block(self, y: np.ndarray) -> np.ndarray | None:
+        try:
+            terms = self._bracket_terms(y)
+        except np.linalg.LinAlgError:
+            return None
+        out = np.zeros(y.shape, dtype=bool)
+        open_ = np.arange(y.size)
+        with np.errstate(all="ignore"):  # an overflow leaves a bracket non-finite: open, decided below
+            sq = [M.real**2 + M.imag**2 for M in terms]  # |m_ij|²: the largest column and ‖M‖_F at once
+            stages = [(sq, _column_norms, _frobenius_norms), (terms, _lower_norms, _schatten4_norms)]
+            for mats, lower, upper in stages:
+                part = [M[open_] for M in mats] if open_.size < y.size else mats
+                unsafe = self._combine(part, lower) * (1.0 - 1e-9) > SAFE_BOUND
+                held = self._combine(part, upper) * (1.0 + 1e-9) <= SAFE_BOUND
+                out[open_[held]] = True
+                open_ = open_[~(held | unsafe)]
+                if not open_.size:
+                    return out
+        try:  # each matrix as bound() computes it (the same products, one matrix at a time)
+            out[open_] = self._combine(self._terms(y[open_]), _spectral_norms) <= SAFE_BOUND
+        except np.linalg.LinAlgError:
+            return None
+        return out
+
+    def _bracket_terms(self, y: np.ndarray) -> list[np.ndarray]:
+        """:meth:`_terms` for the brackets: the products with a constant factor as one matrix
+        product over the whole stack (3× faster than one per matrix; equal to round-off, which
+        the brackets' margin covers)."""
+        s = self.sigma + 1j * y
+        k, n, nc = y.size, self.ch.n, self.ch.nc
+        R = np.linalg.inv((s + self.alpha)[:, None, None] * self.I[None] - self.Ab[None])
+        flat = R.reshape(k * n, n)
+        terms = [(flat @ self.Adb).reshape(k, n, n), R]
+        if self.window:
+            Li = np.linalg.inv(self.ch.Lam[None] - s[:, None, None] * self.Inc[None])
+            RE = ((flat @ self.Eb).reshape(k, n, nc) @ Li).reshape(k * n, nc)
+            terms += [(RE @ self.KGb).reshape(k, n, n), (RE @ self.PKGb).reshape(k, n, n)]
+        return terms
 
     def _terms(self, y: np.ndarray) -> list[np.ndarray]:
         """The stacks ``R A_d``, ``R`` (and ``R E (Λ−s)⁻¹KG``, ``R E (Λ−s)⁻¹e^{−Λd̄}KG``) of :meth:`bound`."""
@@ -180,7 +219,10 @@ class RootCounter:
         y = np.asarray(y, dtype=float)
         self._spend(y.size)
         s = self.sigma + 1j * y
-        sn, ln = np.linalg.slogdet(self.ch.matrices(s))
+        sn, ln = np.empty(y.shape, dtype=complex), np.empty(y.shape)
+        block = self._block()
+        for a in range(0, y.size, block):  # small stacks: they stay in the cache (each determinant on its own)
+            sn[a : a + block], ln[a : a + block] = np.linalg.slogdet(self.ch.matrices(s[a : a + block]))
         if np.any(sn == 0) or not np.all(np.isfinite(ln)):
             k = int(np.flatnonzero((sn == 0) | ~np.isfinite(ln))[0])
             raise AnalysisError(f"a characteristic root lies on the line Re s = {self.sigma:g} (at Im s ≈ {y[k]:.6g})")
@@ -290,14 +332,20 @@ def _lower_norms(M: np.ndarray) -> np.ndarray:
     return np.where(nu > 0, np.linalg.norm((np.conj(u)[:, None, :] @ M)[:, 0, :], axis=1) / np.where(nu > 0, nu, 1.0), 0.0)
 
 
-def _frobenius_norms(M: np.ndarray) -> np.ndarray:
-    """``‖M‖_F ≥ ‖M‖₂`` for each matrix of a stack."""
-    return np.sqrt(np.sum(M.real**2 + M.imag**2, axis=(1, 2)))
+def _column_norms(sq: np.ndarray) -> np.ndarray:
+    """``max_j ‖M e_j‖ ≤ ‖M‖₂`` for each matrix of a stack, from ``sq = |M|²``."""
+    return np.sqrt(np.max(np.sum(sq, axis=1), axis=1))
+
+
+def _frobenius_norms(sq: np.ndarray) -> np.ndarray:
+    """``‖M‖_F ≥ ‖M‖₂`` for each matrix of a stack, from ``sq = |M|²``."""
+    return np.sqrt(np.sum(sq, axis=(1, 2)))
 
 
 def _schatten4_norms(M: np.ndarray) -> np.ndarray:
     """``‖MᴴM‖_F^{1/2} ≥ ‖M‖₂`` (the Schatten 4-norm) for each matrix of a stack."""
-    return np.sqrt(_frobenius_norms(np.conj(np.swapaxes(M, 1, 2)) @ M))
+    G = np.conj(np.swapaxes(M, 1, 2)) @ M
+    return np.sqrt(_frobenius_norms(G.real**2 + G.imag**2))
 
 
 def count_roots(config_or_system, sigma: float = 0.0, *, max_evaluations: int = 200_000) -> RootCount:
