@@ -400,9 +400,13 @@ def _coupling(system: DelaySystem, quad: WindowQuadrature, phases: list[_Phase])
     variants = {}
     scale = max(1.0, float(np.abs(std_new).max()))
     last = 2 * N + 4 if split else N + 6
+    differs: dict[bytes, bool] = {}  # most nodes share one weight (WindowQuadrature.node_weight)
     for m in range(1, last + 1):
         Wn = quad.node_weight(m, m)
-        if np.abs(Wn - std_new).max() > 1e-14 * scale:
+        key = Wn.tobytes()
+        if key not in differs:
+            differs[key] = bool(np.abs(Wn - std_new).max() > 1e-14 * scale)
+        if differs[key]:
             variants[m] = Wn
     # newest interval [t_b, t_b + h] of a segment (b = 0, and d̄ when it is a node) at t_b + h:
     # quadratic through f_b, f'(t_b⁺), f_{b+1} instead of linear (weights f_b: J0 − J2, h f'_b:

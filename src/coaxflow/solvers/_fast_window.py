@@ -14,7 +14,7 @@ across the load's kink at ``d̄``.  Nondimensional time (Ωt) throughout.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
@@ -61,6 +61,7 @@ class WindowQuadrature:
     weights: np.ndarray
     wcore: np.ndarray | None
     kappa: bool
+    _weights_of: dict = field(default_factory=dict, init=False, repr=False, compare=False)  # node_weight's sums
 
     @property
     def N(self) -> int:
@@ -115,25 +116,31 @@ class WindowQuadrature:
         return cls(grid=grid, e=e, Lam=Lam, Kf=Kf, prop=prop, phi_d=phi_d, phi_frac=phi_frac, JL=JL, core_k=core_k,
                    core_p=core_p, mom_k=mom_k, mom_p=mom_p, weights=weights, wcore=wcore, kappa=kappa)  # fmt: skip
 
-    def _interval(self, m: int, j: int, node: int) -> np.ndarray | None:
+    def _interval(self, m: int, j: int, node: int) -> tuple[int, int, int] | None:
+        """Interval j's part of node ``node``'s weight in ``c(t_m)``: ``(t, k, a)``, the moment
+        ``mom_k[t, k]`` after the propagator ``prop[a]``, or ``mom_p[t, k]`` for ``a = −1``."""
         N, e = self.N, self.e
         start, deg = K.load_stencil_general(j, m, N, e, self.split)
         if deg < 0 or not (start <= node <= start + deg):
             return None
         t = K.stencil_type(start - j, deg)
-        if j < m - N:
-            return self.mom_p[t, node - start]
-        return self.prop[j - (m - N)] @ self.mom_k[t, node - start]
+        return t, node - start, (-1 if j < m - N else j - (m - N))
 
     def node_weight(self, m: int, node: int) -> np.ndarray:
-        """Weight matrix of load node ``node`` in ``c(t_m)`` with the actual (transient) stencils."""
-        W = np.zeros((self.nc, self.nc))
+        """Weight matrix of load node ``node`` in ``c(t_m)`` with the actual (transient) stencils.
+
+        Nodes whose intervals take the same moments after the same propagators (most of the
+        window, away from its ends) have the same weight, to the bit: it is summed once
+        (issue 25: the plan asked for 400 of them, 6 ms)."""
         first = m - self.N - (0 if self.split else 1)
-        for j in range(max(first, node - 4), min(m - 1, node + 3) + 1):
-            w = self._interval(m, j, node)
-            if w is not None:
-                W += w
-        return W
+        parts = tuple(p for j in range(max(first, node - 4), min(m - 1, node + 3) + 1) if (p := self._interval(m, j, node)))
+        W = self._weights_of.get(parts)
+        if W is None:
+            W = np.zeros((self.nc, self.nc))
+            for t, k, a in parts:
+                W += self.mom_p[t, k] if a < 0 else self.prop[a] @ self.mom_k[t, k]
+            self._weights_of[parts] = W
+        return W.copy()
 
     def window_weights(self, m: int) -> np.ndarray:
         """Weights of the load nodes ``m−N−e−2 … m`` in ``c(t_m)`` (shape (N+e+3, nc, nc)).
@@ -245,13 +252,15 @@ def _standard_weights(N, e, frac, prop, mom_k, mom_p, core_k, core_p, modal):
     nc = prop.shape[1]
     weights = np.zeros((N + e + 1, nc, nc))
     wcore = np.zeros((N + e + 1, nc, nc)) if modal else None
-    for a in range(N):  # full interval a: [t_{m−N+a}, t_{m−N+a+1}]
-        s_w = min(max(a + e - 1, 0), N + e - 3)
-        t = K.stencil_type(s_w - (a + e), 3)
-        for k in range(4):
-            weights[s_w + k] += prop[a] @ mom_k[t, k]
-            if wcore is not None:
-                wcore[s_w + k] += prop[a] @ core_k[t, k]
+    # full interval a: [t_{m−N+a}, t_{m−N+a+1}], stencil s_w … s_w + 3 of type t; node s_w + k gets
+    # prop[a] @ mom[t, k], added in the order (a, k) (np.add.at adds in order: the loop's sums to the bit)
+    a = np.arange(N)
+    s_w = np.minimum(np.maximum(a + e - 1, 0), N + e - 3)
+    t = np.array([K.stencil_type(int(sw) - (ai + e), 3) for ai, sw in zip(range(N), s_w)], dtype=np.int64)
+    nodes = (s_w[:, None] + np.arange(4)[None, :]).ravel()
+    for acc, mom in ((weights, mom_k), (wcore, core_k)):
+        if acc is not None and N:
+            np.add.at(acc, nodes, (prop[:N, None] @ mom[t]).reshape(-1, nc, nc))
     if frac:  # the partial far-end interval, centred stencil m−N−2 … m−N+1
         t = K.stencil_type(-1, 3)
         for k in range(4):
@@ -303,9 +312,15 @@ def _interior(W: np.ndarray, prop: np.ndarray) -> tuple[int, int]:
     scale = max(1e-300, float(np.abs(W).max()))
     k = 0
     while k < n:
-        j = k + 1
-        while j < n and j - k < prop.shape[0] and np.abs(W[j] - prop[j - k] @ W[k]).max() <= 1e-13 * scale:
-            j += 1
+        # the run from k: the first j > k with W[j] ≠ e^{−Λ(j−k)h} W[k], in batches of 4, 8, 16, …
+        top, j, step = min(n, k + prop.shape[0]), k + 1, 4
+        while j < top:
+            hi = min(top, j + step)
+            far = np.abs(W[j:hi] - prop[j - k : hi - k] @ W[k]).max(axis=(1, 2)) > 1e-13 * scale
+            if far.any():
+                j += int(np.argmax(far))
+                break
+            j, step = hi, 2 * step
         if j - 1 - k > best[1] - best[0]:
             best = (k, j - 1)
         k = j
