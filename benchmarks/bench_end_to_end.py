@@ -70,13 +70,15 @@ def e2e(repeat: int) -> None:
                       "load": os.getloadavg()[0]}), flush=True)  # fmt: skip
 
 
-def check(repeat: int, t_end: float) -> None:
+def check(repeat: int, t_end: float, only: str = "") -> None:
     import coaxflow
     from coaxflow.analysis import stability_warning
     from coaxflow.blas import one_blas_thread
     from coaxflow.models import build_model
 
     for name, table in bench_cases(t_end).items():
+        if only not in name:
+            continue
         cfg = coaxflow.parse_config(table)
         system = build_model(cfg).system()
         coaxflow.run(cfg)  # warm
@@ -92,12 +94,13 @@ def main() -> None:
     ap.add_argument("what", choices=("e2e", "check"))
     ap.add_argument("--repeat", type=int, default=5)
     ap.add_argument("--t-end", type=float, default=4000.0, help="span of the bench cases' runs (check; Ωt)")
+    ap.add_argument("--only", default="", help="only the bench cases whose name contains this (check)")
     args = ap.parse_args()
     warnings.simplefilter("ignore")
     if args.what == "e2e":
         e2e(args.repeat)
     else:
-        check(args.repeat, args.t_end)
+        check(args.repeat, args.t_end, args.only)
 
 
 if __name__ == "__main__":

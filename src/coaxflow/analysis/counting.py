@@ -214,10 +214,11 @@ class RootCounter:
         far = self.far()
         return np.concatenate([np.linspace(0.0, 1.0, 101), np.geomspace(1.0, far, max(200, int(300 * math.log10(far))))[1:]])
 
-    def g(self, y) -> np.ndarray:
-        """``g = det Δ(s) / det((s+α)I − A)`` at ``s = σ + iy`` for an array of ``y``."""
+    def g(self, y, *, spend: int | None = None) -> np.ndarray:
+        """``g = det Δ(s) / det((s+α)I − A)`` at ``s = σ + iy`` for an array of ``y`` (``spend``:
+        the evaluations to count, if not ``y.size``)."""
         y = np.asarray(y, dtype=float)
-        self._spend(y.size)
+        self._spend(y.size if spend is None else spend)
         s = self.sigma + 1j * y
         sn, ln = np.empty(y.shape, dtype=complex), np.empty(y.shape)
         block = self._block()
@@ -237,8 +238,18 @@ class RootCounter:
         return float(np.sum(np.angle(lam)))
 
     def tracked(self, a: np.ndarray, b: np.ndarray) -> float:
-        """Phase change of g over the intervals [a_k, b_k], by adaptive bisection in batches."""
-        ga, gb = self.g(a), self.g(b)
+        """Phase change of g over the intervals [a_k, b_k], by adaptive bisection in batches.
+
+        Adjacent pieces share an end: g is evaluated once per distinct point (each value is that
+        point's own, so the same numbers; counted as the two evaluations of before)."""
+        ends, where = np.unique(np.concatenate([a, b]), return_inverse=True)
+        try:
+            g_ends = self.g(ends, spend=a.size + b.size)
+        except AnalysisError:  # a root on the line: named as the evaluation in order names it
+            self.evaluations -= a.size + b.size
+            ga, gb = self.g(a), self.g(b)
+        else:
+            ga, gb = g_ends[where[: a.size]], g_ends[where[a.size :]]
         total = 0.0
         for _ in range(60):
             if a.size == 0:
