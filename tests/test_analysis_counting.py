@@ -331,15 +331,15 @@ def test_the_bracketed_mask_is_the_bound_mask(which, sigma):
 
 
 def test_the_norm_brackets_hold_and_are_tight_on_rank_one():
-    from coaxflow.analysis.counting import _column_norms, _frobenius_norms, _lower_norms, _schatten4_norms, _spectral_norms
+    from coaxflow.analysis.counting import _frobenius_of_columns, _largest_column, _lower_norms, _schatten4_norms, _spectral_norms
 
     rng = np.random.default_rng(3)
     M = rng.standard_normal((200, 6, 6)) + 1j * rng.standard_normal((200, 6, 6))
     M[:50] *= rng.uniform(0, 1, (50, 6, 1)) ** 8  # very unequal columns
     M[0] = 0.0
     two = _spectral_norms(M)
-    sq = np.abs(M) ** 2
-    col, lo, f, s4 = _column_norms(sq), _lower_norms(M), _frobenius_norms(sq), _schatten4_norms(M)
+    cols = np.sum(np.abs(M) ** 2, axis=1)
+    col, lo, f, s4 = _largest_column(cols), _lower_norms(M), _frobenius_of_columns(cols), _schatten4_norms(M)
     assert lo[0] == two[0] == f[0] == col[0] == 0.0
     assert np.all(col <= lo * (1 + 1e-13)) and np.all(lo <= two * (1 + 1e-13))  # the power step only tightens
     assert np.all(two <= s4 * (1 + 1e-13)) and np.all(s4 <= f * (1 + 1e-13))

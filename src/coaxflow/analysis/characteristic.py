@@ -101,7 +101,9 @@ class Characteristic:
     def matrices(self, s) -> np.ndarray:
         """``Δ(s_k)`` for an array of points, shape (K, n, n) (eq. 1.6, vectorised)."""
         s = np.asarray(s, dtype=complex).reshape(-1)
-        out = s[:, None, None] * np.eye(self.n)[None] - self.A[None] - self.Ad[None] * np.exp(-s * self.d)[:, None, None]
+        out = s[:, None, None] * np.eye(self.n)[None]
+        out -= self.A[None]  # in place: the same operations in the same order, fewer temporaries
+        out -= self.Ad[None] * np.exp(-s * self.d)[:, None, None]
         if self.nc and self.use_eigen:
             phi, _ = self._factors(s)
             out -= (self.EV[None, :, :] * phi[:, None, :]) @ self.VKG[None, :, :]

@@ -146,8 +146,8 @@ class RootCounter:
         out = np.zeros(y.shape, dtype=bool)
         open_ = np.arange(y.size)
         with np.errstate(all="ignore"):  # an overflow leaves a bracket non-finite: open, decided below
-            sq = [M.real**2 + M.imag**2 for M in terms]  # |m_ij|²: the largest column and ‖M‖_F at once
-            stages = [(sq, _column_norms, _frobenius_norms), (terms, _lower_norms, _schatten4_norms)]
+            cols = [np.sum(M.real**2 + M.imag**2, axis=1) for M in terms]  # ‖M e_j‖²: the largest column and ‖M‖_F
+            stages = [(cols, _largest_column, _frobenius_of_columns), (terms, _lower_norms, _schatten4_norms)]
             for mats, lower, upper in stages:
                 part = [M[open_] for M in mats] if open_.size < y.size else mats
                 unsafe = self._combine(part, lower) * (1.0 - 1e-9) > SAFE_BOUND
@@ -343,20 +343,20 @@ def _lower_norms(M: np.ndarray) -> np.ndarray:
     return np.where(nu > 0, np.linalg.norm((np.conj(u)[:, None, :] @ M)[:, 0, :], axis=1) / np.where(nu > 0, nu, 1.0), 0.0)
 
 
-def _column_norms(sq: np.ndarray) -> np.ndarray:
-    """``max_j ‖M e_j‖ ≤ ‖M‖₂`` for each matrix of a stack, from ``sq = |M|²``."""
-    return np.sqrt(np.max(np.sum(sq, axis=1), axis=1))
+def _largest_column(cols: np.ndarray) -> np.ndarray:
+    """``max_j ‖M e_j‖ ≤ ‖M‖₂`` for each matrix of a stack, from its squared column norms."""
+    return np.sqrt(np.max(cols, axis=1))
 
 
-def _frobenius_norms(sq: np.ndarray) -> np.ndarray:
-    """``‖M‖_F ≥ ‖M‖₂`` for each matrix of a stack, from ``sq = |M|²``."""
-    return np.sqrt(np.sum(sq, axis=(1, 2)))
+def _frobenius_of_columns(cols: np.ndarray) -> np.ndarray:
+    """``‖M‖_F ≥ ‖M‖₂`` for each matrix of a stack, from its squared column norms."""
+    return np.sqrt(np.sum(cols, axis=1))
 
 
 def _schatten4_norms(M: np.ndarray) -> np.ndarray:
     """``‖MᴴM‖_F^{1/2} ≥ ‖M‖₂`` (the Schatten 4-norm) for each matrix of a stack."""
     G = np.conj(np.swapaxes(M, 1, 2)) @ M
-    return np.sqrt(_frobenius_norms(G.real**2 + G.imag**2))
+    return np.sqrt(_frobenius_of_columns(np.sum(G.real**2 + G.imag**2, axis=1)))
 
 
 def count_roots(config_or_system, sigma: float = 0.0, *, max_evaluations: int = 200_000) -> RootCount:
