@@ -63,6 +63,11 @@ class Characteristic:
             self.EV = self.E @ V
             self.VKG = np.linalg.solve(V, self.KG)
             self.VKH = np.linalg.solve(V, self.KH)
+        # where the delayed and window terms of Δ(s) can be nonzero (the lower rotor's rows, the
+        # delayed columns): matrices() adds them there only; the rest would add exact zeros
+        self._ad_at = np.ix_(*(np.flatnonzero(np.any(self.Ad != 0, axis=ax)) for ax in (1, 0)))
+        self._ad = self.Ad[self._ad_at]
+        self._ew_rows = np.flatnonzero(np.any(self.EV != 0, axis=1)) if self.nc and self.use_eigen else None
 
     # -- W(s) ---------------------------------------------------------------------------------
     def _factors(self, s) -> tuple[np.ndarray, np.ndarray]:
@@ -101,12 +106,17 @@ class Characteristic:
     def matrices(self, s) -> np.ndarray:
         """``Δ(s_k)`` for an array of points, shape (K, n, n) (eq. 1.6, vectorised)."""
         s = np.asarray(s, dtype=complex).reshape(-1)
-        out = s[:, None, None] * np.eye(self.n)[None]
-        out -= self.A[None]  # in place: the same operations in the same order, fewer temporaries
-        out -= self.Ad[None] * np.exp(-s * self.d)[:, None, None]
+        # sI − A − A_d e^{−sd̄} − E W KG term by term in place; the entries where a term is an exact
+        # zero are left out (subtracting ±0 from them changes no bit), issue 25
+        out = np.zeros((s.size, self.n, self.n), dtype=complex)
+        idx = np.arange(self.n)
+        out[:, idx, idx] = s[:, None]  # s·1 = s, and s·0 = +0 off the diagonal
+        out -= self.A[None]
+        out[(slice(None), *self._ad_at)] -= self._ad[None] * np.exp(-s * self.d)[:, None, None]
         if self.nc and self.use_eigen:
             phi, _ = self._factors(s)
-            out -= (self.EV[None, :, :] * phi[:, None, :]) @ self.VKG[None, :, :]
+            rows = self._ew_rows
+            out[:, rows] -= (self.EV[None, rows, :] * phi[:, None, :]) @ self.VKG[None, :, :]
         elif self.nc:
             out -= np.stack([self._ewkg(sk) for sk in s])
         return out

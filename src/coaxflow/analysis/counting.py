@@ -91,6 +91,10 @@ class RootCounter:
         self.PKGb = (ch.costate.decay(ch.d) @ ch.KG) * T[None, :] if ch.nc else self.KGb
         self.Inc = np.eye(ch.nc)
         self.window = bool(ch.nc and np.any(self.Eb != 0))
+        # the brackets' factors without their zero columns (the delayed states; the norms are those
+        # of the full products, whose other columns are zero)
+        keep = lambda M: M[:, np.any(M != 0, axis=0)] if M.size and np.any(M != 0) else M[:, :1]  # noqa: E731
+        self._nonzero_columns = (keep(self.Adb), keep(self.KGb), keep(self.PKGb))
         norm = lambda M: float(np.linalg.norm(M, 2)) if M.size else 0.0  # noqa: E731
         self.nA, self.nAd, self.nE = norm(self.Ab), norm(self.Adb), norm(self.Eb)
         self.nKG, self.nPKG, self.nL = norm(self.KGb), norm(self.PKGb), norm(ch.Lam)
@@ -170,11 +174,12 @@ class RootCounter:
         k, n, nc = y.size, self.ch.n, self.ch.nc
         R = np.linalg.inv((s + self.alpha)[:, None, None] * self.I[None] - self.Ab[None])
         flat = R.reshape(k * n, n)
-        terms = [(flat @ self.Adb).reshape(k, n, n), R]
+        Ad, KG, PKG = self._nonzero_columns
+        terms = [(flat @ Ad).reshape(k, n, -1), R]
         if self.window:
             Li = np.linalg.inv(self.ch.Lam[None] - s[:, None, None] * self.Inc[None])
             RE = ((flat @ self.Eb).reshape(k, n, nc) @ Li).reshape(k * n, nc)
-            terms += [(RE @ self.KGb).reshape(k, n, n), (RE @ self.PKGb).reshape(k, n, n)]
+            terms += [(RE @ KG).reshape(k, n, -1), (RE @ PKG).reshape(k, n, -1)]
         return terms
 
     def _terms(self, y: np.ndarray) -> list[np.ndarray]:
