@@ -49,6 +49,7 @@ from coaxflow.config import as_config, parse_config
 from coaxflow.coupling import DEFAULT_ORDER, blade_rule, theta_rule
 from coaxflow.models import MODELS, build_model
 from coaxflow.models.base import BladeElementsUnavailable
+from coaxflow.model_cache import kept
 from coaxflow.models.massflow import MassFlow, MassFlowError
 from coaxflow.system import SteadyState
 from coaxflow.trim import PeriodicSteadyState, Trim, operating_point as steady_at, pitch_for_loads
@@ -216,7 +217,7 @@ class _Sampler:
         J = 2 * self.M + 1
         self.psi_grid = 2.0 * math.pi * np.arange(J) / J
         rr, pp = np.meshgrid(self.r, np.rad2deg(self.psi_grid), indexing="ij")
-        self.maps = model.velocity_maps(rr.ravel(), pp.ravel())
+        self.maps = kept("blade-element maps", model, lambda: model.velocity_maps(rr.ravel(), pp.ravel()), order)
         self.groups = model.state_groups()
         self.roles = tuple(model.roles)
 

@@ -34,6 +34,7 @@ import xarray as xr
 from coaxflow.blas import one_blas_thread
 from coaxflow.config import Config, ConfigError, as_config, check_delay
 from coaxflow.inputs import Ramp, Sinusoid, Step, WithFixed
+from coaxflow.model_cache import kept
 from coaxflow.models import build_model
 from coaxflow.performance import (PERFORMANCE_VARIABLES, OperatingPoint, has_blade_elements, needs_operating_point,
                                   operating_point, trim_model)
@@ -325,7 +326,7 @@ def trim(config, *, model=None, system=None, check_stability: bool = True) -> Tr
         model, system, tr = op.model, op.system, op.trim
     else:
         model = build_model(config) if model is None else model
-        system = model.system() if system is None else system
+        system = kept("system", model, model.system) if system is None else system
         tr, _ = trim_model(config, model, system)
     _check_pitch(config, model, tr.pitch)
     if check_stability:
@@ -462,7 +463,7 @@ def run(config, *, progress: bool = False, check_stability: bool = True, max_byt
         check_delay(config, system.delay)
     else:
         model = build_model(config)
-        system = model.system()
+        system = kept("system", model, model.system)  # the same system as the last run of this model
     size = estimate_result(config, model, system)
     _check_size(config, size, max_bytes)
     if preflight is not None:
