@@ -73,10 +73,18 @@ def e2e(repeat: int) -> None:
 def check(repeat: int, t_end: float, only: str = "") -> None:
     import coaxflow
     from coaxflow.analysis import stability_warning
-    from coaxflow.blas import one_blas_thread
     from coaxflow.models import build_model
 
-    for name, table in bench_cases(t_end).items():
+    try:
+        from coaxflow.blas import one_blas_thread
+    except ImportError:  # the code before issue 25
+        from threadpoolctl import threadpool_limits
+
+        def one_blas_thread():
+            return threadpool_limits(1)
+
+    cases = {"1,200-step case (N=4, t_end = 60)": {**E2E_CASE, "solver": {**E2E_CASE["solver"], "method": "fast"}}}
+    for name, table in (cases | bench_cases(t_end)).items():
         if only not in name:
             continue
         cfg = coaxflow.parse_config(table)
@@ -85,7 +93,7 @@ def check(repeat: int, t_end: float, only: str = "") -> None:
         run = min(_cpu(lambda: coaxflow.run(cfg, check_stability=False)) for _ in range(repeat))
         with one_blas_thread():  # as in a run
             chk = min(_cpu(lambda: stability_warning(system)) for _ in range(repeat))
-        print(json.dumps({"figure": "check", "case": name, "t_end": t_end, "check": chk, "run_without_check": run,
+        print(json.dumps({"figure": "check", "case": name, "t_end": cfg.solver.t_end, "check": chk, "run_without_check": run,
                           "share": chk / (run + chk), "load": os.getloadavg()[0]}), flush=True)  # fmt: skip
 
 
