@@ -7,9 +7,9 @@ path of a TOML file, and guard against results that mean nothing:
   multipliers for periodic, finite-blade systems) decide whether it is stable
   (:func:`coaxflow.analysis.stability_warning`); an unstable one is reported by one
   :class:`UnstableSystemWarning` line with the growth rate (``trim``: its steady state is never
-  reached).  ``check_stability=False`` skips this (it costs, measured on this 2-core machine,
-  0.06 s for the proof of concept, 0.1 s / 0.7 s / 7.6 s for 4 / 10 / 20 inflow states per rotor
-  with flapping, 0.5 s for the three-bladed finite-blade examples).
+  reached).  ``check_stability=False`` skips this (it costs, CPU time measured on this 2-core
+  machine, 0.006 s for the proof of concept, 0.015 s / 0.08 s / 1.1 s for 4 / 10 / 20 inflow states
+  per rotor with flapping (docs/performance.md), 0.5 s for the three-bladed finite-blade examples).
 * **divergence** — a run whose states leave ``±``:data:`DIVERGENCE_LIMIT` (or turn non-finite)
   is stopped with :class:`DivergenceError` (a :class:`FloatingPointError`) naming the time and
   what to change; nothing is returned.

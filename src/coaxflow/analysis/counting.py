@@ -91,10 +91,6 @@ class RootCounter:
         self.PKGb = (ch.costate.decay(ch.d) @ ch.KG) * T[None, :] if ch.nc else self.KGb
         self.Inc = np.eye(ch.nc)
         self.window = bool(ch.nc and np.any(self.Eb != 0))
-        # the brackets' factors without their zero columns (the delayed states; the norms are those
-        # of the full products, whose other columns are zero)
-        keep = lambda M: M[:, np.any(M != 0, axis=0)] if M.size and np.any(M != 0) else M[:, :1]  # noqa: E731
-        self._nonzero_columns = (keep(self.Adb), keep(self.KGb), keep(self.PKGb))
         norm = lambda M: float(np.linalg.norm(M, 2)) if M.size else 0.0  # noqa: E731
         self.nA, self.nAd, self.nE = norm(self.Ab), norm(self.Adb), norm(self.Eb)
         self.nKG, self.nPKG, self.nL = norm(self.KGb), norm(self.PKGb), norm(ch.Lam)
@@ -144,7 +140,7 @@ class RootCounter:
 
     def _safe_block(self, y: np.ndarray) -> np.ndarray | None:
         try:
-            terms = self._bracket_terms(y)
+            terms = self._terms(y)  # bound()'s matrices: the brackets' only error is their own round-off
         except np.linalg.LinAlgError:
             return None
         out = np.zeros(y.shape, dtype=bool)
@@ -160,27 +156,11 @@ class RootCounter:
                 open_ = open_[~(held | unsafe)]
                 if not open_.size:
                     return out
-        try:  # each matrix as bound() computes it (the same products, one matrix at a time)
-            out[open_] = self._combine(self._terms(y[open_]), _spectral_norms) <= SAFE_BOUND
+        try:
+            out[open_] = self._combine([M[open_] for M in terms], _spectral_norms) <= SAFE_BOUND
         except np.linalg.LinAlgError:
             return None
         return out
-
-    def _bracket_terms(self, y: np.ndarray) -> list[np.ndarray]:
-        """:meth:`_terms` for the brackets: the products with a constant factor as one matrix
-        product over the whole stack (3× faster than one per matrix; equal to round-off, which
-        the brackets' margin covers)."""
-        s = self.sigma + 1j * y
-        k, n, nc = y.size, self.ch.n, self.ch.nc
-        R = np.linalg.inv((s + self.alpha)[:, None, None] * self.I[None] - self.Ab[None])
-        flat = R.reshape(k * n, n)
-        Ad, KG, PKG = self._nonzero_columns
-        terms = [(flat @ Ad).reshape(k, n, -1), R]
-        if self.window:
-            Li = np.linalg.inv(self.ch.Lam[None] - s[:, None, None] * self.Inc[None])
-            RE = ((flat @ self.Eb).reshape(k, n, nc) @ Li).reshape(k * n, nc)
-            terms += [(RE @ KG).reshape(k, n, -1), (RE @ PKG).reshape(k, n, -1)]
-        return terms
 
     def _terms(self, y: np.ndarray) -> list[np.ndarray]:
         """The stacks ``R A_d``, ``R`` (and ``R E (Λ−s)⁻¹KG``, ``R E (Λ−s)⁻¹e^{−Λd̄}KG``) of :meth:`bound`."""
