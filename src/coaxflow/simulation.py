@@ -7,9 +7,9 @@ path of a TOML file, and guard against results that mean nothing:
   multipliers for periodic, finite-blade systems) decide whether it is stable
   (:func:`coaxflow.analysis.stability_warning`); an unstable one is reported by one
   :class:`UnstableSystemWarning` line with the growth rate (``trim``: its steady state is never
-  reached).  ``check_stability=False`` skips this (it costs, measured on this 2-core machine,
-  0.06 s for the proof of concept, 0.1 s / 0.7 s / 7.6 s for 4 / 10 / 20 inflow states per rotor
-  with flapping, 0.5 s for the three-bladed finite-blade examples).
+  reached).  ``check_stability=False`` skips this (it costs, CPU time measured on this 2-core
+  machine, 0.006 s for the proof of concept, 0.015 s / 0.08 s / 1.1 s for 4 / 10 / 20 inflow states
+  per rotor with flapping (docs/performance.md), 0.5 s for the three-bladed finite-blade examples).
 * **divergence** — a run whose states leave ``±``:data:`DIVERGENCE_LIMIT` (or turn non-finite)
   is stopped with :class:`DivergenceError` (a :class:`FloatingPointError`) naming the time and
   what to change; nothing is returned.
@@ -30,10 +30,11 @@ from dataclasses import dataclass
 
 import numpy as np
 import xarray as xr
-from threadpoolctl import threadpool_limits
 
+from coaxflow.blas import one_blas_thread
 from coaxflow.config import Config, ConfigError, as_config, check_delay
 from coaxflow.inputs import Ramp, Sinusoid, Step, WithFixed
+from coaxflow.model_cache import kept
 from coaxflow.models import build_model
 from coaxflow.performance import (PERFORMANCE_VARIABLES, OperatingPoint, has_blade_elements, needs_operating_point,
                                   operating_point, trim_model)
@@ -242,7 +243,7 @@ def _one_blas_thread(fn):
 
     @functools.wraps(fn)
     def wrapper(*args, **kwargs):
-        with threadpool_limits(1):
+        with one_blas_thread():
             return fn(*args, **kwargs)
 
     return wrapper
@@ -325,7 +326,7 @@ def trim(config, *, model=None, system=None, check_stability: bool = True) -> Tr
         model, system, tr = op.model, op.system, op.trim
     else:
         model = build_model(config) if model is None else model
-        system = model.system() if system is None else system
+        system = kept("system", model, model.system) if system is None else system
         tr, _ = trim_model(config, model, system)
     _check_pitch(config, model, tr.pitch)
     if check_stability:
@@ -462,7 +463,7 @@ def run(config, *, progress: bool = False, check_stability: bool = True, max_byt
         check_delay(config, system.delay)
     else:
         model = build_model(config)
-        system = model.system()
+        system = kept("system", model, model.system)  # the same system as the last run of this model
     size = estimate_result(config, model, system)
     _check_size(config, size, max_bytes)
     if preflight is not None:

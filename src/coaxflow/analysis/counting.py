@@ -30,6 +30,11 @@ __all__ = ["RootCount", "RootCounter", "count_roots", "unstable_root_count"]
 
 #: The perturbation bound that makes a stretch of the line safe: ‖X‖ ≤ 1/2 (eq. 2.7).
 SAFE_BOUND = 0.5
+#: Bytes of one stack of n × n complex matrices, one per point of the line, taken at once (113
+#: points at n = 12, 8 at n = 44): such stacks are reused from the heap, where 500 points at once
+#: (1.1 MB at n = 12) were fresh mappings each, whose page faults cost as much as the arithmetic
+#: (issue 25).
+BLOCK_BYTES = 2**18
 
 
 @dataclass(frozen=True)
@@ -104,16 +109,74 @@ class RootCounter:
         only fast factor along the line, ``e^{−iyd̄}``, enters through its modulus.  Vectorised in ``y``."""
         y = np.asarray(y, dtype=float)
         self._spend(y.size)
-        s = self.sigma + 1j * y
-        nrm = lambda M: np.linalg.norm(M, 2, axis=(1, 2))  # noqa: E731
         try:
-            R = np.linalg.inv((s + self.alpha)[:, None, None] * self.I[None] - self.Ab[None])
-            bound = nrm(R @ self.Adb[None]) * self.decay + self.alpha * nrm(R)
-            if self.window:
-                RE = R @ self.Eb[None] @ np.linalg.inv(self.ch.Lam[None] - s[:, None, None] * self.Inc[None])
-                bound = bound + nrm(RE @ self.KGb[None]) * self.decay + nrm(RE @ self.PKGb[None])
+            terms = self._terms(y)
         except np.linalg.LinAlgError:
             return np.full(y.shape, np.inf)
+        return self._combine(terms, _spectral_norms)
+
+    def safe(self, y) -> np.ndarray:
+        """``bound(y) <= SAFE_BOUND``, the same mask for less (issue 25: the SVDs were 85 % of the
+        sweep's cost).  Each 2-norm is bracketed first, by the largest column and ``‖M‖_F``, then
+        where that leaves the bound open by ``‖uᴴM‖/‖u‖`` with ``u = M e_j`` (``e_j`` the largest
+        column) and ``‖MᴴM‖_F^{1/2}``; only where the bound's brackets still straddle the limit
+        (by more than a relative 1e-9, far above their round-off) are the singular values
+        computed, as :meth:`bound` computes them.  The points are taken a few at a time (:data:`BLOCK_BYTES`)
+        (each matrix is computed on its own either way)."""
+        y = np.asarray(y, dtype=float)
+        self._spend(y.size)
+        out = np.zeros(y.shape, dtype=bool)
+        block = self._block()
+        for a in range(0, y.size, block):
+            part = self._safe_block(y[a : a + block])
+            if part is None:  # a singular resolvent: unsafe everywhere, as bound() says then
+                return np.zeros(y.shape, dtype=bool)
+            out[a : a + block] = part
+        return out
+
+    def _block(self) -> int:
+        """Points per stack (:data:`BLOCK_BYTES`)."""
+        return max(4, BLOCK_BYTES // (16 * self.ch.n**2))
+
+    def _safe_block(self, y: np.ndarray) -> np.ndarray | None:
+        try:
+            terms = self._terms(y)  # bound()'s matrices: the brackets' only error is their own round-off
+        except np.linalg.LinAlgError:
+            return None
+        out = np.zeros(y.shape, dtype=bool)
+        open_ = np.arange(y.size)
+        with np.errstate(all="ignore"):  # an overflow leaves a bracket non-finite: open, decided below
+            cols = [np.sum(M.real**2 + M.imag**2, axis=1) for M in terms]  # ‖M e_j‖²: the largest column and ‖M‖_F
+            stages = [(cols, _largest_column, _frobenius_of_columns), (terms, _lower_norms, _schatten4_norms)]
+            for mats, lower, upper in stages:
+                part = [M[open_] for M in mats] if open_.size < y.size else mats
+                unsafe = self._combine(part, lower) * (1.0 - 1e-9) > SAFE_BOUND
+                held = self._combine(part, upper) * (1.0 + 1e-9) <= SAFE_BOUND
+                out[open_[held]] = True
+                open_ = open_[~(held | unsafe)]
+                if not open_.size:
+                    return out
+        try:
+            out[open_] = self._combine([M[open_] for M in terms], _spectral_norms) <= SAFE_BOUND
+        except np.linalg.LinAlgError:
+            return None
+        return out
+
+    def _terms(self, y: np.ndarray) -> list[np.ndarray]:
+        """The stacks ``R A_d``, ``R`` (and ``R E (Λ−s)⁻¹KG``, ``R E (Λ−s)⁻¹e^{−Λd̄}KG``) of :meth:`bound`."""
+        s = self.sigma + 1j * y
+        R = np.linalg.inv((s + self.alpha)[:, None, None] * self.I[None] - self.Ab[None])
+        terms = [R @ self.Adb[None], R]
+        if self.window:
+            RE = R @ self.Eb[None] @ np.linalg.inv(self.ch.Lam[None] - s[:, None, None] * self.Inc[None])
+            terms += [RE @ self.KGb[None], RE @ self.PKGb[None]]
+        return terms
+
+    def _combine(self, terms: list, norm) -> np.ndarray:
+        """The bound of eq. 2.7 from ``norm`` of each of :meth:`_terms` (in :meth:`bound`'s order)."""
+        bound = norm(terms[0]) * self.decay + self.alpha * norm(terms[1])
+        if self.window:
+            bound = bound + norm(terms[2]) * self.decay + norm(terms[3])
         return np.where(np.isfinite(bound), bound, np.inf)
 
     def far_bound(self, r: float) -> float:
@@ -136,12 +199,16 @@ class RootCounter:
         far = self.far()
         return np.concatenate([np.linspace(0.0, 1.0, 101), np.geomspace(1.0, far, max(200, int(300 * math.log10(far))))[1:]])
 
-    def g(self, y) -> np.ndarray:
-        """``g = det Δ(s) / det((s+α)I − A)`` at ``s = σ + iy`` for an array of ``y``."""
+    def g(self, y, *, spend: int | None = None) -> np.ndarray:
+        """``g = det Δ(s) / det((s+α)I − A)`` at ``s = σ + iy`` for an array of ``y`` (``spend``:
+        the evaluations to count, if not ``y.size``)."""
         y = np.asarray(y, dtype=float)
-        self._spend(y.size)
+        self._spend(y.size if spend is None else spend)
         s = self.sigma + 1j * y
-        sn, ln = np.linalg.slogdet(self.ch.matrices(s))
+        sn, ln = np.empty(y.shape, dtype=complex), np.empty(y.shape)
+        block = self._block()
+        for a in range(0, y.size, block):  # small stacks: they stay in the cache (each determinant on its own)
+            sn[a : a + block], ln[a : a + block] = np.linalg.slogdet(self.ch.matrices(s[a : a + block]))
         if np.any(sn == 0) or not np.all(np.isfinite(ln)):
             k = int(np.flatnonzero((sn == 0) | ~np.isfinite(ln))[0])
             raise AnalysisError(f"a characteristic root lies on the line Re s = {self.sigma:g} (at Im s ≈ {y[k]:.6g})")
@@ -156,8 +223,18 @@ class RootCounter:
         return float(np.sum(np.angle(lam)))
 
     def tracked(self, a: np.ndarray, b: np.ndarray) -> float:
-        """Phase change of g over the intervals [a_k, b_k], by adaptive bisection in batches."""
-        ga, gb = self.g(a), self.g(b)
+        """Phase change of g over the intervals [a_k, b_k], by adaptive bisection in batches.
+
+        Adjacent pieces share an end: g is evaluated once per distinct point (each value is that
+        point's own, so the same numbers; counted as the two evaluations of before)."""
+        ends, where = np.unique(np.concatenate([a, b]), return_inverse=True)
+        try:
+            g_ends = self.g(ends, spend=a.size + b.size)
+        except AnalysisError:  # a root on the line: named as the evaluation in order names it
+            self.evaluations -= a.size + b.size
+            ga, gb = self.g(a), self.g(b)
+        else:
+            ga, gb = g_ends[where[: a.size]], g_ends[where[a.size :]]
         total = 0.0
         for _ in range(60):
             if a.size == 0:
@@ -177,7 +254,7 @@ class RootCounter:
         where the bound holds (``safe``), tracked phases over the others, the tail from its start."""
         step0 = math.pi / self.ch.d
         total = 0.0
-        lo: list[np.ndarray] = []
+        lo: list[int] = []  # the stretches [ys[i], ys[i+1]] to track
         i = 0
         tail = False
         while i < ys.size - 1:
@@ -194,13 +271,13 @@ class RootCounter:
                     i = j
                     continue
             # [ys[i], ys[i+1]] has an end point where the bound does not hold: track it
-            a_, b_ = float(ys[i]), float(ys[i + 1])
-            lo.append(np.linspace(a_, b_, max(2, int(math.ceil((b_ - a_) / step0)) + 1)))
+            lo.append(i)
             i += 1
         if not tail:
             raise AnalysisError(f"argument-principle count at Re s = {self.sigma:g}: the perturbation bound never held")
         if lo:
-            total += self.tracked(np.concatenate([p[:-1] for p in lo]), np.concatenate([p[1:] for p in lo]))
+            idx = np.asarray(lo)
+            total += self.tracked(*_subdivide(ys[idx], ys[idx + 1], step0))
         return total
 
     def count(self) -> RootCount:
@@ -208,13 +285,63 @@ class RootCounter:
         if self.ch.n == 0:
             return RootCount(0, self.sigma, 0.0, 0)
         ys = self.grid()
-        safe = self.bound(ys) <= SAFE_BOUND
+        safe = self.safe(ys)
         z = -self.phase_change(ys, safe) / math.pi
         zr = round(z)
         if abs(z - zr) > 0.05 or zr < 0:
             raise AnalysisError(f"argument-principle count at Re s = {self.sigma:g} did not come out whole ({z:.3f})")
         Y = float(ys[np.flatnonzero(~safe)[-1] + 1]) if np.any(~safe) else 0.0
         return RootCount(int(zr), self.sigma, Y, self.evaluations)
+
+
+def _subdivide(a: np.ndarray, b: np.ndarray, step: float) -> tuple[np.ndarray, np.ndarray]:
+    """The pieces of the intervals [a_k, b_k] cut evenly into ⌈(b_k − a_k)/step⌉ (at least one):
+    their left and right ends, in order.  The points are ``np.linspace(a_k, b_k, m_k + 1)``'s to
+    the bit (j·h_k + a_k, the last b_k), built at once instead of one call per interval."""
+    m = np.maximum(1, np.ceil((b - a) / step).astype(np.int64))  # pieces per interval
+    start = np.concatenate([[0], np.cumsum(m + 1)[:-1]])
+    k = np.arange(int(np.sum(m + 1)), dtype=float) - np.repeat(start, m + 1)
+    delta = b - a
+    h = delta / m
+    zero = np.repeat(h == 0, m + 1)  # linspace's denormal case: (j/m)·Δ
+    y = np.where(zero, k / np.repeat(m, m + 1) * np.repeat(delta, m + 1), k * np.repeat(h, m + 1)) + np.repeat(a, m + 1)
+    last = start + m
+    y[last] = b
+    first = np.ones(y.size, dtype=bool)
+    first[last] = False
+    after = np.ones(y.size, dtype=bool)
+    after[start] = False
+    return y[first], y[after]
+
+
+def _spectral_norms(M: np.ndarray) -> np.ndarray:
+    """The 2-norm of each matrix of a stack (its largest singular value)."""
+    return np.linalg.norm(M, 2, axis=(1, 2))
+
+
+def _lower_norms(M: np.ndarray) -> np.ndarray:
+    """``‖uᴴM‖/‖u‖ ≤ ‖M‖₂`` with ``u = M e_j``, ``e_j`` the largest column, for each matrix of a
+    stack (0 for a zero matrix)."""
+    j = np.argmax(np.sum(M.real**2 + M.imag**2, axis=1), axis=1)
+    u = np.take_along_axis(M, j[:, None, None], axis=2)[:, :, 0]
+    nu = np.linalg.norm(u, axis=1)
+    return np.where(nu > 0, np.linalg.norm((np.conj(u)[:, None, :] @ M)[:, 0, :], axis=1) / np.where(nu > 0, nu, 1.0), 0.0)
+
+
+def _largest_column(cols: np.ndarray) -> np.ndarray:
+    """``max_j ‖M e_j‖ ≤ ‖M‖₂`` for each matrix of a stack, from its squared column norms."""
+    return np.sqrt(np.max(cols, axis=1))
+
+
+def _frobenius_of_columns(cols: np.ndarray) -> np.ndarray:
+    """``‖M‖_F ≥ ‖M‖₂`` for each matrix of a stack, from its squared column norms."""
+    return np.sqrt(np.sum(cols, axis=1))
+
+
+def _schatten4_norms(M: np.ndarray) -> np.ndarray:
+    """``‖MᴴM‖_F^{1/2} ≥ ‖M‖₂`` (the Schatten 4-norm) for each matrix of a stack."""
+    G = np.conj(np.swapaxes(M, 1, 2)) @ M
+    return np.sqrt(_frobenius_of_columns(np.sum(G.real**2 + G.imag**2, axis=1)))
 
 
 def count_roots(config_or_system, sigma: float = 0.0, *, max_evaluations: int = 200_000) -> RootCount:

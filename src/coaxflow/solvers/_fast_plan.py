@@ -31,8 +31,8 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from threadpoolctl import threadpool_limits
 
+from coaxflow.blas import one_blas_thread
 from coaxflow.periodic import Harmonics
 from coaxflow.solvers import _fast_layout as layout
 from coaxflow.solvers._fast_moments import (
@@ -267,7 +267,7 @@ def build_plan(system: DelaySystem, dt: float, delta_T, outputs=(), *, window: s
     only cost (on a shared 2-core machine the build took 10-20× the CPU time with OpenBLAS's
     two threads, measured in one process).
     """
-    with threadpool_limits(1):
+    with one_blas_thread():
         return _build(system, dt, delta_T, tuple(outputs), window, modal)
 
 
@@ -400,9 +400,13 @@ def _coupling(system: DelaySystem, quad: WindowQuadrature, phases: list[_Phase])
     variants = {}
     scale = max(1.0, float(np.abs(std_new).max()))
     last = 2 * N + 4 if split else N + 6
+    differs: dict[bytes, bool] = {}  # most nodes share one weight (WindowQuadrature.node_weight)
     for m in range(1, last + 1):
         Wn = quad.node_weight(m, m)
-        if np.abs(Wn - std_new).max() > 1e-14 * scale:
+        key = Wn.tobytes()
+        if key not in differs:
+            differs[key] = bool(np.abs(Wn - std_new).max() > 1e-14 * scale)
+        if differs[key]:
             variants[m] = Wn
     # newest interval [t_b, t_b + h] of a segment (b = 0, and d̄ when it is a node) at t_b + h:
     # quadratic through f_b, f'(t_b⁺), f_{b+1} instead of linear (weights f_b: J0 − J2, h f'_b:
