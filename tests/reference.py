@@ -20,7 +20,7 @@ from scipy.integrate import solve_ivp
 from coaxflow.periodic import Harmonics
 from coaxflow.system import DelaySystem
 
-__all__ = ["ScalarDelayProblem"]
+__all__ = ["ScalarDelayProblem", "last_period_distance", "assert_stepper_matches_run", "POC_CONFIG"]
 
 
 class ScalarDelayProblem:
@@ -107,6 +107,22 @@ def last_period_distance(system, pitch, *, periods: int, steps_per_period: int =
     err_x = np.abs(run.x[last] - ps.x_at(t)).max() / np.abs(ps.x).max()
     err_c = np.abs(run.costate[last] - ps.costate_at(t)).max() / np.abs(ps.costate).max()
     return err_x, err_c, ps, t
+
+
+def assert_stepper_matches_run(cfg, pitch, *, radius: float = 0.7, rtol_of_largest: float = 1e-10):
+    """The compiled stepper (``Stepper.from_config``) steps a configuration as ``coaxflow.run`` does:
+    V_U and V_L at (``radius``, ψ = 0) over the whole run, within ``rtol_of_largest`` of the run's
+    largest value (pitch held at ``pitch``; the stability check skipped in both)."""
+    import coaxflow
+    from coaxflow.stepper import Stepper
+
+    ds = coaxflow.run(cfg, check_stability=False)
+    stepper = Stepper.from_config(cfg, check_stability=False)
+    Y = stepper.run(np.tile(np.asarray(pitch, dtype=float), (ds.sizes["t"] - 1, 1)))
+    for name in ("V_U", "V_L"):
+        j = stepper.labels.index(f"{name}[r={radius:g},psi=0]")
+        ref = ds[name].sel(r=radius, psi=0.0).values[1:]
+        np.testing.assert_allclose(Y[:, j], ref, rtol=0, atol=rtol_of_largest * np.abs(ref).max())
 
 
 #: A small valid run configuration (proof of concept, convolution, 20 steps) for the command-line

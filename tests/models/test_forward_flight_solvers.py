@@ -13,13 +13,12 @@ import math
 import numpy as np
 import pytest
 
-import coaxflow
 from coaxflow.config import parse_config
 from coaxflow.inputs import Step, WithFixed
 from coaxflow.models import FiniteBladeCoaxial, Flapping
 from coaxflow.solvers import solve
 from coaxflow.trim import periodic_steady_state
-from tests.reference import last_period_distance
+from tests.reference import assert_stepper_matches_run, last_period_distance
 
 FLAP = Flapping(5.0, 1.08)
 T3 = 2.0 * math.pi / 3.0
@@ -104,18 +103,11 @@ _CFG = {"model": {"kind": "finite-blade", "blades": 3, "harmonics": 1, "states":
 def test_stability_run_and_the_stepper_accept_forward_flight():
     """The stepper's compiled steps are the run's (same plan, same terminal co-state) on a skewed case."""
     from coaxflow.analysis import stability
-    from coaxflow.stepper import Stepper
 
     cfg = parse_config(_CFG)
     st = stability(cfg)
     assert st.stable and st.abscissa < 0
-    ds = coaxflow.run(cfg, check_stability=False)  # checked once, above
-    stepper = Stepper.from_config(cfg, check_stability=False)
-    Y = stepper.run(np.tile([0.1, 0.12], (ds.sizes["t"] - 1, 1)))
-    for name in ("V_U", "V_L"):
-        j = stepper.labels.index(f"{name}[r=0.7,psi=0]")
-        ref = ds[name].sel(r=0.7, psi=0.0).values[1:]
-        np.testing.assert_allclose(Y[:, j], ref, rtol=0, atol=1e-10 * np.abs(ref).max())
+    assert_stepper_matches_run(cfg, (0.1, 0.12))  # the stability check once, above
 
 
 def test_the_fmu_builds_for_forward_flight(tmp_path):

@@ -29,7 +29,7 @@ from coaxflow.solvers import solve
 from coaxflow.system import steady_state
 from coaxflow.tandem_coupling import in_wake, offset_coupling, offset_fields, second_disk_points, wake_share
 from coaxflow.trim import periodic_steady_state
-from tests.reference import last_period_distance
+from tests.reference import assert_stepper_matches_run, last_period_distance
 from tests.test_flowfield import oracle_w
 
 FLAP = Flapping(5.0, 1.08)
@@ -251,17 +251,9 @@ def test_fast_matches_march_on_a_tandem_run():
 def test_the_stepper_and_a_run_of_a_side_by_side_pair_agree():
     """The compiled stepper takes a side-by-side pair in one plane (spacing 0: the placeholder delay, no
     delayed block) and steps it as ``run`` does (hover: the coupling is built in 0.1 s)."""
-    from coaxflow.stepper import Stepper
-
     cfg = parse_config(_cfg(offset=[0.0, 2.2], spacing=0.0, states=2))
     assert cfg.delay == pytest.approx(T3)
-    ds = coaxflow.run(cfg, check_stability=False)
-    stepper = Stepper.from_config(cfg, check_stability=False)
-    Y = stepper.run(np.tile([0.1, 0.12], (ds.sizes["t"] - 1, 1)))
-    for name in ("V_U", "V_L"):
-        j = stepper.labels.index(f"{name}[r=0.7,psi=0]")
-        ref = ds[name].sel(r=0.7, psi=0.0).values[1:]
-        np.testing.assert_allclose(Y[:, j], ref, rtol=0, atol=1e-10 * np.abs(ref).max())
+    assert_stepper_matches_run(cfg, (0.1, 0.12))
 
 
 def test_periodic_steady_state_is_the_long_run_of_a_tandem_pair():

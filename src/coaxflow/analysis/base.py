@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import contextlib
 
 import numpy as np
 
@@ -71,9 +70,6 @@ def require_constant(system: DelaySystem) -> None:
         )
 
 
-@contextlib.contextmanager
-def one_thread():
-    """Small dense problems: multithreaded BLAS only adds overhead (7× on a loaded 2-core machine).
-    (:func:`coaxflow.blas.one_blas_thread`)."""
-    with one_blas_thread():
-        yield
+#: Small dense problems: multithreaded BLAS only adds overhead (7× on a loaded 2-core machine);
+#: the analyses' name for :func:`coaxflow.blas.one_blas_thread`.
+one_thread = one_blas_thread

@@ -24,7 +24,7 @@ from dataclasses import dataclass
 import numpy as np
 import xarray as xr
 
-from coaxflow import blas
+from coaxflow.blas import one_blas_thread  # as in the sweep's workers: the same numbers to the last bit
 from coaxflow.config import Config
 from coaxflow.simulation import run
 from coaxflow.sweep.plan import is_case_scalar
@@ -71,13 +71,6 @@ def evaluate_case(config: Config, reduce: Callable[[xr.Dataset], xr.Dataset] | N
         if not isinstance(ds, xr.Dataset):
             raise TypeError(f"reduce returned {type(ds).__name__}, not an xarray.Dataset")
     return ds, scalars
-
-
-def one_blas_thread():
-    """A context in which BLAS uses one thread, as in the sweep's workers: a case evaluated in this
-    process then gives the same numbers to the last bit (BLAS threads also only cost time on the
-    small matrices of a case)."""
-    return blas.one_blas_thread()
 
 
 def one_line(err: BaseException) -> str:
