@@ -149,14 +149,21 @@ class Processes:
             # the executor offers no public way to stop its workers at once; its private process
             # table may be gone (None after shutdown, or renamed in another Python): then the
             # workers end by themselves (_watch_parent) once this process does
+            # the workers are ended first, then the executor shut down, the order of CPython's own
+            # clean-up of a broken pool: its manager thread then finds the pool broken and closes
+            # the call queue's reader, so no feeder thread can block writing to a pipe nobody
+            # reads.  Shut down first, the manager could take the orderly path and send stop
+            # sentinels to workers that are being ended.  One clean-clone CI run hung 300 s after
+            # its interrupt line with the old order; the hang was not reproduced in 15 runs, so
+            # this is the likely cause, not a proven one.
             procs = list((getattr(self._pool, "_processes", None) or {}).values())
-            self._pool.shutdown(wait=False, cancel_futures=True)
             for p in procs:
                 with contextlib.suppress(Exception):
                     p.terminate()
             for p in procs:
                 with contextlib.suppress(Exception):
                     p.join(5)
+            self._pool.shutdown(wait=False, cancel_futures=True)
         else:
             self._pool.shutdown(wait=True)
         self._pool = None
