@@ -154,7 +154,7 @@ class Processes:
             # the call queue's reader, so no feeder thread can block writing to a pipe nobody
             # reads.  Shut down first, the manager could take the orderly path and send stop
             # sentinels to workers that are being ended.  One clean-clone CI run hung 300 s after
-            # its interrupt line with the old order; the hang was not reproduced in 15 runs, so
+            # its interrupt line with the old order; 9 more runs of that test's sweep did not hang, so
             # this is the likely cause, not a proven one.
             procs = list((getattr(self._pool, "_processes", None) or {}).values())
             for p in procs:
