@@ -61,6 +61,27 @@ def test_sweep_on_sigterm_exits_143_keeping_its_finished_cases(tmp_path):
     assert "Traceback" not in err and "leaked semaphore" not in err and "resource_tracker" not in err, err
 
 
+def test_an_aborted_pool_does_not_wait_for_a_result_cut_off_mid_write():
+    """A worker ended while writing its result leaves a partial message: the executor's manager
+    thread, and with it the interpreter's exit, must not wait for the rest (a CI run hung 300 s)."""
+    import struct
+
+    from coaxflow.sweep.backends import Processes
+
+    pool = Processes(1)
+    pool._pool.submit(time.sleep, 0.05).result(timeout=120)  # the worker and the manager thread run
+    manager = pool._pool._executor_manager_thread
+    writer = pool._pool._result_queue._writer
+    os.write(writer.fileno(), struct.pack("!i", 64))  # a result's header; its 64 bytes never come
+    time.sleep(0.5)  # the manager is now in recv(), waiting for them
+    try:
+        pool.close(abort=True)
+        manager.join(20)
+        assert not manager.is_alive(), "the manager thread still waits for the cut-off result"
+    finally:
+        writer.close()  # never leave this process waiting at exit, whatever the outcome
+
+
 def test_workers_beyond_the_cores_are_capped_saying_so(capsys):
     import pytest
 

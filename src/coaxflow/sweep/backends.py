@@ -149,20 +149,24 @@ class Processes:
             # the executor offers no public way to stop its workers at once; its private process
             # table may be gone (None after shutdown, or renamed in another Python): then the
             # workers end by themselves (_watch_parent) once this process does
-            # the workers are ended first, then the executor shut down, the order of CPython's own
-            # clean-up of a broken pool: its manager thread then finds the pool broken and closes
-            # the call queue's reader, so no feeder thread can block writing to a pipe nobody
-            # reads.  Shut down first, the manager could take the orderly path and send stop
-            # sentinels to workers that are being ended.  One clean-clone CI run hung 300 s after
-            # its interrupt line with the old order; 9 more runs of that test's sweep did not hang, so
-            # this is the likely cause, not a proven one.
+            # A worker ended while it was writing its result leaves a partial message in the result
+            # pipe; the executor's manager thread then waits in recv() for bytes that never come,
+            # and the interpreter's exit waits for that thread (one clean-clone CI run hung so 300 s
+            # after its interrupt line: py-spy showed the manager in recv(), both workers gone).
+            # This process holds the pipe's write end too, so the pipe never reaches end-of-file:
+            # closing it, once the workers are gone, turns the wait into EOFError, which the
+            # manager treats as a broken pool and cleans up.
             procs = list((getattr(self._pool, "_processes", None) or {}).values())
             for p in procs:
                 with contextlib.suppress(Exception):
                     p.terminate()
+            writer = getattr(getattr(self._pool, "_result_queue", None), "_writer", None)  # gone after shutdown
             for p in procs:
                 with contextlib.suppress(Exception):
                     p.join(5)
+            if writer is not None:
+                with contextlib.suppress(Exception):
+                    writer.close()
             self._pool.shutdown(wait=False, cancel_futures=True)
         else:
             self._pool.shutdown(wait=True)
